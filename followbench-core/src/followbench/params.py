@@ -1,0 +1,158 @@
+"""Declared parameters (of planners, scenarios, crowd models) and their validation.
+
+A component declares a tuple of :class:`ParamSpec`; user values arrive as strings
+(``-p key=value`` on the CLI) or YAML scalars (suites), and :func:`resolve_params`
+turns them into a complete, typed, validated dict, or raises :class:`ParamError` with a
+one-line message that names the parameter and what it allows.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from followbench.errors import ParamError
+
+ParamType = Literal["int", "float", "str", "bool"]
+
+_TRUE = {"1", "true", "yes", "on"}
+_FALSE = {"0", "false", "no", "off"}
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ParamSpec:
+    """One declared parameter: name, type, default, and allowed values.
+
+    ``low``/``high`` bound numeric values (inclusive); ``choices`` lists the allowed
+    values of any type. ``help`` is one line, with the unit and the source of the
+    default (e.g. "paper Tab. VIII").
+    """
+
+    name: str
+    type: ParamType
+    default: Any
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[Any, ...] | None = None
+    help: str = ""
+
+    def allowed(self) -> str:
+        """Human description of the allowed values, for error messages and listings."""
+        if self.choices is not None:
+            return "one of " + ", ".join(str(c) for c in self.choices)
+        if self.type == "bool":
+            return "true or false"
+        lo = "-inf" if self.low is None else _fmt(self.low)
+        hi = "inf" if self.high is None else _fmt(self.high)
+        kind = "an integer" if self.type == "int" else ("a number" if self.type == "float" else "a string")
+        if self.low is None and self.high is None:
+            return kind
+        return f"{kind} in [{lo}, {hi}]"
+
+    def coerce(self, value: Any, owner: str) -> Any:
+        """Convert ``value`` (a string from the CLI or a YAML scalar) to this type and
+        check it; raise :class:`ParamError` naming ``owner`` and the parameter."""
+        where = f"{owner}: parameter {self.name!r}" if owner else f"parameter {self.name!r}"
+        try:
+            out = _convert(self.type, value)
+        except (TypeError, ValueError):
+            raise ParamError(f"{where} must be {self.allowed()}, got {value!r}") from None
+        if self.choices is not None:
+            if out not in self.choices:
+                raise ParamError(f"{where} must be {self.allowed()}, got {value!r}")
+            return out
+        if self.type in ("int", "float"):
+            if not math.isfinite(out):
+                raise ParamError(f"{where} must be {self.allowed()}, got {value!r}")
+            if (self.low is not None and out < self.low) or (self.high is not None and out > self.high):
+                raise ParamError(f"{where} must be {self.allowed()}, got {value!r}")
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "type": self.type, "default": self.default, "low": self.low,
+                "high": self.high, "choices": list(self.choices) if self.choices is not None else None,
+                "help": self.help}
+
+
+def _fmt(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() else f"{x:g}"
+
+
+def _convert(kind: ParamType, value: Any) -> Any:
+    if kind == "bool":
+        if isinstance(value, bool):
+            return value
+        s = str(value).strip().lower()
+        if s in _TRUE:
+            return True
+        if s in _FALSE:
+            return False
+        raise ValueError(value)
+    if kind == "int":
+        if isinstance(value, bool):
+            raise TypeError(value)
+        if isinstance(value, float):
+            if not value.is_integer():
+                raise ValueError(value)
+            return int(value)
+        if isinstance(value, int):
+            return value
+        s = str(value).strip()
+        try:
+            return int(s)
+        except ValueError:
+            f = float(s)
+            if not f.is_integer():
+                raise
+            return int(f)
+    if kind == "float":
+        if isinstance(value, bool):
+            raise TypeError(value)
+        return float(value)
+    if isinstance(value, (dict, list, tuple)):
+        raise TypeError(value)
+    return str(value)
+
+
+def resolve_params(specs: Sequence[ParamSpec], values: Mapping[str, Any] | None,
+                   owner: str = "") -> dict[str, Any]:
+    """Complete ``values`` with defaults and validate every entry.
+
+    Unknown names raise :class:`ParamError` with close-match suggestions and the list of
+    known parameters.
+    """
+    values = dict(values or {})
+    by_name = {s.name: s for s in specs}
+    out: dict[str, Any] = {}
+    for key in values:
+        if key not in by_name:
+            raise ParamError(unknown_param_message(key, by_name, owner))
+    for spec in specs:
+        out[spec.name] = spec.coerce(values[spec.name], owner) if spec.name in values else spec.default
+    return out
+
+
+def unknown_param_message(key: str, known: Iterable[str], owner: str) -> str:
+    known = sorted(known)
+    where = f"{owner}: " if owner else ""
+    close = difflib.get_close_matches(key, known, n=3, cutoff=0.6)
+    hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+    listing = ", ".join(known) if known else "(none)"
+    return f"{where}unknown parameter {key!r}{hint} (known: {listing})"
+
+
+def parse_assignments(items: Iterable[str]) -> dict[str, str]:
+    """Parse ``key=value`` strings (the CLI's ``-p``). Raises :class:`ParamError`."""
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ParamError(f"-p expects key=value, got {item!r}")
+        if key in out:
+            raise ParamError(f"parameter {key!r} given twice")
+        out[key] = value.strip()
+    return out
