@@ -1,0 +1,3 @@
+"""followbench-myplanner: an example followbench planner plugin."""
+
+__version__ = "0.1.0"

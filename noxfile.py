@@ -1,0 +1,93 @@
+"""Test sessions: each package alone, all together, lint, typecheck, benchmarks.
+
+Run everything CI runs with ``nox`` (the default sessions). Other sessions:
+``nox -s slow`` (exhaustive scenario checks), ``nox -s bench`` (benchmarks, prints our
+figures beside the reference ones), ``nox -s typecheck``.
+"""
+
+from __future__ import annotations
+
+import nox
+
+nox.options.default_venv_backend = "venv"  # pip, not uv: torch==2.13.0 comes from local disk
+nox.options.download_python = "never"
+nox.options.reuse_venv = "yes"
+nox.options.sessions = ["tests", "integration", "lint"]
+
+CONSTRAINTS = ("-c", "constraints.txt")
+TEST_DEPS = ("pytest>=7", "hypothesis>=6")
+
+# package folder -> (its in-repo dependencies, its test folder)
+PACKAGES = {
+    "core": (("followbench-core",), "tests/core"),
+    "planners": (("followbench-core", "followbench-planners"), "tests/planners"),
+    "scenarios": (("followbench-core", "followbench-scenarios"), "tests/scenarios"),
+}
+ALL_DISTS = ("followbench-core", "followbench-planners", "followbench-scenarios")
+
+GUARD = """
+import importlib.metadata as md, sys
+allowed = set(sys.argv[1].split(","))
+found = sorted({d.metadata["Name"] for d in md.distributions() if (d.metadata["Name"] or "").startswith("followbench")})
+extra = [d for d in found if d not in allowed]
+if extra:
+    sys.exit(f"guard: unexpected followbench distributions installed: {extra} (allowed: {sorted(allowed)})")
+print("guard: installed followbench distributions:", found)
+"""
+
+
+def _install(session: nox.Session, *paths: str) -> None:
+    session.install(*CONSTRAINTS, *TEST_DEPS)
+    session.install(*CONSTRAINTS, *(f"./{p}" for p in paths))
+
+
+@nox.session
+@nox.parametrize("package", list(PACKAGES))
+def tests(session: nox.Session, package: str) -> None:
+    """One package alone, installed non-editable with only its in-repo dependencies."""
+    dists, folder = PACKAGES[package]
+    _install(session, *dists)
+    session.run("python", "-c", GUARD, ",".join(dists))
+    session.run("pytest", folder, *session.posargs)
+
+
+@nox.session
+def integration(session: nox.Session) -> None:
+    """Everything plus the example plugins, installed the way a user installs them."""
+    _install(session, *ALL_DISTS, "examples/followbench-myplanner", "examples/followbench-scenarios-example")
+    session.run("python", "-c", GUARD, ",".join((*ALL_DISTS, "followbench-myplanner",
+                                                  "followbench-scenarios-example")))
+    session.run("fb", "list", "plugins", "--json", silent=True)
+    session.run("pytest", "tests/integration", "examples/followbench-myplanner/tests",
+                "examples/followbench-scenarios-example/tests", *session.posargs)
+
+
+@nox.session
+def lint(session: nox.Session) -> None:
+    session.install("ruff>=0.5")
+    session.run("ruff", "check", ".")
+    session.run("ruff", "format", "--check", ".")
+
+
+@nox.session
+def typecheck(session: nox.Session) -> None:
+    _install(session, *ALL_DISTS)
+    session.install("mypy>=1.8")
+    session.run("mypy", "followbench-core/src/followbench")
+
+
+@nox.session
+def slow(session: nox.Session) -> None:
+    """Exhaustive checks (every scenario x every Table V value x 100 seeds, long ORCA runs)."""
+    _install(session, *ALL_DISTS)
+    session.install("pyrvo")
+    session.run("pytest", "tests", "-m", "slow", *session.posargs)
+
+
+@nox.session
+def bench(session: nox.Session) -> None:
+    """Benchmarks: simulator, crowd, planners, sweeps. Prints ours beside the reference."""
+    _install(session, *ALL_DISTS, "examples/followbench-myplanner")
+    session.install("pyrvo", "pytest-benchmark")
+    for script in ("bench_simulator.py", "bench_crowd.py", "bench_planners.py", "bench_sweep.py"):
+        session.run("python", f"benchmarks/{script}", *session.posargs)
