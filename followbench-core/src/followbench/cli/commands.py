@@ -13,13 +13,21 @@ import click
 
 from followbench import __version__
 from followbench.cli.output import print_json, print_table
-from followbench.errors import FollowbenchError, ParamError, UnknownNameError
+from followbench.errors import FollowbenchError, ParamError
 from followbench.params import parse_assignments
 
 _KIND_ALIASES = {
-    "planners": "planner", "planner": "planner", "scenarios": "scenario", "scenario": "scenario",
-    "metrics": "metric", "metric": "metric", "crowd-models": "crowd_model", "crowd_models": "crowd_model",
-    "crowd": "crowd_model", "simulators": "simulator", "simulator": "simulator",
+    "planners": "planner",
+    "planner": "planner",
+    "scenarios": "scenario",
+    "scenario": "scenario",
+    "metrics": "metric",
+    "metric": "metric",
+    "crowd-models": "crowd_model",
+    "crowd_models": "crowd_model",
+    "crowd": "crowd_model",
+    "simulators": "simulator",
+    "simulator": "simulator",
 }
 
 
@@ -31,16 +39,24 @@ def _registry() -> Any:
 
 def _warn_failed(reg: Any) -> None:
     for p in reg.failed_plugins():
-        click.echo(f"warning: plugin {p.name!r} ({p.dist} {p.version}) failed to load: {p.error} "
-                   "(see 'fb list plugins')", err=True)
+        click.echo(
+            f"warning: plugin {p.name!r} ({p.dist} {p.version}) failed to load: {p.error} (see 'fb list plugins')",
+            err=True,
+        )
 
 
 def _params_text(specs: Any) -> str:
     parts = []
     for s in specs:
-        allowed = "|".join(str(c) for c in s.choices) if s.choices is not None else (
-            f"{'' if s.low is None else f'{s.low:g}'}..{'' if s.high is None else f'{s.high:g}'}"
-            if (s.low is not None or s.high is not None) else s.type)
+        allowed = (
+            "|".join(str(c) for c in s.choices)
+            if s.choices is not None
+            else (
+                f"{'' if s.low is None else f'{s.low:g}'}..{'' if s.high is None else f'{s.high:g}'}"
+                if (s.low is not None or s.high is not None)
+                else s.type
+            )
+        )
         parts.append(f"{s.name}={s.default} ({allowed})")
     return ", ".join(parts)
 
@@ -49,8 +65,9 @@ def _params_text(specs: Any) -> str:
 
 
 @click.command("list")
-@click.argument("what", type=click.Choice(["planners", "scenarios", "metrics", "crowd-models", "simulators",
-                                           "plugins"]))
+@click.argument(
+    "what", type=click.Choice(["planners", "scenarios", "metrics", "crowd-models", "simulators", "plugins"])
+)
 @click.option("--json", "json_mode", is_flag=True, help="Print JSON instead of a table.")
 def list_cmd(what: str, json_mode: bool) -> None:
     """List the registered WHAT, with their providing distribution and status."""
@@ -61,8 +78,9 @@ def list_cmd(what: str, json_mode: bool) -> None:
             d = p.as_dict()
             d["provides"] = ", ".join(f"{len(v)} {k}" for k, v in sorted(p.contributions.items())) or "-"
             rows.append(d)
-        print_table(rows, ["name", "dist", "version", "status", "provides", "error"], title="plugins",
-                    json_mode=json_mode)
+        print_table(
+            rows, ["name", "dist", "version", "status", "provides", "error"], title="plugins", json_mode=json_mode
+        )
         return
     kind = _KIND_ALIASES[what]
     rows = []
@@ -100,12 +118,14 @@ def _split_params(assignments: dict[str, str], planner_specs: Any, scenario_spec
     snames = {s.name for s in scenario_specs}
     for key, value in assignments.items():
         if key.startswith("planner."):
-            planner[key[len("planner."):]] = value
+            planner[key[len("planner.") :]] = value
         elif key.startswith("scenario."):
-            scenario[key[len("scenario."):]] = value
+            scenario[key[len("scenario.") :]] = value
         elif key in pnames and key in snames:
-            raise ParamError(f"parameter {key!r} is declared by both the planner and the scenario; "
-                             f"write planner.{key}=... or scenario.{key}=...")
+            raise ParamError(
+                f"parameter {key!r} is declared by both the planner and the scenario; "
+                f"write planner.{key}=... or scenario.{key}=..."
+            )
         elif key in pnames:
             planner[key] = value
         elif key in snames:
@@ -126,21 +146,44 @@ def _positive_distance(ctx: click.Context, param: click.Parameter, value: float 
 @click.command("run")
 @click.option("--planner", "planner_name", required=True, help="Planner name (fb list planners).")
 @click.option("--scenario", "scenario_name", required=True, help="Scenario name, e.g. corridor or corridor-v1.")
-@click.option("-p", "--param", "params", multiple=True, metavar="KEY=VALUE",
-              help="Planner or scenario parameter; prefix with planner. or scenario. when both declare it.")
+@click.option(
+    "-p",
+    "--param",
+    "params",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="Planner or scenario parameter; prefix with planner. or scenario. when both declare it.",
+)
 @click.option("--follow", type=click.Choice(["back", "side"]), default=None, help="Following mode.")
-@click.option("--distance", type=float, default=None, callback=_positive_distance,
-              help="Following distance in m (paper: 1.5).")
+@click.option(
+    "--distance", type=float, default=None, callback=_positive_distance, help="Following distance in m (paper: 1.5)."
+)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--max-steps", type=click.IntRange(min=1), default=None, help="Override N_max.")
 @click.option("--profile", default="paper", show_default=True, help="Metric profile: paper or followbench-v1.")
 @click.option("--realtime", is_flag=True, help="Slow planners pay: overruns hold the last command.")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="fb-out", show_default=True,
-              help="Folder for the episode log.")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    default="fb-out",
+    show_default=True,
+    help="Folder for the episode log.",
+)
 @click.option("--json", "json_mode", is_flag=True, help="Print JSON instead of a table.")
-def run_cmd(planner_name: str, scenario_name: str, params: tuple[str, ...], follow: str | None,
-            distance: float | None, seed: int, max_steps: int | None, profile: str, realtime: bool,
-            out_dir: str, json_mode: bool) -> None:
+def run_cmd(
+    planner_name: str,
+    scenario_name: str,
+    params: tuple[str, ...],
+    follow: str | None,
+    distance: float | None,
+    seed: int,
+    max_steps: int | None,
+    profile: str,
+    realtime: bool,
+    out_dir: str,
+    json_mode: bool,
+) -> None:
     """Run one episode of PLANNER in SCENARIO, print its metrics and write its log."""
     from followbench.runner import RunOptions, installed_versions, make_planner, make_world, planner_params_spec
 
@@ -154,7 +197,7 @@ def run_cmd(planner_name: str, scenario_name: str, params: tuple[str, ...], foll
         s_params["follow"] = follow
     if distance is not None:
         s_params["distance"] = str(distance)
-    from followbench.metrics import compute_metrics, results_dict
+    from followbench.metrics import results_dict
 
     profile = _check_profile(profile)
     planner = make_planner(f"{p_entry.dist}:{p_entry.name}", p_params, registry=reg)
@@ -162,34 +205,39 @@ def run_cmd(planner_name: str, scenario_name: str, params: tuple[str, ...], foll
     from followbench.runner import run_episode
 
     header = {"planner": planner.info, "scenario": world.info, "versions": installed_versions(reg)}
-    log = run_episode(planner.obj, world.obj, seed, options=RunOptions(max_steps=max_steps, realtime=realtime),
-                      header=header)
+    log = run_episode(
+        planner.obj, world.obj, seed, options=RunOptions(max_steps=max_steps, realtime=realtime), header=header
+    )
     stem = f"{p_entry.name}_{s_entry.name}_{world.obj.follow.mode}{world.obj.follow.distance_m:g}_s{seed}"
     path = log.save(Path(out_dir) / f"{stem}.npz")
-    results = compute_metrics(log, profile=profile)
-    flat = results_dict(results, profile=profile)
-    summary = {"planner": planner.info["name"], "scenario": world.info["name"], "seed": seed,
-               "follow": world.obj.follow.mode, "distance_m": world.obj.follow.distance_m,
-               "termination": log.termination, "error": log.header.get("error"), "steps": log.n_steps,
-               "max_steps": log.header.get("max_steps"), "log": str(path)}
+    flat = results_dict(log, profile=profile)
+    summary = {
+        "planner": planner.info["name"],
+        "scenario": world.info["name"],
+        "seed": seed,
+        "follow": world.obj.follow.mode,
+        "distance_m": world.obj.follow.distance_m,
+        "termination": log.termination,
+        "error": log.header.get("error"),
+        "steps": log.n_steps,
+        "max_steps": log.header.get("max_steps"),
+        "log": str(path),
+    }
     if json_mode:
-        print_json({"episode": summary, "metrics": flat})
+        print_json({"episode": summary, **flat})
         return
-    rows = [{"metric": name, "value": r.value if r.valid else None, "unit": _unit_of(reg, name)}
-            for name, r in results.items()]
-    print_table(rows, ["metric", "value", "unit"],
-                title=f"{summary['planner']} on {summary['scenario']} (seed {seed}, {summary['follow']} "
-                      f"{summary['distance_m']:g} m): {log.termination} after {log.n_steps} steps")
+    rows = [
+        {"metric": name, "value": value, "unit": flat["units"].get(name, "")} for name, value in flat["metrics"].items()
+    ]
+    print_table(
+        rows,
+        ["metric", "value", "unit"],
+        title=f"{summary['planner']} on {summary['scenario']} (seed {seed}, {summary['follow']} "
+        f"{summary['distance_m']:g} m, profile {profile}): {log.termination} after {log.n_steps} steps",
+    )
     if log.header.get("error"):
         click.echo(f"planner error: {log.header['error']}", err=True)
     click.echo(f"log: {path}")
-
-
-def _unit_of(reg: Any, metric: str) -> str:
-    try:
-        return str(getattr(reg.get("metric", metric).load(), "unit", ""))
-    except FollowbenchError:
-        return ""
 
 
 def _check_profile(profile: str) -> str:
@@ -208,11 +256,15 @@ def _check_profile(profile: str) -> str:
 @click.argument("name")
 @click.option("-p", "--param", "params", multiple=True, metavar="KEY=VALUE", help="Scenario parameter.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
-@click.option("--out", "out_path", type=click.Path(dir_okay=False), default=None,
-              help="PNG to write (default: <name>_s<seed>.png).")
+@click.option(
+    "--out",
+    "out_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="PNG to write (default: <name>_s<seed>.png).",
+)
 @click.option("--json", "json_mode", is_flag=True, help="Print the world spec as JSON instead of drawing.")
-def show_cmd(what: str, name: str, params: tuple[str, ...], seed: int, out_path: str | None,
-             json_mode: bool) -> None:
+def show_cmd(what: str, name: str, params: tuple[str, ...], seed: int, out_path: str | None, json_mode: bool) -> None:
     """Draw a scenario instance: layout, target route, human routes, robot start."""
     from followbench.runner import make_world
     from followbench.serialize import to_jsonable
@@ -228,8 +280,13 @@ def show_cmd(what: str, name: str, params: tuple[str, ...], seed: int, out_path:
     sim = ReferenceSimulator()
     res = sim.reset(world, seed)
     out = Path(out_path or f"{built.info['name']}_s{seed}.png")
-    render_png(out, world, state=res.state, routes=sim.routes_xy,
-               title=f"{built.info['name']} seed {seed}: {_short(built.info['params'])}")
+    render_png(
+        out,
+        world,
+        state=res.state,
+        routes=sim.routes_xy,
+        title=f"{built.info['name']} seed {seed}: {_short(built.info['params'])}",
+    )
     click.echo(f"wrote {out}")
 
 
@@ -242,8 +299,13 @@ def _short(params: dict[str, Any]) -> str:
 
 @click.command("render")
 @click.argument("log_path", type=click.Path(dir_okay=False))
-@click.option("--out", "out_path", type=click.Path(dir_okay=False), required=True,
-              help="Output file: .png (one frame), .gif or .mp4 (replay).")
+@click.option(
+    "--out",
+    "out_path",
+    type=click.Path(dir_okay=False),
+    required=True,
+    help="Output file: .png (one frame), .gif or .mp4 (replay).",
+)
 @click.option("--step", type=click.IntRange(min=0), default=None, help="Step to draw for a PNG (default: last).")
 @click.option("--fps", type=click.IntRange(1, 60), default=10, show_default=True)
 @click.option("--stride", type=click.IntRange(min=1), default=1, show_default=True, help="Draw every Nth step.")
@@ -294,8 +356,13 @@ def doctor_cmd(json_mode: bool) -> None:
             except PackageNotFoundError:
                 ver = "?"
         optional.append({"module": mod, "present": present, "version": ver, "for": purpose})
-    info = {"followbench-core": __version__, "python": sys.version.split()[0], "platform": platform.platform(),
-            "plugins": plugins, "optional": optional}
+    info = {
+        "followbench-core": __version__,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "plugins": plugins,
+        "optional": optional,
+    }
     if json_mode:
         print_json(info)
         return
@@ -304,7 +371,3 @@ def doctor_cmd(json_mode: bool) -> None:
     print_table(optional, ["module", "present", "version", "for"], title="optional dependencies")
     if reg.failed_plugins():
         raise FollowbenchError(f"{len(reg.failed_plugins())} plugin(s) failed to load (see above)")
-
-
-def _unknown(kind: str, name: str) -> UnknownNameError:  # pragma: no cover - helper for plugins
-    return UnknownNameError(f"unknown {kind} {name!r}")

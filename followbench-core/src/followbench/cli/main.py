@@ -50,9 +50,11 @@ class LazyGroup(click.Group):
         try:
             return getattr(importlib.import_module(module), attr)  # type: ignore[no-any-return]
         except (ImportError, AttributeError) as exc:
+            reason = f"{type(exc).__name__}: {exc}"
+
             @click.command(cmd_name, help=spec[1], short_help=spec[1])
             def unavailable() -> None:
-                raise FollowbenchError(f"'fb {cmd_name}' is not available in this installation ({exc})")
+                raise FollowbenchError(f"'fb {cmd_name}' is not available in this installation ({reason})")
 
             return unavailable
 

@@ -1,0 +1,301 @@
+"""DWA planner (Van Dang et al. 2022; paper Alg. dwa) and the vectorised dynamic-window
+machinery shared with DWA w/ Traj. (:mod:`followbench_planners.dwa_traj`).
+
+Algorithm (released ``DWA_planner/dwa.py``, ``original-code-facts.md`` §4.5):
+
+1. Dynamic window from the executed velocity ``(v, w)`` and the robot's limits:
+   ``v in [v - a_dec dt, v + a dt] & [v_min, v_max]``, ``w in [w - alpha dt, w + alpha dt] &
+   [-w_max, w_max]``, sampled at ``resolution_scale`` (0.01) of the maximum speed
+   (1.5 m/s -> 0.015 m/s; pi rad/s -> 0.031 rad/s): ~27 x 21 samples.
+2. Forward-simulate every sample for ``horizon_s`` (released 0.1 s: one step).
+3. Costs of the final state: heading = |angle between the robot heading and the bearing
+   to the goal|; obstacle = 1 / clearance, where clearance = distance to the nearest
+   obstacle - robot radius (0.445 m circumradius) - inflation (0.6 m); velocity =
+   ``v_max - v``. Samples with clearance <= 0 (at any simulated state) are infeasible;
+   if the robot is already inside the inflated margin, samples that do not get closer
+   stay admissible (:func:`feasible`), so that it can drive out instead of spinning.
+4. Min-max normalise each cost over the feasible samples; minimise
+   ``3.0 heading + 0.1 obstacle + 1.0 velocity`` (weights: paper Tab. appendixHyperparams /
+   released script). Ties go to the first sample (ascending v, then w): deterministic.
+5. No feasible sample: rotate in place toward the goal (the released code drove
+   (0.1, +-w_max) with ``random.random()`` picking the direction).
+6. Deadlock (chosen |v| and current |v| < 0.01 m/s): ``w = -w_max`` (released), within
+   the window.
+
+Obstacles are the scan points (the target's and humans' points removed) plus the visible
+humans as disks of their radius (the released code used the raw points plus the human
+centres, which with the 0.6 m inflation is the same clearance around a 0.3 m human).
+
+Differences from the released code, all selectable: the released window was clamped to
+always contain 0 (``window_includes_zero=true``): a stop from any speed was "admissible",
+which the 2 m/s^2 robot cannot execute; the released collision test only looked at the
+last state (identical for the one-step horizon).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import numpy as np
+
+from followbench.params import ParamSpec
+from followbench.types import FloatArray, Observation, RobotSpec
+from followbench_planners.base import COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception
+
+__all__ = [
+    "DWAPlanner",
+    "clearances",
+    "dynamic_window",
+    "feasible",
+    "heading_error",
+    "minmax",
+    "obstacle_set",
+    "rollouts",
+    "rotate_in_place",
+    "sample_window",
+]
+
+_T = "paper Tab. appendixHyperparams (DWA)"
+
+
+def dynamic_window(
+    v: float, w: float, robot: RobotSpec, dt: float, include_zero: bool = False
+) -> tuple[float, float, float, float]:
+    """(v_lo, v_hi, w_lo, w_hi) reachable within ``dt`` from (v, w) (m/s, rad/s)."""
+    dec = robot.decel_max_mps2 if robot.decel_max_mps2 is not None else robot.a_max_mps2
+    acc = robot.a_max_mps2
+    # speeding up in either direction is limited by a_max, slowing down by the deceleration
+    up, down = (acc, dec) if v >= 0 else (dec, acc)
+    v_lo = max(robot.v_min_mps, v - down * dt)
+    v_hi = min(robot.v_max_mps, v + up * dt)
+    w_lo = max(-robot.w_max_radps, w - robot.alpha_max_radps2 * dt)
+    w_hi = min(robot.w_max_radps, w + robot.alpha_max_radps2 * dt)
+    if include_zero:
+        v_lo, v_hi, w_lo, w_hi = min(v_lo, 0.0), max(v_hi, 0.0), min(w_lo, 0.0), max(w_hi, 0.0)
+    if v_lo > v_hi:  # executed speed outside the limits: nearest admissible value
+        v_lo = v_hi = min(max(v, robot.v_min_mps), robot.v_max_mps)
+    if w_lo > w_hi:
+        w_lo = w_hi = min(max(w, -robot.w_max_radps), robot.w_max_radps)
+    return v_lo, v_hi, w_lo, w_hi
+
+
+def sample_window(win: tuple[float, float, float, float], res_v: float, res_w: float) -> tuple[FloatArray, FloatArray]:
+    """All (v, w) samples of the window, flattened (S,) each, v-major (released sampling:
+    ``int(width / res) + 1`` evenly spaced values per axis)."""
+    nv = int((win[1] - win[0]) / res_v + 1e-9) + 1
+    nw = int((win[3] - win[2]) / res_w + 1e-9) + 1
+    vs = np.linspace(win[0], win[1], nv)
+    ws = np.linspace(win[2], win[3], nw)
+    return np.repeat(vs, nw), np.tile(ws, nv)
+
+
+def rollouts(x: float, y: float, theta: float, V: FloatArray, W: FloatArray, dt: float, steps: int) -> FloatArray:
+    """Euler rollouts of constant (v, w) samples, as the released code: shape
+    (S, steps + 1, 3) of (x, y, theta), state 0 the current pose."""
+    k = np.arange(steps + 1) * dt
+    th = theta + W[:, None] * k[None, :]  # (S, T+1)
+    step = V[:, None] * dt
+    out = np.empty((V.shape[0], steps + 1, 3))
+    out[:, 0, 0] = x
+    out[:, 0, 1] = y
+    np.cumsum(step * np.cos(th[:, :-1]), axis=1, out=out[:, 1:, 0])
+    np.cumsum(step * np.sin(th[:, :-1]), axis=1, out=out[:, 1:, 1])
+    out[:, 1:, 0] += x
+    out[:, 1:, 1] += y
+    out[:, :, 2] = th
+    return out
+
+
+def obstacle_set(per: Perception) -> tuple[FloatArray, FloatArray]:
+    """Obstacle centres (M, 2) and radii (M,): scan points (radius 0) and visible humans."""
+    pts = np.asarray(per.points, float)
+    h = per.humans
+    if len(h):
+        return (
+            np.concatenate([pts, np.asarray(h.positions, float)]),
+            np.concatenate([np.zeros(pts.shape[0]), np.asarray(h.radii, float)]),
+        )
+    return pts, np.zeros(pts.shape[0])
+
+
+def clearances(pos: FloatArray, centres: FloatArray, radii: FloatArray) -> FloatArray:
+    """Surface clearance of each position to the nearest obstacle, min_m(|p - c_m| - r_m),
+    for positions (S, T, 2) -> (S, T). ``inf`` without obstacles.
+
+    Exact pruning: for each time index the positions of all samples lie within ``r_t`` of
+    their centroid ``c_t``; an obstacle whose lower bound ``|c_t - o| - r_t - r_o``
+    exceeds the best upper bound ``min(|c_t - o| + r_t - r_o)`` cannot be the nearest one
+    for any sample at that time, so only the union of the survivors is evaluated.
+    """
+    S, T, _ = pos.shape
+    if centres.shape[0] == 0:
+        return np.full((S, T), np.inf)
+    c = pos.mean(axis=0)  # (T, 2)
+    r = np.sqrt(((pos - c[None]) ** 2).sum(-1)).max(axis=0)  # (T,)
+    dc = np.sqrt(((c[:, None, :] - centres[None, :, :]) ** 2).sum(-1)) - radii[None, :]  # (T, M)
+    upper = (dc + r[:, None]).min(axis=1)
+    keep = ((dc - r[:, None]) <= upper[:, None]).any(axis=0)
+    oc, orad = centres[keep], radii[keep]
+    dx = pos[:, :, None, 0] - oc[None, None, :, 0]
+    dy = pos[:, :, None, 1] - oc[None, None, :, 1]
+    return (np.sqrt(dx * dx + dy * dy) - orad).min(axis=2)
+
+
+def minmax(c: FloatArray) -> FloatArray:
+    """Min-max normalisation to [0, 1] (all-equal -> zeros), as the released code."""
+    lo, hi = float(c.min()), float(c.max())
+    if not (hi > lo):
+        return np.zeros_like(c)
+    return (c - lo) / (hi - lo)
+
+
+def feasible(clear_future: FloatArray, clear_now: float) -> FloatArray:
+    """Which rollouts are collision-free: clearance > 0 at every future state (S, T).
+
+    If the robot is already inside the inflated margin (``clear_now <= 0``, e.g. after a
+    human stepped close), a rollout is admissible when it never gets closer than now;
+    otherwise every sample would be infeasible and the robot could only spin (the released
+    behaviour near walls with the 0.6 m inflation)."""
+    worst = clear_future.min(axis=1)
+    if clear_now > 0.0:
+        return worst > 0.0
+    return worst >= clear_now - 1e-9
+
+
+def heading_error(states: FloatArray, goal: FloatArray) -> FloatArray:
+    """|wrap(bearing(state -> goal) - state heading)| for states (S, 3), goal (2,)."""
+    a = np.arctan2(goal[1] - states[:, 1], goal[0] - states[:, 0]) - states[:, 2]
+    return np.abs((a + np.pi) % (2 * np.pi) - np.pi)
+
+
+def rotate_in_place(per: Perception, win: tuple[float, float, float, float], theta: float) -> tuple[float, float]:
+    """Stop (as far as the window allows) and turn toward the goal at the window's limit;
+    deterministic direction (left when the goal is straight ahead or behind)."""
+    assert per.goal is not None
+    r = per.robot
+    err = math.atan2(per.goal.y - r.y, per.goal.x - r.x) - theta
+    err = (err + math.pi) % (2 * math.pi) - math.pi
+    v = min(max(0.0, win[0]), win[1])
+    w = win[2] if err < 0 else win[3]
+    return v, w
+
+
+class DWAPlanner(FollowingPlanner):
+    """Dynamic-window follower (Van Dang et al. 2022; paper Alg. dwa)."""
+
+    name: ClassVar[str] = "dwa"
+    version: ClassVar[int] = 1
+    summary: ClassVar[str] = "Dynamic-window follower (Van Dang et al. 2022)"
+    params: ClassVar[tuple[ParamSpec, ...]] = (
+        *COMMON_PARAMS,
+        ParamSpec(
+            name="horizon_s",
+            type="float",
+            default=0.1,
+            low=0.01,
+            high=5.0,
+            help=f"s; forward-simulation horizon, released 0.1 = one step ({_T}; facts §4.5)",
+        ),
+        ParamSpec(
+            name="resolution_scale",
+            type="float",
+            default=0.01,
+            low=0.001,
+            high=0.5,
+            help=f"velocity sampling step as a fraction of the max speed ({_T}: 0.01)",
+        ),
+        ParamSpec(
+            name="obstacle_inflation_m",
+            type="float",
+            default=0.6,
+            low=0.0,
+            high=5.0,
+            help=f"m; obstacle inflation radius ({_T}: 0.6)",
+        ),
+        ParamSpec(
+            name="w_heading",
+            type="float",
+            default=3.0,
+            low=0.0,
+            high=100.0,
+            help="heading cost weight (released dwa_planner_diff.py: 3.0)",
+        ),
+        ParamSpec(
+            name="w_obstacle",
+            type="float",
+            default=0.1,
+            low=0.0,
+            high=100.0,
+            help="obstacle cost weight (released dwa_planner_diff.py: 0.1)",
+        ),
+        ParamSpec(
+            name="w_velocity",
+            type="float",
+            default=1.0,
+            low=0.0,
+            high=100.0,
+            help="velocity cost weight (released dwa_planner_diff.py: 1.0)",
+        ),
+        ParamSpec(
+            name="velocity_cost",
+            type="str",
+            default="arrival",
+            choices=("max", "arrival"),
+            help="max: v_max - v (released); arrival: |v - min(v_max, sqrt(2 a_dec d_goal))|, slows to stop "
+            "at the goal (ours; the one-step DWA otherwise overshoots and circles)",
+        ),
+        ParamSpec(
+            name="window_includes_zero",
+            type="bool",
+            default=False,
+            help="clamp the window to contain v = w = 0, as the released dwa.py (admits impossible stops)",
+        ),
+        ParamSpec(
+            name="deadlock_recovery",
+            type="bool",
+            default=True,
+            help="turn at -w_max when chosen and current speed < 0.01 m/s (released dwa.py)",
+        ),
+    )
+
+    def on_reset(self) -> None:
+        assert self.context is not None
+        rs = self.context.robot
+        self._radius = rs.circumradius_m
+        self._res_v = self.p["resolution_scale"] * rs.v_max_mps
+        self._res_w = self.p["resolution_scale"] * rs.w_max_radps
+
+    def control(self, obs: Observation, per: Perception) -> ControlOutput:
+        assert per.goal is not None and self.context is not None
+        p = self.p
+        r = obs.robot
+        dt = obs.dt_s
+        win = dynamic_window(r.v, r.w, self.context.robot, dt, p["window_includes_zero"])
+        V, W = sample_window(win, self._res_v, self._res_w)
+        steps = max(1, round(p["horizon_s"] / dt))
+        traj = rollouts(r.x, r.y, r.theta, V, W, dt, steps)
+        centres, radii = obstacle_set(per)
+        clear = clearances(traj[:, :, :2], centres, radii) - self._radius - p["obstacle_inflation_m"]
+        ok = feasible(clear[:, 1:], float(clear[0, 0]))
+        if not ok.any():
+            v, w = rotate_in_place(per, win, r.theta)
+            return ControlOutput(v, w, np.array([[r.x, r.y]]), {"feasible": 0.0})
+        idx = np.flatnonzero(ok)
+        end = traj[idx, -1]
+        c_head = heading_error(end, per.goal.position)
+        # released: 1 / max(clearance at the last state, 1e-6)
+        c_obs = 1.0 / np.maximum(clear[idx, -1], 1e-6)
+        rs = self.context.robot
+        if p["velocity_cost"] == "max":
+            c_vel = rs.v_max_mps - V[idx]
+        else:
+            dec = rs.decel_max_mps2 if rs.decel_max_mps2 is not None else rs.a_max_mps2
+            d_goal = np.hypot(per.goal.x - end[:, 0], per.goal.y - end[:, 1])
+            c_vel = np.abs(V[idx] - np.minimum(rs.v_max_mps, np.sqrt(2.0 * dec * d_goal)))
+        total = p["w_heading"] * minmax(c_head) + p["w_obstacle"] * minmax(c_obs) + p["w_velocity"] * minmax(c_vel)
+        best = int(idx[int(np.argmin(total))])
+        v, w = float(V[best]), float(W[best])
+        if p["deadlock_recovery"] and abs(v) < 0.01 and abs(r.v) < 0.01:
+            w = min(max(-self.context.robot.w_max_radps, win[2]), win[3])
+        return ControlOutput(v, w, traj[best, :, :2].copy(), {"feasible": float(idx.size)})

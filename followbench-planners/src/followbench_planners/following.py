@@ -1,0 +1,201 @@
+"""The following goal: where the robot should be relative to the target.
+
+Paper (Algs. sfm/dwa/mpc): ``p_G = p_T - d [cos(theta), sin(theta)]`` with ``theta`` the
+target's heading, i.e. the goal is ``d`` behind the target *along its heading* for back
+following, ``d`` to its left/right for side following. The target heading is the atan2 of
+its (filtered) velocity, held while it is slower than 0.01 m/s (released
+``getTargetPersonState``).
+
+The released ``getRobotGoal`` (``original-code-facts.md`` §2) differs:
+
+* back: ``target - d * unit(target - robot)``: the goal lies on the robot-target line,
+  wherever the target is heading. Kept as ``variant="released"``.
+* left/right side: the requested side *or the other one if it is closer* to the robot,
+  re-decided every step with no hysteresis (the side can flip-flop). Kept as
+  ``variant="released"``; the paper variant keeps the requested side.
+
+``side="adaptive"`` (FollowConfig) implements adaptive side selection that avoids
+obstructing the target (Hu et al. 2013; Sekiguchi et al. 2021): keep the current side
+unless its pose is blocked (an obstacle point or a human within ``clearance_m`` of it)
+while the other side is free, or the robot is closer to the other side's pose by more than
+``hysteresis_m``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from followbench.types import FloatArray, FollowConfig, People, wrap_angle
+
+__all__ = ["FollowGoal", "FollowGoalSelector", "GoalVariant", "TargetHeading"]
+
+GoalVariant = Literal["paper", "released"]
+
+
+@dataclass(frozen=True, slots=True)
+class FollowGoal:
+    """A goal pose (m, m, rad) and, for side following, the side it is on."""
+
+    x: float
+    y: float
+    theta: float
+    side: str | None = None
+
+    @property
+    def position(self) -> FloatArray:
+        return np.array([self.x, self.y])
+
+
+class TargetHeading:
+    """Target heading from its velocity: ``atan2(vy, vx)``, held while the speed is below
+    ``min_speed_mps`` (released: 0.01 m/s). Before any motion the heading defaults to
+    the bearing robot -> target (the best guess of where it faces away from us)."""
+
+    def __init__(self, min_speed_mps: float = 0.01) -> None:
+        self.min_speed_mps = float(min_speed_mps)
+        self.value: float | None = None
+
+    def reset(self) -> None:
+        self.value = None
+
+    def update(self, velocity: FloatArray, fallback: float) -> float:
+        vx, vy = float(velocity[0]), float(velocity[1])
+        if math.hypot(vx, vy) >= self.min_speed_mps:
+            self.value = math.atan2(vy, vx)
+        elif self.value is None:
+            self.value = fallback
+        return self.value
+
+
+class FollowGoalSelector:
+    """Computes the following pose for a :class:`~followbench.types.FollowConfig`.
+
+    ``variant``: ``paper`` (theta-based pose, fixed side) or ``released`` (see module
+    docstring). ``clearance_m``: a side pose closer than this to an obstacle point or a
+    human centre counts as blocked (adaptive side; default 0.445 + 0.3 m = robot
+    circumradius + human radius). ``hysteresis_m``: how much closer the other side must be
+    before an adaptive switch.
+    """
+
+    def __init__(
+        self,
+        config: FollowConfig,
+        variant: GoalVariant = "paper",
+        clearance_m: float = 0.745,
+        hysteresis_m: float = 0.5,
+    ) -> None:
+        self.config = config
+        self.variant: GoalVariant = variant
+        self.clearance_m = float(clearance_m)
+        self.hysteresis_m = float(hysteresis_m)
+        self.side: str | None = None if config.side == "adaptive" else config.side
+
+    def reset(self, config: FollowConfig | None = None) -> None:
+        if config is not None:
+            self.config = config
+        self.side = None if self.config.side == "adaptive" else self.config.side
+
+    # ------------------------------------------------------------------ geometry
+
+    @staticmethod
+    def side_pose(target: FloatArray, heading: float, distance: float, side: str) -> FloatArray:
+        """(x, y) of the pose ``distance`` to the target's ``side`` (left = +pi/2)."""
+        a = heading + (0.5 * math.pi if side == "left" else -0.5 * math.pi)
+        return np.array([target[0] + distance * math.cos(a), target[1] + distance * math.sin(a)])
+
+    @staticmethod
+    def _blocked(p: FloatArray, points: FloatArray | None, humans: People | None, clearance: float) -> bool:
+        if points is not None and points.shape[0] and float(((points - p) ** 2).sum(axis=1).min()) < clearance**2:
+            return True
+        if humans is not None and len(humans):
+            d = np.hypot(*(np.asarray(humans.positions) - p).T) - np.asarray(humans.radii)
+            if float(d.min()) < clearance - 0.3:
+                return True
+        return False
+
+    def _choose_side(
+        self,
+        target: FloatArray,
+        heading: float,
+        robot: FloatArray,
+        distance: float,
+        points: FloatArray | None,
+        humans: People | None,
+    ) -> str:
+        cfg = self.config
+        left = self.side_pose(target, heading, distance, "left")
+        right = self.side_pose(target, heading, distance, "right")
+        dl = float(np.hypot(*(robot - left)))
+        dr = float(np.hypot(*(robot - right)))
+        if cfg.side != "adaptive":
+            if self.variant == "released":
+                if cfg.side == "left":
+                    return "left" if dl <= dr else "right"
+                return "right" if dl >= dr else "left"
+            return cfg.side
+        # adaptive (Hu et al. 2013; Sekiguchi et al. 2021), with hysteresis
+        if self.side is None:
+            self.side = "left" if dl <= dr else "right"
+        cur, other = (self.side, "right" if self.side == "left" else "left")
+        p_cur, p_other = (left, right) if cur == "left" else (right, left)
+        d_cur, d_other = (dl, dr) if cur == "left" else (dr, dl)
+        cur_blocked = self._blocked(p_cur, points, humans, self.clearance_m)
+        other_blocked = self._blocked(p_other, points, humans, self.clearance_m)
+        if (cur_blocked and not other_blocked) or (d_other + self.hysteresis_m < d_cur and not other_blocked):
+            self.side = other
+        return self.side
+
+    # ------------------------------------------------------------------ API
+
+    def goal(
+        self,
+        target: FloatArray,
+        heading: float,
+        robot: FloatArray,
+        *,
+        distance: float | None = None,
+        points: FloatArray | None = None,
+        humans: People | None = None,
+    ) -> FollowGoal:
+        """The following pose for a target at ``target`` (x, y) heading ``heading`` (rad),
+        the robot at ``robot`` (x, y). ``points``/``humans`` are used by adaptive side
+        selection only."""
+        cfg = self.config
+        d = cfg.distance_m if distance is None else float(distance)
+        tx, ty = float(target[0]), float(target[1])
+        if cfg.mode == "back":
+            if self.variant == "released":
+                a = math.atan2(ty - float(robot[1]), tx - float(robot[0]))
+                return FollowGoal(tx - d * math.cos(a), ty - d * math.sin(a), a)
+            return FollowGoal(tx - d * math.cos(heading), ty - d * math.sin(heading), wrap_angle(heading))
+        if cfg.mode == "front":
+            return FollowGoal(tx + d * math.cos(heading), ty + d * math.sin(heading), wrap_angle(heading))
+        side = self._choose_side(np.array([tx, ty]), heading, np.asarray(robot, float), d, points, humans)
+        p = self.side_pose(np.array([tx, ty]), heading, d, side)
+        return FollowGoal(float(p[0]), float(p[1]), wrap_angle(heading), side)
+
+    def goal_trajectory(
+        self, targets: FloatArray, headings: FloatArray | float, robot: FloatArray, *, distance: float | None = None
+    ) -> FloatArray:
+        """Following poses (H, 3) for a predicted target trajectory ``targets`` (H, 2)
+        with ``headings`` (H,) or one heading. Uses the side chosen by the last
+        :meth:`goal` call (call that first for adaptive side following)."""
+        cfg = self.config
+        d = cfg.distance_m if distance is None else float(distance)
+        t = np.asarray(targets, float).reshape(-1, 2)
+        h = np.broadcast_to(np.asarray(headings, float), (t.shape[0],))
+        if cfg.mode == "back" and self.variant == "released":
+            a = np.arctan2(t[:, 1] - robot[1], t[:, 0] - robot[0])
+            return np.column_stack((t[:, 0] - d * np.cos(a), t[:, 1] - d * np.sin(a), a))
+        if cfg.mode == "back":
+            off = h + math.pi
+        elif cfg.mode == "front":
+            off = h
+        else:
+            side = self.side or (cfg.side if cfg.side != "adaptive" else "left")
+            off = h + (0.5 * math.pi if side == "left" else -0.5 * math.pi)
+        return np.column_stack((t[:, 0] + d * np.cos(off), t[:, 1] + d * np.sin(off), h))

@@ -1,0 +1,25 @@
+"""Plugin module of followbench-planners (entry point ``followbench: planners``).
+
+Registers the built-in planners lazily: nothing is imported until a planner is used.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from followbench.plugins import hookimpl
+
+
+@hookimpl
+def followbench_register_planners(registry: Any) -> None:
+    registry.register(
+        "sfm", "followbench_planners.sfm:SFMPlanner", summary="Social-force follower (Ferrer et al. 2017)"
+    )
+    registry.register(
+        "dwa", "followbench_planners.dwa:DWAPlanner", summary="Dynamic-window follower (Van Dang et al. 2022)"
+    )
+    registry.register(
+        "dwa-traj",
+        "followbench_planners.dwa_traj:DWATrajPlanner",
+        summary="DWA w/ Traj.: 2 s rollouts tracking the CVKF-predicted target path",
+    )

@@ -1,0 +1,264 @@
+"""SFM planner: social-force person following (Ferrer et al. 2017; paper Alg. sfm).
+
+Per step, with the goal ``p_G`` (following pose, or the search goal)::
+
+    u_des = v_max * unit(p_G - p_R)          if |p_G - p_R| > reach_dist, else 0
+    F_a   = eta_trk * (u_des - v_R)                                  (CalAttractive)
+    F_i   = sum_h eta_ha * exp((eta_safe - d_h) / eta_hb) * n_h      (CalInteraction)
+    F_r   = sum_o eta_sa * exp((eta_safe - d_o) / eta_sb) * n_o,  d_o < eta_cut  (CalRepulsive)
+    u     = v_R + (eta_wa F_a + eta_wr (F_i + F_r)) * dt,  clipped to |u| <= v_max
+
+``v_R`` is the robot's current velocity as a vector (m/s), ``d`` a distance (m) and ``n``
+the unit vector from the human/obstacle to the robot. Humans are their centres; obstacles
+are the DBSCAN rectangles of the scan (eps 0.5, min_samples 3 as released), and ``d_o``
+is the distance to the rectangle's boundary (the paper's "EDT readout"; the released code
+used the rectangle centre: ``obstacle_distance=centre``).
+
+The holonomic ``u`` is turned into (v, w) for the differential drive by a heading
+controller (:func:`~followbench_planners.base.omni_to_diff`, like the released
+``omni_to_diff(theta, u, w_max=2.0)``): ``w = clip(dtheta / 0.2 s, +-w_max)``,
+``v = |u| cos(dtheta)`` clipped at 0.
+
+Released defect fixed: the obstacle directions were divided by the Frobenius norm of the
+whole (K, 2) matrix, so with several obstacles every repulsion was shrunk by about
+sqrt(K); here each direction is normalised on its own (``released_normalisation=true``
+restores the released behaviour).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import numpy as np
+
+from followbench.params import ParamSpec
+from followbench.types import FloatArray, Observation
+from followbench_planners.base import (
+    CLUSTER_PARAMS,
+    COMMON_PARAMS,
+    ControlOutput,
+    FollowingPlanner,
+    Perception,
+    omni_to_diff,
+)
+from followbench_planners.perception import polygon_distances
+
+__all__ = ["SFMPlanner", "social_forces"]
+
+_T = "paper Tab. appendixHyperparams (SFM)"
+
+
+def social_forces(
+    p: FloatArray,
+    v: FloatArray,
+    goal: FloatArray,
+    humans: FloatArray,
+    obs_points: FloatArray,
+    obs_dist: FloatArray,
+    *,
+    v_max: float,
+    eta_trk: float,
+    eta_sa: float,
+    eta_sb: float,
+    eta_ha: float,
+    eta_hb: float,
+    eta_cut: float,
+    eta_safe: float,
+    reach_dist: float,
+    released_normalisation: bool = False,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The three forces (each (2,), m/s^2) at robot position ``p`` with velocity ``v``.
+
+    ``humans`` (N, 2) centres; ``obs_points`` (K, 2) the obstacle point each repulsion
+    comes from (closest boundary point or centre) at distances ``obs_dist`` (K,).
+    """
+    dg = goal - p
+    dist_g = math.hypot(dg[0], dg[1])
+    u_des = dg * (v_max / dist_g) if dist_g > reach_dist else np.zeros(2)
+    f_a = eta_trk * (u_des - v)
+    if humans.shape[0]:
+        rel = p - humans
+        d = np.sqrt((rel * rel).sum(axis=1))
+        mag = eta_ha * np.exp((eta_safe - d) / eta_hb) / np.maximum(d, 1e-9)
+        f_i = (mag[:, None] * rel).sum(axis=0)
+    else:
+        f_i = np.zeros(2)
+    if obs_points.shape[0]:
+        near = obs_dist < eta_cut
+        rel = p - obs_points[near]
+        d = obs_dist[near]
+        if released_normalisation:
+            n = rel / max(float(np.linalg.norm(rel)), 1e-9)
+        else:
+            n = rel / np.maximum(np.sqrt((rel * rel).sum(axis=1)), 1e-9)[:, None]
+        f_r = (eta_sa * np.exp((eta_safe - d) / eta_sb))[:, None] * n
+        f_r = f_r.sum(axis=0) if f_r.shape[0] else np.zeros(2)
+    else:
+        f_r = np.zeros(2)
+    return f_a, f_i, f_r
+
+
+class SFMPlanner(FollowingPlanner):
+    """Social-force follower (Ferrer et al. 2017; paper Alg. sfm)."""
+
+    name: ClassVar[str] = "sfm"
+    version: ClassVar[int] = 1
+    summary: ClassVar[str] = "Social-force follower (Ferrer et al. 2017)"
+    uses_clusters: ClassVar[bool] = True
+    params: ClassVar[tuple[ParamSpec, ...]] = (
+        *COMMON_PARAMS,
+        *CLUSTER_PARAMS,
+        ParamSpec(
+            name="v_max",
+            type="float",
+            default=3.0,
+            low=0.0,
+            high=10.0,
+            help=f"m/s; desired speed and speed limit after normalisation ({_T}); the robot clips at 1.5",
+        ),
+        ParamSpec(
+            name="eta_trk",
+            type="float",
+            default=1.3,
+            low=0.0,
+            high=100.0,
+            help=f"goal-velocity coupling gain of CalAttractive ({_T})",
+        ),
+        ParamSpec(
+            name="eta_sa",
+            type="float",
+            default=10.0,
+            low=0.0,
+            high=1000.0,
+            help=f"m/s^2; obstacle repulsion amplitude ({_T})",
+        ),
+        ParamSpec(
+            name="eta_sb", type="float", default=0.5, low=1e-3, high=100.0, help=f"m; obstacle repulsion decay ({_T})"
+        ),
+        ParamSpec(
+            name="eta_ha",
+            type="float",
+            default=7.0,
+            low=0.0,
+            high=1000.0,
+            help=f"m/s^2; human repulsion amplitude ({_T})",
+        ),
+        ParamSpec(
+            name="eta_hb", type="float", default=0.5, low=1e-3, high=100.0, help=f"m; human repulsion decay ({_T})"
+        ),
+        ParamSpec(
+            name="eta_cut",
+            type="float",
+            default=5.0,
+            low=0.0,
+            high=100.0,
+            help=f"m; obstacles farther than this exert no force ({_T}; released avoid_dis)",
+        ),
+        ParamSpec(
+            name="eta_safe",
+            type="float",
+            default=0.3,
+            low=0.0,
+            high=10.0,
+            help=f"m; clearance scale in both repulsions ({_T})",
+        ),
+        ParamSpec(
+            name="eta_wa", type="float", default=1.0, low=0.0, high=100.0, help=f"weight of the attractive force ({_T})"
+        ),
+        ParamSpec(
+            name="eta_wr",
+            type="float",
+            default=1.0,
+            low=0.0,
+            high=100.0,
+            help=f"weight of the interaction + repulsive forces ({_T})",
+        ),
+        ParamSpec(
+            name="reach_dist_m",
+            type="float",
+            default=0.7,
+            low=0.0,
+            high=5.0,
+            help="m; no attraction within this of the goal (released: 2 x robot radius, sfm.py reach_dis)",
+        ),
+        ParamSpec(
+            name="obstacle_distance",
+            type="str",
+            default="surface",
+            choices=("surface", "centre"),
+            help="distance to an obstacle rectangle: boundary (paper's EDT readout) or centre (released)",
+        ),
+        ParamSpec(
+            name="released_normalisation",
+            type="bool",
+            default=False,
+            help="divide obstacle directions by the norm of the whole matrix, as the released sfm.py (a bug)",
+        ),
+        ParamSpec(
+            name="heading_w_max_radps",
+            type="float",
+            default=2.0,
+            low=0.01,
+            high=20.0,
+            help="rad/s; turn-rate limit of the omni->diff heading controller (released omni_to_diff w_max=2)",
+        ),
+        ParamSpec(
+            name="heading_time_constant_s",
+            type="float",
+            default=0.2,
+            low=0.01,
+            high=10.0,
+            help="s; w = heading error / this (irsim omni_to_diff guarantee_time 0.2)",
+        ),
+    )
+
+    def control(self, obs: Observation, per: Perception) -> ControlOutput:
+        assert per.goal is not None and self.context is not None
+        p = self.p
+        r = obs.robot
+        pos = np.array([r.x, r.y])
+        vel = np.array([r.v * math.cos(r.theta), r.v * math.sin(r.theta)])
+        ob = per.obstacles
+        if ob is not None and len(ob):
+            if p["obstacle_distance"] == "surface":
+                od, opts = polygon_distances(pos, np.asarray(ob.polygons))
+                inside = od <= 0.0
+                if inside.any():  # inside a rectangle: push away from its centre
+                    opts = np.where(inside[:, None], np.asarray(ob.centres), opts)
+            else:
+                opts = np.asarray(ob.centres)
+                od = np.hypot(opts[:, 0] - pos[0], opts[:, 1] - pos[1])
+        else:
+            opts, od = np.zeros((0, 2)), np.zeros(0)
+        humans = np.asarray(per.humans.positions, float)
+        f_a, f_i, f_r = social_forces(
+            pos,
+            vel,
+            per.goal.position,
+            humans,
+            opts,
+            od,
+            v_max=p["v_max"],
+            eta_trk=p["eta_trk"],
+            eta_sa=p["eta_sa"],
+            eta_sb=p["eta_sb"],
+            eta_ha=p["eta_ha"],
+            eta_hb=p["eta_hb"],
+            eta_cut=p["eta_cut"],
+            eta_safe=p["eta_safe"],
+            reach_dist=p["reach_dist_m"],
+            released_normalisation=p["released_normalisation"],
+        )
+        u = vel + (p["eta_wa"] * f_a + p["eta_wr"] * (f_i + f_r)) * obs.dt_s
+        s = math.hypot(u[0], u[1])
+        if s > p["v_max"]:
+            u = u * (p["v_max"] / s)
+        w_max = min(p["heading_w_max_radps"], self.context.robot.w_max_radps)
+        v, w = omni_to_diff(r.theta, float(u[0]), float(u[1]), w_max, p["heading_time_constant_s"])
+        # planned path: 2 s straight-line extrapolation of u (as the released sfm.py)
+        k = np.arange(20)[:, None] * obs.dt_s
+        path = pos[None, :] + k * u[None, :]
+        return ControlOutput(
+            v, w, path, {"f_a": float(np.hypot(*f_a)), "f_i": float(np.hypot(*f_i)), "f_r": float(np.hypot(*f_r))}
+        )

@@ -1,0 +1,324 @@
+"""Constant-velocity Kalman tracking and prediction of people, keyed by person id.
+
+The released Follow-Bench code (``traj_predictor/cvkf.py``, see
+``original-code-facts.md`` §3) runs one filterpy ``KalmanFilter`` per person on the state
+``(x, y, vx, vy)`` with a full-state measurement (position and velocity), ``F`` = constant
+velocity, ``P0 = diag(0.1^2)``, ``R = diag(0.5^2)``, ``Q = diag(0.05^2)`` and a 2 s /
+20-step rollout; the normalised innovation squared (NIS) of the last update is its
+uncertainty signal (MPC w/ Traj. stops when NIS > 4, paper Tab. appendixHyperparams).
+
+Defects of the released predictor fixed here:
+
+* filters were created once, for the agents present at the first call, and matched to
+  agents by position in a sorted id list, so filters and people got mixed up as soon as
+  someone new appeared. Here every track is keyed by its person id;
+* a measurement after a gap of ``k`` steps was treated as one step apart. Here the
+  filter is propagated ``k`` steps (``F^k``, accumulated ``Q``) before the update.
+
+:class:`BatchedCVKF` filters all tracks at once with numpy (the filterpy equations; the
+Joseph-form covariance update is replaced by its equal (I - K) P; tested against filterpy to 1e-9).
+A track not measured for ``drop_after_s`` is dropped. The target uses its own instance
+(:class:`TargetTracker`) that never drops, so that the search module can keep predicting
+through occlusion: the prediction of an unseen track is the constant-velocity
+extrapolation of its last filtered state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from followbench.types import FloatArray, IntArray, Person, readonly
+
+__all__ = ["BatchedCVKF", "KFParams", "TargetTracker", "TrackPrediction"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class KFParams:
+    """CVKF noise model; defaults are the released ``cvkf.py`` values (facts §3).
+
+    All standard deviations are per state component: positions in m, velocities in m/s.
+    """
+
+    dt_s: float = 0.1
+    p0_pos_std: float = 0.1
+    p0_vel_std: float = 0.1
+    r_pos_std: float = 0.5
+    r_vel_std: float = 0.5
+    q_pos_std: float = 0.05
+    q_vel_std: float = 0.05
+    #: A track not measured for longer than this is forgotten (s); ``inf`` keeps it.
+    drop_after_s: float = 1.0
+
+    def F(self, steps: int = 1) -> FloatArray:
+        """Constant-velocity transition over ``steps`` periods, (4, 4)."""
+        f = np.eye(4)
+        f[0, 2] = f[1, 3] = self.dt_s * steps
+        return f
+
+    @property
+    def P0(self) -> FloatArray:
+        return np.diag([self.p0_pos_std**2] * 2 + [self.p0_vel_std**2] * 2)
+
+    @property
+    def R(self) -> FloatArray:
+        return np.diag([self.r_pos_std**2] * 2 + [self.r_vel_std**2] * 2)
+
+    @property
+    def Q(self) -> FloatArray:
+        return np.diag([self.q_pos_std**2] * 2 + [self.q_vel_std**2] * 2)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TrackPrediction:
+    """Predicted future of ``N`` tracks over ``H`` steps of ``dt_s``.
+
+    ``means[i, k]`` is track ``i``'s position ``k + 1`` steps after ``t0_s`` (m);
+    ``covs[i, k]`` its 2x2 position covariance (m^2); ``velocities[i]`` the filtered
+    velocity (m/s, constant under the CV model); ``nis[i]`` the NIS of its last update
+    (0 before the second measurement); ``age_s[i]`` the time since it was last measured.
+    """
+
+    ids: IntArray
+    t0_s: float
+    dt_s: float
+    means: FloatArray
+    covs: FloatArray
+    velocities: FloatArray
+    nis: FloatArray
+    age_s: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+    def index(self, person_id: int) -> int | None:
+        hit = np.flatnonzero(self.ids == person_id)
+        return int(hit[0]) if hit.size else None
+
+
+class BatchedCVKF:
+    """Constant-velocity Kalman filters for many people at once, keyed by id.
+
+    State per track: ``x`` = (x, y, vx, vy) and its covariance ``P``; the measurement is
+    the full state (the position and velocity an observation reports), ``H = I``. Call
+    :meth:`update` once per step with the people seen at that step.
+    """
+
+    def __init__(self, params: KFParams | None = None) -> None:
+        self.params = params or KFParams()
+        p = self.params
+        self._R = p.R
+        self._Q = p.Q
+        self.reset()
+        # cached F^k and accumulated process noise, for gap-aware propagation / rollouts
+        self._prop_cache: dict[int, tuple[FloatArray, FloatArray]] = {}
+        self._rollout_cache: dict[int, tuple[FloatArray, FloatArray]] = {}
+
+    def reset(self) -> None:
+        self.ids: IntArray = np.zeros(0, np.int64)
+        self.x: FloatArray = np.zeros((0, 4))
+        self.P: FloatArray = np.zeros((0, 4, 4))
+        self.t_last: FloatArray = np.zeros(0)
+        self.nis: FloatArray = np.zeros(0)
+        self._index: dict[int, int] = {}
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+    def __contains__(self, person_id: int) -> bool:
+        return int(person_id) in self._index
+
+    # ------------------------------------------------------------------ internals
+
+    def _propagation(self, k: int) -> tuple[FloatArray, FloatArray]:
+        """``(F^k, Q_k)`` with ``Q_k = sum_{i<k} F^i Q F^iT`` (``k`` filterpy predicts)."""
+        hit = self._prop_cache.get(k)
+        if hit is None:
+            F = self.params.F()
+            Fk, Qk = np.eye(4), np.zeros((4, 4))
+            for _ in range(k):
+                Fk = F @ Fk
+                Qk = F @ Qk @ F.T + self._Q
+            hit = (Fk, Qk)
+            self._prop_cache[k] = hit
+        return hit
+
+    def _rollout(self, horizon: int) -> tuple[FloatArray, FloatArray]:
+        """Stacked ``F^k`` and ``Q_k`` for k = 1..horizon, shapes (H, 4, 4)."""
+        hit = self._rollout_cache.get(horizon)
+        if hit is None:
+            pairs = [self._propagation(k) for k in range(1, horizon + 1)]
+            hit = (np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs]))
+            self._rollout_cache[horizon] = hit
+        return hit
+
+    def _rebuild_index(self) -> None:
+        self._index = {int(i): n for n, i in enumerate(self.ids.tolist())}
+
+    # ------------------------------------------------------------------ public API
+
+    def update(self, t_s: float, ids: IntArray, positions: FloatArray, velocities: FloatArray) -> None:
+        """Fuse the people measured at time ``t_s`` (s): ``ids`` (M,), ``positions`` and
+        ``velocities`` (M, 2). New ids start a track at the measurement (``P0``); known
+        ids are predicted over the elapsed steps, then updated (filterpy equations).
+        Tracks unseen for more than ``drop_after_s`` are dropped afterwards."""
+        p = self.params
+        ids = np.asarray(ids, np.int64).reshape(-1)
+        z = np.concatenate(
+            [np.asarray(positions, float).reshape(-1, 2), np.asarray(velocities, float).reshape(-1, 2)], axis=1
+        )
+        get = self._index.get
+        idx = np.array([get(i, -1) for i in ids.tolist()], np.int64)
+        known = idx >= 0
+        if known.any():
+            rows = idx[known]
+            zk = z[known]
+            steps = np.maximum(np.rint((t_s - self.t_last[rows]) / p.dt_s).astype(np.int64), 1)
+            x = self.x[rows]
+            P = self.P[rows]
+            if bool((steps == 1).all()):  # the usual case: one period since the last update
+                F1, Q1 = self._propagation(1)
+                x = x @ F1.T
+                P = F1 @ P @ F1.T + Q1
+                steps = steps[:0]
+            for k in np.unique(steps).tolist():
+                sel = steps == k
+                Fk, Qk = self._propagation(int(k))
+                x[sel] = x[sel] @ Fk.T
+                P[sel] = Fk @ P[sel] @ Fk.T + Qk
+            # update, H = I: S = P + R, K = P S^-1. filterpy uses the Joseph form
+            # (I-K)P(I-K)' + KRK'; for the optimal gain it equals (I-K)P, which we
+            # symmetrise (equal to filterpy's within 1e-12; tested to 1e-9)
+            y = zk - x
+            S = P + self._R
+            SI = np.linalg.inv(S)
+            K = P @ SI
+            x = x + (K @ y[:, :, None])[:, :, 0]
+            P = P - K @ P
+            P = 0.5 * (P + P.transpose(0, 2, 1))
+            self.x[rows] = x
+            self.P[rows] = P
+            self.nis[rows] = (y * (SI @ y[:, :, None])[:, :, 0]).sum(axis=1)
+            self.t_last[rows] = t_s
+        new = ~known
+        if new.any():
+            # an id seen twice in one call would create two tracks: keep the first
+            new_ids, first = np.unique(ids[new], return_index=True)
+            zn = z[new][first]
+            n = new_ids.shape[0]
+            self.ids = np.concatenate([self.ids, new_ids])
+            self.x = np.concatenate([self.x, zn])
+            self.P = np.concatenate([self.P, np.broadcast_to(p.P0, (n, 4, 4))])
+            self.t_last = np.concatenate([self.t_last, np.full(n, float(t_s))])
+            self.nis = np.concatenate([self.nis, np.zeros(n)])
+            self._rebuild_index()
+        self.drop_stale(t_s)
+
+    def drop_stale(self, t_s: float) -> None:
+        """Forget tracks last measured more than ``drop_after_s`` before ``t_s``."""
+        if not math.isfinite(self.params.drop_after_s) or len(self) == 0:
+            return
+        keep = (t_s - self.t_last) <= self.params.drop_after_s + 1e-9
+        if not keep.all():
+            self.ids, self.x, self.P = self.ids[keep], self.x[keep], self.P[keep]
+            self.t_last, self.nis = self.t_last[keep], self.nis[keep]
+            self._rebuild_index()
+
+    def predict(
+        self,
+        horizon_steps: int = 20,
+        *,
+        ids: IntArray | None = None,
+        t_s: float | None = None,
+        from_last_update: bool = True,
+    ) -> TrackPrediction:
+        """Roll the tracks forward ``horizon_steps`` periods (released: 20 x 0.1 s).
+
+        With ``from_last_update`` (the released behaviour) the rollout starts at each
+        track's last measurement; otherwise at ``t_s`` (the current time), i.e. an unseen
+        track is first extrapolated over the time since it was last measured.
+        ``ids`` selects tracks (unknown ids are skipped)."""
+        if ids is None:
+            rows = np.arange(len(self))
+        else:
+            rows = np.array(
+                [self._index[int(i)] for i in np.asarray(ids).reshape(-1).tolist() if int(i) in self._index], np.int64
+            )
+        now = float(self.t_last.max()) if (t_s is None and len(self)) else float(t_s or 0.0)
+        age = now - self.t_last[rows]
+        x, P = self.x[rows], self.P[rows]
+        if not from_last_update and rows.size:
+            steps = np.rint(age / self.params.dt_s).astype(np.int64)
+            x, P = x.copy(), P.copy()
+            for k in np.unique(steps).tolist():
+                if k <= 0:
+                    continue
+                sel = steps == k
+                Fk, Qk = self._propagation(int(k))
+                x[sel] = x[sel] @ Fk.T
+                P[sel] = Fk @ P[sel] @ Fk.T + Qk
+        H = int(horizon_steps)
+        kdt = self.params.dt_s * np.arange(1, H + 1)
+        means = x[:, None, :2] + kdt[None, :, None] * x[:, None, 2:]
+        _, Qs = self._rollout(H)
+        # position block of F^k P F^kT + Q_k with F^k = [[I, k dt I], [0, I]]:
+        # Ppp + k dt (Ppv + Pvp) + (k dt)^2 Pvv + Q_k
+        Ppp, Ppv, Pvv = P[:, None, :2, :2], P[:, None, :2, 2:], P[:, None, 2:, 2:]
+        kk = kdt[None, :, None, None]
+        covs = Ppp + kk * (Ppv + Ppv.transpose(0, 1, 3, 2)) + (kk * kk) * Pvv + Qs[None, :, :2, :2]
+        return TrackPrediction(
+            ids=readonly(self.ids[rows], np.int64),
+            t0_s=now,
+            dt_s=self.params.dt_s,
+            means=means,
+            covs=covs,
+            velocities=x[:, 2:].copy(),
+            nis=self.nis[rows].copy(),
+            age_s=age,
+        )
+
+
+class TargetTracker:
+    """The target's own CV Kalman track: never dropped, so it keeps predicting through
+    occlusion (the constant-velocity extrapolation of the last visible state)."""
+
+    def __init__(self, params: KFParams | None = None) -> None:
+        base = params or KFParams()
+        self.kf = BatchedCVKF(
+            KFParams(**{**{f: getattr(base, f) for f in base.__dataclass_fields__}, "drop_after_s": math.inf})
+        )
+        self.last_seen_s: float | None = None
+
+    def reset(self) -> None:
+        self.kf.reset()
+        self.last_seen_s = None
+
+    @property
+    def has_track(self) -> bool:
+        return len(self.kf) > 0
+
+    def update(self, t_s: float, target: Person | None) -> None:
+        """Fuse the target's measurement (or nothing when it is not visible)."""
+        if target is None:
+            return
+        if len(self.kf) and int(self.kf.ids[0]) != target.id:
+            self.kf.reset()  # a different target id: start over
+        self.kf.update(t_s, np.array([target.id]), np.array([[target.x, target.y]]), np.array([[target.vx, target.vy]]))
+        self.last_seen_s = t_s
+
+    @property
+    def state(self) -> FloatArray | None:
+        """Filtered (x, y, vx, vy) at the last sighting, or ``None``."""
+        return self.kf.x[0].copy() if len(self.kf) else None
+
+    @property
+    def nis(self) -> float:
+        return float(self.kf.nis[0]) if len(self.kf) else 0.0
+
+    def predict(self, horizon_steps: int = 20) -> TrackPrediction | None:
+        """Prediction from the last sighting (released behaviour), or ``None``."""
+        if not len(self.kf):
+            return None
+        return self.kf.predict(horizon_steps)

@@ -1,0 +1,184 @@
+"""Occupancy grid, A* and sub-goal routes on hand-built worlds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from followbench.errors import WorldSpecError
+from followbench.sim.routes import Routes, astar, build_grid, resample
+from followbench.types import AgentSpec, CircleObstacle, PolygonObstacle, RobotState, WorldSpec
+
+
+def _world(obstacles=(), bounds=(0.0, 0.0, 20.0, 10.0), inflation=0.5, res=0.1) -> WorldSpec:
+    return WorldSpec(
+        bounds=bounds,
+        obstacles=tuple(obstacles),
+        robot_start=RobotState(x=1, y=1, theta=0),
+        target=AgentSpec(id=0, start=(1, 1), waypoints=((2, 2),)),
+        humans=(),
+        grid_resolution_m=res,
+        route_inflation_m=inflation,
+    )
+
+
+def _box(x0, y0, x1, y1) -> PolygonObstacle:
+    return PolygonObstacle(vertices=((x0, y0), (x1, y0), (x1, y1), (x0, y1)))
+
+
+def _length(path: np.ndarray) -> float:
+    return float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+
+
+def test_rasterise_box_and_circle() -> None:
+    g = build_grid(_world([_box(2.0, 2.0, 3.0, 3.0), CircleObstacle(center=(10.05, 5.05), radius=0.3)], inflation=0.0))
+    assert g.shape == (100, 200)
+    # a grid-aligned 1 x 1 m box covers exactly 10 x 10 cells (edges touching a cell do not count)
+    assert g.occupied[20:30, 20:30].all() and g.occupied[:, :60].sum() == 100
+    # a disk of radius 0.3 centred in cell (50, 100): cells whose square overlaps the disk
+    rows, cols = np.nonzero(g.occupied[:, 60:])
+    xs, ys = 6.0 + cols * 0.1, rows * 0.1
+    dx = np.maximum(np.maximum(xs - 10.05, 10.05 - (xs + 0.1)), 0)
+    dy = np.maximum(np.maximum(ys - 5.05, 5.05 - (ys + 0.1)), 0)
+    assert np.all(dx**2 + dy**2 < 0.09)
+    # and every cell that overlaps the disk is occupied (exhaustive over the right half)
+    rr, cc = np.mgrid[0:100, 0:140]
+    x0, y0 = 6.0 + cc * 0.1, rr * 0.1
+    ex = np.maximum(np.maximum(x0 - 10.05, 10.05 - (x0 + 0.1)), 0)
+    ey = np.maximum(np.maximum(y0 - 5.05, 5.05 - (y0 + 0.1)), 0)
+    assert len(rows) == int(np.sum(ex**2 + ey**2 < 0.09 - 1e-9))
+    assert g.is_free((2.5, 3.5)) and not g.is_free((2.5, 2.5)) and not g.is_free((-1.0, 1.0))
+
+
+def test_inflation_is_a_disk() -> None:
+    g = build_grid(_world([_box(10.0, 5.0, 10.1, 5.1)], inflation=1.0))
+    c = g.world_to_cell(np.array([10.05, 5.05]))
+    rr, cc = np.nonzero(g.inflated)
+    d = np.hypot(rr - c[0], cc - c[1]) * 0.1
+    assert d.max() <= 1.0 + 1e-9
+    assert len(rr) == int(np.sum(np.hypot(*np.mgrid[-12:13, -12:13]) * 0.1 <= 1.0 + 1e-9))
+
+
+def test_astar_straight_line() -> None:
+    g = build_grid(_world())
+    path = astar(g, (1.05, 5.05), (15.05, 5.05))
+    assert np.allclose(path[:, 1], 5.05)
+    assert _length(path) == pytest.approx(14.0)
+    diag = astar(g, (1.05, 1.05), (6.05, 6.05))
+    assert _length(diag) == pytest.approx(5 * math.sqrt(2.0))
+
+
+def test_astar_around_wall_no_corner_cutting() -> None:
+    g = build_grid(_world([_box(9.0, 0.0, 10.0, 7.0)], inflation=0.5))
+    path = astar(g, (2.0, 2.0), (18.0, 2.0))
+    assert all(g.is_free(p) for p in path[1:-1])
+    # the route passes above the inflated wall (y >= 7.5)
+    assert path[:, 1].max() >= 7.5
+    # optimal octile length between the snapped cell centres (hand computed: around the corners)
+    cells = g.world_to_cell(path[1:-1])
+    steps = np.diff(cells, axis=0)
+    assert np.all(np.abs(steps).max(axis=1) == 1)
+    for (r, c), (dr, dc) in zip(cells[:-1], steps, strict=False):
+        if dr and dc:  # a diagonal step never cuts an inflated corner
+            assert not g.inflated[r + dr, c] and not g.inflated[r, c + dc]
+    straight = 16.0
+    assert straight < _length(path) < 2 * 5.5 + 16.0
+
+
+def test_astar_no_route_names_points() -> None:
+    g = build_grid(_world([_box(9.0, -1.0, 10.0, 11.0)], inflation=0.3))
+    with pytest.raises(WorldSpecError, match=r"no route from \(2\.00, 2\.00\) to \(18\.00, 2\.00\)"):
+        astar(g, (2.0, 2.0), (18.0, 2.0))
+
+
+def test_astar_snaps_blocked_endpoints() -> None:
+    g = build_grid(_world([_box(4.0, 4.0, 6.0, 6.0)], inflation=0.5))
+    path = astar(g, (1.0, 1.0), (5.0, 5.0))  # goal inside the obstacle
+    assert np.allclose(path[-1], (5.0, 5.0))
+    assert g.is_free(path[-2]) and np.hypot(*(path[-2] - (5.0, 5.0))) < 1.7
+
+
+def test_resample_spacing() -> None:
+    line = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 4.2]])
+    pts = resample(line, 1.0)
+    gaps = np.linalg.norm(np.diff(np.vstack((line[:1], pts)), axis=0), axis=1)
+    assert np.allclose(pts[-1], line[-1])
+    assert len(pts) == 7 and np.all((gaps > 0.9) & (gaps < 1.1))
+
+
+def _walk(routes: Routes, start: np.ndarray, steps: int, dt: float = 0.1) -> list[np.ndarray]:
+    p = start.astype(float).copy()
+    out = []
+    for k in range(steps):
+        v = routes.preferred_velocities(p, k * dt)
+        p = p + v * dt
+        out.append(p.copy())
+    return out
+
+
+def test_subgoals_about_one_metre_and_final_is_waypoint() -> None:
+    g = build_grid(_world([_box(9.0, 0.0, 10.0, 7.0)]))
+    a = AgentSpec(id=0, start=(2.0, 2.0), waypoints=((18.0, 2.0),))
+    r = Routes([a], g, np.random.default_rng(0))
+    sub = r._goals[0, : r._len[0]]
+    gaps = np.linalg.norm(np.diff(np.vstack(([a.start], sub)), axis=0), axis=1)
+    assert np.allclose(sub[-1], (18.0, 2.0))
+    assert 0.8 < gaps.mean() <= 1.05 and gaps.max() < 1.5
+    assert np.allclose(r.paths[0][0], a.start) and np.allclose(r.paths[0][-1], (18.0, 2.0))
+
+
+@pytest.mark.parametrize("after", ["stop", "loop", "reverse", "new_goal"])
+def test_after_last(after: str) -> None:
+    g = build_grid(_world())
+    a = AgentSpec(id=0, start=(2.0, 5.0), waypoints=((6.0, 5.0),), after_last=after)
+    r = Routes([a], g, np.random.default_rng(1))
+    traj = np.array(_walk(r, np.array([a.start]), 150))[:, 0]
+    assert r.done[0]
+    first = int(np.argmax(np.hypot(*(traj - (6.0, 5.0)).T) <= 0.1))
+    later = traj[first + 30 :]
+    if after == "stop":
+        assert np.allclose(later, traj[first])
+        assert np.hypot(*(traj[-1] - (6.0, 5.0))) <= 0.1
+    elif after in ("loop", "reverse"):  # back to the start, then out again
+        back = int(np.argmax(np.hypot(*(traj - (2.0, 5.0)).T) <= 0.15))
+        assert back > first and traj[-1, 0] > 2.5
+    else:
+        assert np.hypot(*(later - traj[first]).T).max() > 1.0
+
+
+def test_start_delay_and_slowdown() -> None:
+    g = build_grid(_world())
+    a = AgentSpec(id=0, start=(2.0, 5.0), waypoints=((10.0, 5.0),), start_delay_s=1.0, v_pref_mps=1.2)
+    r = Routes([a], g, np.random.default_rng(0))
+    assert np.allclose(r.preferred_velocities(np.array([[2.0, 5.0]]), 0.5), 0.0)
+    v = r.preferred_velocities(np.array([[2.0, 5.0]]), 1.0)
+    assert np.linalg.norm(v) == pytest.approx(1.2)
+    for x in np.arange(2.0, 9.5, 0.1):  # walk up to 0.5 m before the final goal
+        v = r.preferred_velocities(np.array([[x, 5.0]]), 2.0)
+    v = r.preferred_velocities(np.array([[9.5, 5.0]]), 2.0)
+    assert np.linalg.norm(v) == pytest.approx(0.6, abs=1e-6)
+
+
+def test_straight_walkers_without_planning() -> None:
+    g = build_grid(_world([_box(5.0, 4.0, 6.0, 6.0)]))
+    a = AgentSpec(id=0, start=(2.0, 5.0), waypoints=((4.0, 8.0), (8.0, 8.0)), plan_path=False)
+    r = Routes([a], g, np.random.default_rng(0))
+    v = r.preferred_velocities(np.array([[2.0, 5.0]]), 0.0)
+    assert np.allclose(v / np.linalg.norm(v), np.array([2.0, 3.0]) / math.hypot(2.0, 3.0))
+    traj = _walk(r, np.array([a.start]), 100)
+    assert r.done[0] and np.hypot(*(traj[-1][0] - (8.0, 8.0))) <= 0.1
+
+
+def test_many_agents_vectorised() -> None:
+    g = build_grid(_world([_box(9.0, 0.0, 10.0, 7.0)]))
+    rng = np.random.default_rng(0)
+    agents = [
+        AgentSpec(id=i, start=(1.0 + 0.3 * i, 1.0), waypoints=((18.0, 1.0 + 0.2 * i),), after_last="loop")
+        for i in range(20)
+    ]
+    r = Routes(agents, g, rng)
+    p = np.array([a.start for a in agents])
+    v = r.preferred_velocities(p, 0.0)
+    assert v.shape == (20, 2) and np.allclose(np.linalg.norm(v, axis=1), 1.5)

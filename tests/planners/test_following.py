@@ -1,0 +1,72 @@
+"""Following pose (back / side / adaptive) and the search goal."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from followbench.types import FollowConfig
+from followbench_planners.following import FollowGoalSelector, TargetHeading
+from followbench_planners.search import TargetSearch
+from followbench_planners.tracking import BatchedCVKF
+
+from .helpers import people
+
+
+def test_back_pose_is_behind_along_the_heading() -> None:
+    sel = FollowGoalSelector(FollowConfig(mode="back", distance_m=1.5))
+    g = sel.goal(np.array([5.0, 5.0]), math.pi / 2, robot=np.array([0.0, 0.0]))
+    assert (g.x, g.y) == pytest.approx((5.0, 3.5))
+    assert g.theta == pytest.approx(math.pi / 2)
+
+
+def test_released_back_pose_is_on_the_robot_target_line() -> None:
+    sel = FollowGoalSelector(FollowConfig(mode="back", distance_m=1.0), variant="released")
+    g = sel.goal(np.array([3.0, 4.0]), math.pi / 2, robot=np.array([0.0, 0.0]))
+    assert (g.x, g.y) == pytest.approx((3.0 - 0.6, 4.0 - 0.8))
+    assert g.theta == pytest.approx(math.atan2(4, 3))
+
+
+@pytest.mark.parametrize(("side", "expect"), [("left", (0.0, 1.5)), ("right", (0.0, -1.5))])
+def test_side_pose(side: str, expect: tuple[float, float]) -> None:
+    sel = FollowGoalSelector(FollowConfig(mode="side", side=side, distance_m=1.5))  # type: ignore[arg-type]
+    g = sel.goal(np.array([0.0, 0.0]), 0.0, robot=np.array([-1.0, -3.0]))
+    assert (g.x, g.y) == pytest.approx(expect)
+    assert g.side == side and g.theta == pytest.approx(0.0)
+
+
+def test_released_side_takes_the_nearer_side() -> None:
+    sel = FollowGoalSelector(FollowConfig(mode="side", side="left"), variant="released")
+    g = sel.goal(np.array([0.0, 0.0]), 0.0, robot=np.array([0.0, -2.0]))
+    assert g.side is None or g.y < 0
+    assert g.y == pytest.approx(-1.5)
+
+
+def test_adaptive_side_switches_when_blocked_and_has_hysteresis() -> None:
+    sel = FollowGoalSelector(FollowConfig(mode="side", side="adaptive"), hysteresis_m=0.5)
+    tgt = np.array([0.0, 0.0])
+    # robot slightly closer to the left pose: starts left
+    assert sel.goal(tgt, 0.0, np.array([-1.0, 0.2])).side == "left"
+    # a bit closer to the right now, but within the hysteresis: stays left
+    assert sel.goal(tgt, 0.0, np.array([-1.0, -0.2])).side == "left"
+    # a wall on the left pose: switch right
+    wall = np.column_stack((np.linspace(-1, 1, 20), np.full(20, 1.6)))
+    assert sel.goal(tgt, 0.0, np.array([-1.0, 0.2]), points=wall).side == "right"
+    # a human on the right pose and the left free again: back to the left
+    g = sel.goal(tgt, 0.0, np.array([-1.0, -0.2]), humans=people([(3, 0.0, -1.5, 0.0, 0.0)]))
+    assert g.side == "left" and g.y == pytest.approx(1.5)
+
+
+def test_heading_held_when_slow() -> None:
+    h = TargetHeading()
+    assert h.update(np.array([0.0, 1.0]), fallback=0.0) == pytest.approx(math.pi / 2)
+    assert h.update(np.array([0.005, 0.0]), fallback=0.0) == pytest.approx(math.pi / 2)
+
+
+def test_search_goal_is_behind_the_prediction() -> None:
+    kf = BatchedCVKF()
+    kf.update(0.0, np.array([0]), np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]))
+    g = TargetSearch().goal(kf.predict(20), robot=np.array([-2.0, 0.0]), heading_hint=0.0).goal
+    assert (g.x, g.y) == pytest.approx((2.0 - 0.2, 0.0))

@@ -1,0 +1,78 @@
+"""Obstacle extraction: exact DBSCAN, rectangles, people removed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+from sklearn.cluster import DBSCAN
+
+from followbench.types import Person, RobotState
+from followbench_planners.perception import ObstacleExtractor, dbscan, min_area_rectangles, polygon_distances
+
+from .helpers import people, scan_of_segments
+
+
+@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize(("eps", "min_samples"), [(0.5, 3), (2.0, 6), (0.3, 4)])
+def test_dbscan_identical_to_sklearn(seed: int, eps: float, min_samples: int) -> None:
+    rng = np.random.default_rng(seed)
+    pts = np.concatenate(
+        [rng.normal(c, 0.3, size=(30, 2)) for c in rng.uniform(-4, 4, size=(4, 2))] + [rng.uniform(-6, 6, size=(40, 2))]
+    )
+    # grid points put many pairs exactly at distance eps (the inclusive boundary)
+    pts = np.concatenate([pts, np.round(rng.uniform(-3, 3, (30, 2)) / eps) * eps])
+    ours = dbscan(pts, eps, min_samples)
+    ref = DBSCAN(eps=eps, min_samples=min_samples).fit_predict(pts)
+    np.testing.assert_array_equal(ours, ref)
+
+
+def test_two_separated_walls_give_two_boxes() -> None:
+    robot = RobotState(x=0.0, y=0.0, theta=0.3)
+    walls = [((-2.0, 1.5), (2.0, 1.5)), ((-2.0, -1.0), (2.0, -1.0))]
+    ob = ObstacleExtractor(eps_m=0.5, min_samples=3)(scan_of_segments(robot, walls), robot, None, people([]))
+    assert len(ob) == 2
+    ys = sorted(float(c[1]) for c in ob.centres)
+    assert ys == pytest.approx([-1.0, 1.5], abs=0.02)
+    for poly in ob.polygons:
+        xs = poly[:, 0]
+        assert 3.6 < xs.max() - xs.min() <= 4.0 + 1e-6  # the 4 m wall, ends sampled sparsely
+        assert np.ptp(poly[:, 1]) < 0.06  # thin
+        assert shapely.Polygon(poly).is_valid
+
+
+def test_points_on_target_and_humans_are_removed() -> None:
+    robot = RobotState(x=0.0, y=0.0, theta=0.0)
+    circ = [
+        ((2 + 0.3 * np.cos(a), 0.3 * np.sin(a)), (2 + 0.3 * np.cos(b), 0.3 * np.sin(b)))
+        for a, b in zip(np.linspace(0, 2 * np.pi, 24)[:-1], np.linspace(0, 2 * np.pi, 24)[1:])
+    ]
+    circ2 = [((p[0] - 4, p[1] + 1), (q[0] - 4, q[1] + 1)) for p, q in circ]
+    scan = scan_of_segments(robot, circ + circ2)
+    ex = ObstacleExtractor()
+    tgt = Person(id=0, x=2.0, y=0.0)
+    assert ex.points(scan, robot, None, people([])).shape[0] > 5
+    assert ex.points(scan, robot, tgt, people([(1, -2.0, 1.0, 0.0, 0.0)])).shape[0] == 0
+
+
+def test_rectangles_match_shapely_area_and_handle_collinear_clusters() -> None:
+    rng = np.random.default_rng(0)
+    pts = np.concatenate(
+        [rng.normal((0, 0), (1.0, 0.2), size=(20, 2)), np.column_stack((np.linspace(5, 7, 10), np.full(10, 3.0)))]
+    )
+    labels = np.array([0] * 20 + [1] * 10)
+    rects = min_area_rectangles(pts, labels)
+    assert rects.shape == (2, 4, 2)
+    ref = shapely.minimum_rotated_rectangle(shapely.MultiPoint(pts[:20]))
+    assert shapely.Polygon(rects[0]).area == pytest.approx(ref.area, rel=1e-9)
+    assert shapely.Polygon(rects[1]).is_valid and shapely.Polygon(rects[1]).area > 0
+    for r in rects:  # counter-clockwise
+        assert shapely.Polygon(r).exterior.is_ccw
+
+
+def test_polygon_distance() -> None:
+    sq = np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]])
+    d, q = polygon_distances(np.array([3.0, 0.5]), sq)
+    assert d[0] == pytest.approx(2.0) and q[0] == pytest.approx([1.0, 0.5])
+    d, _ = polygon_distances(np.array([0.5, 0.5]), sq)
+    assert d[0] == 0.0
