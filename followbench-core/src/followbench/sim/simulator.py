@@ -1,0 +1,239 @@
+"""The reference simulator: robot, people (crowd model + routes), LiDAR, visibility and
+collisions, stepped at ``WorldSpec.dt_s``.
+
+Step order (see docs/simulator.md): (1) clip the command to the robot's limits and
+integrate the robot exactly; (2) preferred velocities from the people's routes, the crowd
+model with the robot as it was at the START of the step, people integrated
+``p += v dt``; (3) collisions of the robot footprint at the new state; (4) sensing AFTER
+everyone moved (LiDAR, visibility), which gives the next observation. The released
+code sensed one step late; this order fixes it.
+
+Agents: index 0 is the target (``world.target``), 1..H the humans (``world.humans``).
+Randomness: ``followbench.seeding.streams(seed)``; the ``crowd`` stream is split (spawn)
+into one child for the routes and one for the crowd model, the ``sensor`` stream feeds
+the LiDAR noise. Same world and seed -> bit-identical states.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from followbench.protocols import CrowdModel
+from followbench.seeding import streams
+from followbench.sim.collision import robot_collisions
+from followbench.sim.lidar import Lidar
+from followbench.sim.robot import clip_command, integrate
+from followbench.sim.visibility import visible_fractions
+from followbench.sim.world import StaticWorld, compile_world, validate_world
+from followbench.types import (
+    AgentSpec,
+    FloatArray,
+    LidarScan,
+    Observation,
+    People,
+    Person,
+    PlannerContext,
+    RobotState,
+    StepResult,
+    WorldSpec,
+    WorldState,
+    readonly,
+)
+
+__all__ = ["ReferenceSimulator"]
+
+#: Where the robot is put for the crowd model when ``with_robot=False`` (m).
+_FAR_AWAY = 1.0e9
+
+
+def _make_crowd(name: str) -> CrowdModel:
+    """The crowd model for ``WorldSpec.crowd.model`` (later: through the plugin registry)."""
+    from followbench.sim.crowd import make_crowd_model
+
+    return make_crowd_model(name)
+
+
+def _make_routes(world: WorldSpec, agents: Sequence[AgentSpec], rng: np.random.Generator) -> Any:
+    """Route followers for the agents (A* on the inflated grid through their waypoints)."""
+    from followbench.sim.routes import Routes, build_grid
+
+    return Routes(agents, build_grid(world), rng)
+
+
+class ReferenceSimulator:
+    """Default :class:`~followbench.protocols.Simulator`; see the module docstring."""
+
+    name = "reference"
+
+    def __init__(self) -> None:
+        self._world: WorldSpec | None = None
+        self._sw: StaticWorld | None = None
+
+    # ---------------------------------------------------------------- properties
+
+    @property
+    def world(self) -> WorldSpec:
+        if self._world is None:
+            raise RuntimeError("ReferenceSimulator: call reset() first")
+        return self._world
+
+    @property
+    def static_world(self) -> StaticWorld:
+        """The compiled static world (segments, circles, bounds)."""
+        if self._sw is None:
+            raise RuntimeError("ReferenceSimulator: call reset() first")
+        return self._sw
+
+    @property
+    def context(self) -> PlannerContext:
+        """What the planner is told at reset: body, sensor, visibility, task, dt."""
+        w = self.world
+        return PlannerContext(robot=w.robot, lidar=w.lidar, visibility=w.visibility, follow=w.follow, dt_s=w.dt_s)
+
+    @property
+    def routes_xy(self) -> list[FloatArray]:
+        """Each person's planned route (K, 2) in agent order (target first), for rendering."""
+        return [np.asarray(p, dtype=np.float64) for p in self._routes.paths]
+
+    @property
+    def state(self) -> WorldState:
+        """The ground truth after the last reset/step."""
+        return self._last.state
+
+    # ---------------------------------------------------------------- reset
+
+    def reset(self, world: WorldSpec, seed: int, *, with_robot: bool = True) -> StepResult:
+        """Validate and compile ``world``, build the routes and the crowd model with the
+        episode's streams for ``seed``, and return the step-0 observation and state.
+        ``with_robot=False`` removes the robot (no collisions; people ignore it; the scan
+        is empty and nobody is visible): used to measure N_min."""
+        validate_world(world)
+        self._world = world
+        self._sw = sw = compile_world(world)
+        self._with_robot = bool(with_robot)
+        st = streams(seed)
+        routes_rng, crowd_rng = st.crowd.spawn(2)
+        self._sensor_rng = st.sensor
+        agents = (world.target, *world.humans)
+        self._agents = agents
+        self._routes = _make_routes(world, agents, routes_rng)
+        self._crowd = _make_crowd(world.crowd.model)
+        self._crowd.reset(agents, sw.segments, sw.circles, world.crowd.param_dict(), world.dt_s, crowd_rng)
+        self._lidar = Lidar(world.lidar)
+        self._ids = readonly([a.id for a in agents], np.int64)
+        self._radii = readonly([a.radius for a in agents])
+        self._reacts = readonly([a.yields_to_robot for a in agents], np.bool_)
+        self._pos = readonly([a.start for a in agents])
+        self._vel = readonly(np.zeros((len(agents), 2)))
+        rs = world.robot_start
+        self._robot = RobotState(x=float(rs.x), y=float(rs.y), theta=float(rs.theta), v=float(rs.v), w=float(rs.w))
+        self._step = 0
+        self._empty_scan = LidarScan(
+            angles=self._lidar.angles,
+            ranges=readonly(np.full(world.lidar.beams, world.lidar.range_max_m)),
+            range_max_m=world.lidar.range_max_m,
+            range_min_m=world.lidar.range_min_m,
+        )
+        self._last = self._observe(collisions=(), clipped=False)
+        return self._last
+
+    # ---------------------------------------------------------------- step
+
+    def step(self, v: float, w: float) -> StepResult:
+        """Advance one ``dt_s`` with the command (v m/s, w rad/s); see the module docstring."""
+        world = self.world
+        dt = world.dt_s
+        r0 = self._robot
+        # (1) robot
+        if self._with_robot:
+            v1, w1, clipped = clip_command(float(v), float(w), r0.v, r0.w, world.robot, dt)
+            x1, y1, th1 = integrate(r0.x, r0.y, r0.theta, v1, w1, dt)
+            robot_vec = np.array(
+                [r0.x, r0.y, r0.v * np.cos(r0.theta), r0.v * np.sin(r0.theta), world.robot.circumradius_m]
+            )
+            self._robot = RobotState(x=x1, y=y1, theta=th1, v=v1, w=w1)
+        else:
+            clipped = False
+            robot_vec = np.array([_FAR_AWAY, _FAR_AWAY, 0.0, 0.0, 0.0])
+        # (2) people: routes -> preferred velocities -> crowd model (robot at the start of the step)
+        t_s = self._step * dt
+        pref = self._routes.preferred_velocities(self._pos, t_s)
+        vel = np.array(self._crowd.step(self._pos, self._vel, pref, robot_vec, self._reacts), dtype=np.float64)
+        pos = self._pos + vel * dt
+        vel.setflags(write=False)
+        pos.setflags(write=False)
+        self._pos, self._vel = pos, vel
+        self._step += 1
+        # (3) collisions at the new state
+        if self._with_robot:
+            rb = self._robot
+            cols = robot_collisions(rb.x, rb.y, rb.theta, world.robot, self.static_world, pos, self._radii, self._ids)
+        else:
+            cols = ()
+        # (4) sensing after everyone moved
+        self._last = self._observe(collisions=cols, clipped=clipped)
+        return self._last
+
+    # ---------------------------------------------------------------- sensing
+
+    def _observe(self, *, collisions: tuple[Any, ...], clipped: bool) -> StepResult:
+        world = self.world
+        rb = self._robot
+        pos, vel, radii, ids = self._pos, self._vel, self._radii, self._ids
+        n = radii.shape[0]
+        if self._with_robot:
+            scan = self._lidar.scan((rb.x, rb.y, rb.theta), self.static_world, pos, radii, self._sensor_rng)
+            frac = visible_fractions((rb.x, rb.y), rb.theta, pos, radii, self.static_world, world.visibility)
+            visible = frac >= world.visibility.min_visible_fraction
+        else:
+            scan = self._empty_scan
+            frac = np.zeros(n)
+            visible = np.zeros(n, dtype=bool)
+        target = Person(
+            id=int(ids[0]),
+            x=float(pos[0, 0]),
+            y=float(pos[0, 1]),
+            vx=float(vel[0, 0]),
+            vy=float(vel[0, 1]),
+            radius=float(radii[0]),
+        )
+        humans_vis = visible[1:]
+        humans_vis.setflags(write=False)
+        if humans_vis.any():
+            sel = np.flatnonzero(humans_vis) + 1
+            seen = People(
+                ids=readonly(ids[sel], np.int64),
+                positions=readonly(pos[sel]),
+                velocities=readonly(vel[sel]),
+                radii=readonly(radii[sel]),
+            )
+        else:
+            seen = People.empty()
+        t_s = self._step * world.dt_s
+        obs = Observation(
+            step=self._step,
+            t_s=t_s,
+            dt_s=world.dt_s,
+            robot=rb,
+            scan=scan,
+            target=target if bool(visible[0]) else None,
+            humans=seen,
+            follow=world.follow,
+        )
+        done = np.asarray(self._routes.done)
+        state = WorldState(
+            step=self._step,
+            t_s=t_s,
+            robot=rb,
+            target=target,
+            humans=People(ids=ids[1:], positions=pos[1:], velocities=vel[1:], radii=radii[1:]),
+            target_visible=bool(visible[0]),
+            target_visible_fraction=float(frac[0]),
+            humans_visible=humans_vis,
+            collisions=collisions,
+            target_done=bool(done[0]),
+        )
+        return StepResult(observation=obs, state=state, clipped=clipped, executed_v=rb.v, executed_w=rb.w)

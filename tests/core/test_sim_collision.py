@@ -1,0 +1,67 @@
+"""Exact robot footprint collisions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from followbench.sim.collision import robot_collisions
+from followbench.sim.world import compile_world
+from followbench.types import AgentSpec, CircleObstacle, Collision, PolygonObstacle, RobotSpec, RobotState, WorldSpec
+
+ROBOT = RobotSpec()  # 0.70 x 0.55
+SW = compile_world(
+    WorldSpec(
+        bounds=(-20, -20, 20, 20),
+        obstacles=(
+            PolygonObstacle(vertices=((2.0, -1.0), (3.0, -1.0), (3.0, 1.0), (2.0, 1.0)), name="box"),
+            CircleObstacle(center=(-3.0, 0.0), radius=0.5),
+        ),
+        robot_start=RobotState(x=0, y=0, theta=0),
+        target=AgentSpec(id=0, start=(0, 9), waypoints=()),
+        humans=(),
+    )
+)
+NOBODY = np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64)
+
+
+def test_free() -> None:
+    assert robot_collisions(0.0, 0.0, 0.0, ROBOT, SW, *NOBODY) == ()
+
+
+def test_front_touches_box_and_just_not() -> None:
+    assert robot_collisions(2.0 - 0.35 + 1e-12, 0.0, 0.0, ROBOT, SW, *NOBODY) == (Collision(kind="obstacle", index=0),)
+    assert robot_collisions(2.0 - 0.35 - 1e-9, 0.0, 0.0, ROBOT, SW, *NOBODY) == ()
+
+
+def test_rotated_corner_into_box_edge() -> None:
+    half_diag = ROBOT.circumradius_m
+    # heading such that one corner points along +x: angle of the corner = atan2(w, l)
+    th = -math.atan2(ROBOT.width_m, ROBOT.length_m)
+    assert robot_collisions(2.0 - half_diag + 1e-6, 0.0, th, ROBOT, SW, *NOBODY)[0].index == 0
+    assert robot_collisions(2.0 - half_diag - 1e-6, 0.0, th, ROBOT, SW, *NOBODY) == ()
+
+
+def test_inside_polygon_counts() -> None:
+    big = compile_world(
+        WorldSpec(
+            bounds=(-20, -20, 20, 20),
+            obstacles=(PolygonObstacle(vertices=((-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0))),),
+            robot_start=RobotState(x=9, y=9, theta=0),
+            target=AgentSpec(id=0, start=(9, 7), waypoints=()),
+            humans=(),
+        )
+    )
+    assert robot_collisions(0.0, 0.0, 0.0, ROBOT, big, *NOBODY) == (Collision(kind="obstacle", index=0),)
+
+
+def test_corner_touching_disks_and_people() -> None:
+    corner = np.array([0.35, 0.275])
+    n = corner / np.linalg.norm(corner)
+    people = np.array([corner + n * (0.3 - 1e-12), corner + n * (0.3 + 1e-6), [-0.35 - 0.3, 0.0]])
+    got = robot_collisions(0.0, 0.0, 0.0, ROBOT, SW, people, np.full(3, 0.3), np.array([10, 11, 12]))
+    assert got == (Collision(kind="target", index=-1, id=10), Collision(kind="human", index=1, id=12))
+    assert robot_collisions(-3.0 + 0.5 + 0.35 - 1e-12, 0.0, 0.0, ROBOT, SW, *NOBODY) == (
+        Collision(kind="obstacle", index=1),
+    )

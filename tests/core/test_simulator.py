@@ -1,0 +1,134 @@
+"""ReferenceSimulator: step order, determinism, observations, with_robot=False."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from followbench.errors import WorldSpecError
+from followbench.sim.simulator import ReferenceSimulator
+from followbench.types import AgentSpec, CircleObstacle, CrowdSpec, PolygonObstacle, RobotState, WorldSpec
+
+
+def world(model: str = "cv", **kw: object) -> WorldSpec:
+    base: dict[str, object] = dict(
+        bounds=(0.0, 0.0, 20.0, 10.0),
+        obstacles=(
+            PolygonObstacle(vertices=((9.0, 7.0), (11.0, 7.0), (11.0, 9.0), (9.0, 9.0)), name="box"),
+            CircleObstacle(center=(15.0, 2.0), radius=0.4, name="pillar"),
+        ),
+        robot_start=RobotState(x=2.0, y=5.0, theta=0.0),
+        target=AgentSpec(id=0, start=(3.5, 5.0), waypoints=((18.0, 5.0),), plan_path=False, yields_to_robot=False),
+        humans=(
+            AgentSpec(id=7, start=(12.0, 5.3), waypoints=((2.0, 5.3),), plan_path=False),
+            AgentSpec(id=8, start=(6.0, 2.0), waypoints=((6.0, 9.0),), plan_path=False, after_last="reverse"),
+        ),
+        crowd=CrowdSpec(model=model),
+    )
+    base.update(kw)
+    return WorldSpec(**base)  # type: ignore[arg-type]
+
+
+def run(w: WorldSpec, seed: int, n: int = 40):  # type: ignore[no-untyped-def]
+    sim = ReferenceSimulator()
+    out = [sim.reset(w, seed)]
+    for k in range(n):
+        out.append(sim.step(1.0, 0.2 * math.sin(0.1 * k)))
+    return sim, out
+
+
+def test_reset_observation() -> None:
+    sim = ReferenceSimulator()
+    r = sim.reset(world(), 0)
+    s, o = r.state, r.observation
+    assert s.step == 0 and o.step == 0 and s.t_s == 0.0
+    assert (s.target.x, s.target.y) == (3.5, 5.0) and s.target_visible and o.target is not None
+    assert s.humans.ids.tolist() == [7, 8] and o.scan.ranges.shape == (200,)
+    assert sim.context.dt_s == 0.1 and len(sim.routes_xy) == 3
+    assert not s.humans.positions.flags.writeable and not o.scan.ranges.flags.writeable
+
+
+@pytest.mark.parametrize("model", ["cv", "orca"])
+def test_determinism_bit_identical(model: str) -> None:
+    _, a = run(world(model), 5)
+    _, b = run(world(model), 5)
+    for ra, rb in zip(a, b, strict=True):
+        assert ra.state.robot == rb.state.robot
+        np.testing.assert_array_equal(ra.state.humans.positions, rb.state.humans.positions)
+        np.testing.assert_array_equal(ra.observation.scan.ranges, rb.observation.scan.ranges)
+        assert ra.state.target == rb.state.target and ra.state.collisions == rb.state.collisions
+
+
+def test_robot_motion_and_clipping() -> None:
+    sim = ReferenceSimulator()
+    sim.reset(world(), 0)
+    r = sim.step(1.5, 0.0)
+    assert r.clipped and r.executed_v == pytest.approx(0.2)
+    assert r.state.robot.x == pytest.approx(2.02) and r.state.t_s == pytest.approx(0.1)
+
+
+def test_sensing_after_motion() -> None:
+    # the target walks at 1.5 m/s straight ahead of a standing robot: beam 100 (+x) sees its new position
+    sim = ReferenceSimulator()
+    sim.reset(world(humans=()), 0)
+    r = sim.step(0.0, 0.0)
+    tx = r.state.target.x
+    assert tx > 3.5
+    assert r.observation.scan.ranges[100] == pytest.approx(tx - 0.3 - 2.0)
+    assert r.observation.target is not None and r.observation.target.x == tx
+
+
+def test_collision_reported_not_stopping() -> None:
+    w = world(robot_start=RobotState(x=8.4, y=8.0, theta=0.0), humans=())
+    sim = ReferenceSimulator()
+    sim.reset(w, 0)
+    hits = []
+    for _ in range(10):
+        hits += list(sim.step(1.5, 0.0).state.collisions)
+    assert hits and hits[0].kind == "obstacle" and hits[0].index == 0
+
+
+def test_only_visible_humans_in_observation() -> None:
+    # human 8 hidden behind the box from the robot's point of view
+    w = world(
+        robot_start=RobotState(x=10.0, y=5.0, theta=0.0),
+        target=AgentSpec(id=0, start=(13.0, 5.0), waypoints=((18.0, 5.0),), plan_path=False),
+        humans=(AgentSpec(id=8, start=(10.0, 9.6), waypoints=((10.0, 9.6),), plan_path=False),),
+    )
+    r = ReferenceSimulator().reset(w, 0)
+    assert r.state.humans_visible.tolist() == [False] and len(r.observation.humans) == 0
+
+
+def test_without_robot_target_finishes() -> None:
+    sim = ReferenceSimulator()
+    r = sim.reset(world(humans=()), 1, with_robot=False)
+    steps = 0
+    while not r.state.target_done and steps < 500:
+        r = sim.step(0.0, 0.0)
+        steps += 1
+        assert r.state.collisions == () and not r.state.target_visible
+    assert 90 <= steps <= 120  # 14.5 m at <= 1.5 m/s (accelerating from rest)
+
+
+def test_bad_world_fails_at_reset() -> None:
+    with pytest.raises(WorldSpecError, match=r"^human 0: starts inside obstacle 0 \(box\)$"):
+        ReferenceSimulator().reset(world(humans=(AgentSpec(id=7, start=(10.0, 8.0), waypoints=()),)), 0)
+
+
+def test_render_png(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from followbench.sim.render import render_png
+
+    sim = ReferenceSimulator()
+    r = sim.reset(world(), 0)
+    out = render_png(
+        tmp_path / "w.png",
+        world(),
+        state=r.state,
+        scan=r.observation.scan,
+        routes=sim.routes_xy,
+        planned_path=[[2.0, 5.0], [3.0, 5.0]],
+        title="t",
+    )
+    assert out.stat().st_size > 10_000
