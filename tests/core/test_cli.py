@@ -76,7 +76,7 @@ def test_list_scenarios_shows_parameters(site) -> None:  # type: ignore[no-untyp
     out = invoke("list", "scenarios")
     assert out.exit_code == 0
     assert "hallway-v2" in out.stdout
-    assert "length=12.0 (6..30)" in out.stdout
+    assert "length=12 (6..30)" in out.stdout
 
 
 def test_list_plugins_shows_failed(site) -> None:  # type: ignore[no-untyped-def]

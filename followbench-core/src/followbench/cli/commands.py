@@ -45,19 +45,22 @@ def _warn_failed(reg: Any) -> None:
         )
 
 
+def _fmt_value(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
 def _params_text(specs: Any) -> str:
     parts = []
     for s in specs:
-        allowed = (
-            "|".join(str(c) for c in s.choices)
-            if s.choices is not None
-            else (
-                f"{'' if s.low is None else f'{s.low:g}'}..{'' if s.high is None else f'{s.high:g}'}"
-                if (s.low is not None or s.high is not None)
-                else s.type
-            )
-        )
-        parts.append(f"{s.name}={s.default} ({allowed})")
+        if s.choices is not None:
+            allowed = "|".join(str(c) for c in s.choices)
+        elif s.low is not None or s.high is not None:
+            lo = "" if s.low is None else f"{s.low:g}"
+            hi = "" if s.high is None else f"{s.high:g}"
+            allowed = f"{lo}..{hi}"
+        else:
+            allowed = s.type
+        parts.append(f"{s.name}={_fmt_value(s.default)} ({allowed})")
     return ", ".join(parts)
 
 
