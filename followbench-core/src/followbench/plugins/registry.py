@@ -42,8 +42,13 @@ _HOOK_OF_KIND: dict[Kind, str] = {
     "crowd_model": "followbench_register_crowd_models",
     "simulator": "followbench_register_simulators",
 }
-_KIND_LABEL: dict[Kind, str] = {"planner": "planner", "scenario": "scenario", "metric": "metric",
-                                "crowd_model": "crowd model", "simulator": "simulator"}
+_KIND_LABEL: dict[Kind, str] = {
+    "planner": "planner",
+    "scenario": "scenario",
+    "metric": "metric",
+    "crowd_model": "crowd model",
+    "simulator": "simulator",
+}
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 _VERSIONED = re.compile(r"^(?P<base>.+)-v(?P<version>\d+)$")
 
@@ -61,8 +66,15 @@ class PluginRecord:
     contributions: dict[str, list[str]] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "module": self.module, "dist": self.dist, "version": self.version,
-                "status": self.status, "error": self.error, "contributions": self.contributions}
+        return {
+            "name": self.name,
+            "module": self.module,
+            "dist": self.dist,
+            "version": self.version,
+            "status": self.status,
+            "error": self.error,
+            "contributions": self.contributions,
+        }
 
 
 @dataclass(slots=True)
@@ -91,15 +103,24 @@ class Entry:
             for part in attr.split(".") if attr else ():
                 obj = getattr(obj, part)
         except Exception as exc:
-            raise PluginError(f"{_KIND_LABEL[self.kind]} {self.name!r} from {self.dist}: cannot load "
-                              f"{self.target!r} ({type(exc).__name__}: {exc})") from exc
+            raise PluginError(
+                f"{_KIND_LABEL[self.kind]} {self.name!r} from {self.dist}: cannot load "
+                f"{self.target!r} ({type(exc).__name__}: {exc})"
+            ) from exc
         self._loaded = obj
         return obj
 
     def as_dict(self) -> dict[str, Any]:
         target = self.target if isinstance(self.target, str) else repr(self.target)
-        return {"kind": self.kind, "name": self.name, "summary": self.summary, "plugin": self.plugin,
-                "dist": self.dist, "version": self.dist_version, "target": target}
+        return {
+            "kind": self.kind,
+            "name": self.name,
+            "summary": self.summary,
+            "plugin": self.plugin,
+            "dist": self.dist,
+            "version": self.dist_version,
+            "target": target,
+        }
 
 
 class KindRegistrar:
@@ -119,9 +140,17 @@ class KindRegistrar:
         if any(e.name == name for e in self.pending):
             raise ValueError(f"{_KIND_LABEL[self.kind]} {name!r} registered twice by plugin {self.plugin.name!r}")
         summary = " ".join(str(summary).split())
-        self.pending.append(Entry(kind=self.kind, name=name, target=target, summary=summary,
-                                  plugin=self.plugin.name, dist=self.plugin.dist,
-                                  dist_version=self.plugin.version))
+        self.pending.append(
+            Entry(
+                kind=self.kind,
+                name=name,
+                target=target,
+                summary=summary,
+                plugin=self.plugin.name,
+                dist=self.plugin.dist,
+                dist_version=self.plugin.version,
+            )
+        )
 
 
 class Registry:
@@ -196,8 +225,10 @@ class Registry:
         if provider is not None:
             pool = [e for e in pool if _same_dist(e.dist, provider) or e.plugin == provider]
             if not pool:
-                raise UnknownNameError(f"unknown provider {provider!r} for {label} {name!r} "
-                                       f"(providers: {', '.join(sorted({e.dist for e in self.entries[kind]}))})")
+                raise UnknownNameError(
+                    f"unknown provider {provider!r} for {label} {name!r} "
+                    f"(providers: {', '.join(sorted({e.dist for e in self.entries[kind]}))})"
+                )
         matches = [e for e in pool if e.name == name]
         if not matches:
             versions = []
@@ -213,8 +244,9 @@ class Registry:
         if len(matches) > 1:
             providers = ", ".join(f"{e.dist} {e.dist_version}" for e in matches)
             options = " or ".join(f"{e.dist}:{e.name}" for e in matches)
-            raise AmbiguousNameError(f"{label} {name!r} is provided by more than one plugin ({providers}); "
-                                     f"choose one as {options}")
+            raise AmbiguousNameError(
+                f"{label} {name!r} is provided by more than one plugin ({providers}); choose one as {options}"
+            )
         raise UnknownNameError(self._unknown_message(kind, name))
 
     def _unknown_message(self, kind: Kind, name: str) -> str:
@@ -222,7 +254,9 @@ class Registry:
         known = self.names(kind)
         bases = sorted({m.group("base") for n in known if (m := _VERSIONED.match(n))})
         candidates = sorted(set(known) | set(bases))
-        close = difflib.get_close_matches(name, candidates, n=3, cutoff=0.6)
+        close = difflib.get_close_matches(name, candidates, n=4, cutoff=0.6)
+        # 'corridor' stands for its versions: do not also suggest 'corridor-v1'
+        close = [c for c in close if not ((m := _VERSIONED.match(c)) and m.group("base") in close)][:3]
         msg = f"unknown {label} {name!r}"
         if close:
             msg += f"; did you mean {' or '.join(repr(c) for c in close)}?"
@@ -261,8 +295,12 @@ def _env_list(var: str) -> set[str]:
     return {s.strip() for s in os.environ.get(var, "").split(",") if s.strip()}
 
 
-def discover(entry_points: Iterable[md.EntryPoint] | None = None, *, strict: bool | None = None,
-             disabled: Iterable[str] | None = None) -> Registry:
+def discover(
+    entry_points: Iterable[md.EntryPoint] | None = None,
+    *,
+    strict: bool | None = None,
+    disabled: Iterable[str] | None = None,
+) -> Registry:
     """Build a registry from the ``followbench`` entry points (or the ones given)."""
     strict = os.environ.get("FB_STRICT_PLUGINS", "") not in ("", "0") if strict is None else strict
     disabled_set = _env_list("FB_DISABLE_PLUGINS") if disabled is None else set(disabled)
@@ -312,8 +350,16 @@ def set_registry(registry: Registry | None) -> None:
         _registry = registry
 
 
-def register_object(kind: Kind, name: str, obj: Any, *, summary: str = "", plugin: str = "runtime",
-                    dist: str = "runtime", version: str = "0") -> None:
+def register_object(
+    kind: Kind,
+    name: str,
+    obj: Any,
+    *,
+    summary: str = "",
+    plugin: str = "runtime",
+    dist: str = "runtime",
+    version: str = "0",
+) -> None:
     """Register an object at runtime (notebooks, tests) without an entry point."""
     reg = get_registry()
     record = next((p for p in reg.plugins if p.name == plugin and p.dist == dist), None)
