@@ -129,14 +129,9 @@ def dbscan(points: FloatArray, eps: float, min_samples: int, backend: DbscanBack
 
         return DBSCAN(eps=eps, min_samples=min_samples).fit_predict(points).astype(np.int64)
     if n <= _DENSE_MAX:
-        x, y = points[:, 0], points[:, 1]
-        dx = x[:, None] - x[None, :]
-        dy = y[:, None] - y[None, :]
-        adj = (dx * dx + dy * dy) <= eps * eps
-        i, j = np.nonzero(np.triu(adj, 1))
-    else:
-        pairs = cKDTree(points).query_pairs(eps, output_type="ndarray")
-        i, j = pairs[:, 0], pairs[:, 1]
+        return _dbscan_dense(points, eps, min_samples)
+    pairs = cKDTree(points).query_pairs(eps, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
     deg = np.bincount(i, minlength=n) + np.bincount(j, minlength=n) + 1  # itself included
     core = deg >= min_samples
     labels = np.full(n, -1, np.int64)
@@ -158,6 +153,52 @@ def dbscan(points: FloatArray, eps: float, min_samples: int, backend: DbscanBack
             hit = border & (cand != np.iinfo(np.int64).max)
             labels[hit] = np.where(labels[hit] < 0, cand[hit], np.minimum(labels[hit], cand[hit]))
     return labels
+
+
+def _dbscan_dense(points: FloatArray, eps: float, min_samples: int) -> IntArray:
+    """:func:`dbscan` on a dense (n, n) neighbourhood matrix: a handful of whole-matrix
+    numpy operations and no edge lists (the <= 400-point scans of a 2D LiDAR).
+
+    Labels are propagated on ``m[j, i]`` = "j is a core neighbour of i": a core point's
+    label converges to the smallest core index of its component (min-label propagation
+    with pointer jumping: labels only decrease and always name a member of the component,
+    so the fixpoint is the component's smallest index), and a border point's label to
+    the smallest such root among its core neighbours (sklearn's "first cluster that
+    reaches it"). Index ``n`` is a sentinel (no core neighbour: noise)."""
+    n = int(points.shape[0])
+    x, y = points[:, 0], points[:, 1]
+    d2 = x[:, None] - x
+    d2 *= d2
+    dy = y[:, None] - y
+    dy *= dy
+    d2 += dy  # dx*dx + dy*dy: the same expression (and rounding) as the edge-list path
+    adj = d2 <= eps * eps  # symmetric, diagonal set (every point is its own neighbour)
+    core = adj.sum(axis=0) >= min_samples
+    if not core.any():
+        return np.full(n, -1, np.int64)
+    m = adj & core[:, None]
+    lab = np.empty(n + 1, np.int64)
+    lab[n] = n
+    first = m.argmax(axis=0)  # smallest core neighbour (itself for a core point)
+    lab[:n] = np.where(m[first, np.arange(n)], first, n)
+    while True:
+        while True:  # pointer jumping; labels never increase, so equal sums = no change
+            nxt = lab[lab]
+            if nxt.sum() == lab.sum():
+                break
+            lab = nxt
+        low = np.where(m, lab[:n, None], n).min(axis=0)
+        if np.array_equal(low, lab[:n]):
+            break
+        lab[:n] = low
+    lab = lab[:n]
+    root = lab == np.arange(n)  # only core points are roots
+    # clusters numbered in order of their smallest core point (sklearn's numbering)
+    num = np.empty(n + 1, np.int64)
+    np.cumsum(root, out=num[:n])
+    num -= 1
+    num[n] = -1
+    return num[lab]
 
 
 def _components(n: int, a: IntArray, b: IntArray) -> IntArray:
@@ -186,7 +227,10 @@ def _components(n: int, a: IntArray, b: IntArray) -> IntArray:
 def min_area_rectangles(points: FloatArray, labels: IntArray, min_size_m: float = 0.05) -> FloatArray:
     """Minimum-area rectangle of each cluster ``0..K-1``, shape (K, 4, 2), counter-clockwise.
 
-    shapely's ``minimum_rotated_rectangle`` (vectorised over clusters). A degenerate
+    shapely's ``minimum_rotated_rectangle`` (GEOS ``MinimumAreaRectangle``: convex hull +
+    rotating calipers in C), vectorised over the clusters. Each cluster is handed to GEOS
+    as a LineString through its points: about 4x cheaper to build than a MultiPoint (the
+    former main cost), with the same convex hull and so the same rectangle. A degenerate
     cluster (collinear points: a wall seen edge-on) gives a segment or a point; it is
     thickened to a rectangle ``min_size_m`` wide so that every obstacle is a polygon.
     """
@@ -196,13 +240,21 @@ def min_area_rectangles(points: FloatArray, labels: IntArray, min_size_m: float 
     sel = labels >= 0
     lab = labels[sel]
     order = np.argsort(lab, kind="stable")
-    mp = shapely.multipoints(points[sel][order], indices=lab[order])
-    rects = shapely.minimum_rotated_rectangle(mp)
-    out = np.empty((k, 4, 2))
+    lab = lab[order]
+    pts = points[sel][order]
+    if np.bincount(lab, minlength=k).min() >= 2:
+        geoms = shapely.linestrings(pts, indices=lab)
+    else:  # a one-point cluster is no LineString
+        geoms = shapely.multipoints(pts, indices=lab)
+    rects = shapely.minimum_rotated_rectangle(geoms)
     poly = shapely.get_type_id(rects) == 3
-    if poly.any():
-        out[poly] = shapely.get_coordinates(rects[poly]).reshape(-1, 5, 2)[:, :4]
-    if not poly.all():  # segments / points: first and last vertex of each
+    if poly.all():
+        out = shapely.get_coordinates(rects).reshape(k, 5, 2)[:, :4]
+    else:
+        out = np.empty((k, 4, 2))
+        if poly.any():
+            out[poly] = shapely.get_coordinates(rects[poly]).reshape(-1, 5, 2)[:, :4]
+        # segments / points: first and last vertex of each
         xy, idx = shapely.get_coordinates(rects[~poly], return_index=True)
         starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
         ends = np.r_[starts[1:], idx.shape[0]] - 1
@@ -211,7 +263,8 @@ def min_area_rectangles(points: FloatArray, labels: IntArray, min_size_m: float 
     e1 = out[:, 1] - out[:, 0]
     e2 = out[:, 2] - out[:, 1]
     cw = (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) < 0
-    out[cw] = out[cw][:, ::-1]
+    if cw.any():
+        out[cw] = out[cw][:, ::-1]
     return out
 
 

@@ -115,6 +115,7 @@ class BatchedCVKF:
         # cached F^k and accumulated process noise, for gap-aware propagation / rollouts
         self._prop_cache: dict[int, tuple[FloatArray, FloatArray]] = {}
         self._rollout_cache: dict[int, tuple[FloatArray, FloatArray]] = {}
+        self._clear_covariance_cache()
 
     def reset(self) -> None:
         self.ids: IntArray = np.zeros(0, np.int64)
@@ -122,6 +123,8 @@ class BatchedCVKF:
         self.P: FloatArray = np.zeros((0, 4, 4))
         self.t_last: FloatArray = np.zeros(0)
         self.nis: FloatArray = np.zeros(0)
+        #: per track: the id of its covariance in ``_covs`` (see :meth:`_covariance_update`)
+        self._cid: IntArray = np.zeros(0, np.int64)
         self._index: dict[int, int] = {}
 
     def __len__(self) -> int:
@@ -154,6 +157,69 @@ class BatchedCVKF:
             self._rollout_cache[horizon] = hit
         return hit
 
+    # Covariance caching. With H = I and constant Q and R the covariance recursion does not
+    # depend on the measurements: a track's P is a function of its history of update gaps
+    # only, and every track with the same history (e.g. born together, measured every
+    # step) has the same P. Each track therefore carries the id of its P in a table of
+    # distinct covariances; the update (Fk, gain K, S^-1, next id) is computed once per
+    # (id, gap) and reused by every track and every later step. The recursion converges
+    # (to a float fixed point or a short cycle, both deduplicated by value), so the table
+    # stays small; it is cleared if it ever grows past ``_COV_CACHE_MAX``.
+
+    _COV_CACHE_MAX = 4096
+
+    def _clear_covariance_cache(self) -> None:
+        p0 = self.params.P0
+        self._covs: list[FloatArray] = [p0]
+        self._cov_ids: dict[bytes, int] = {p0.tobytes(): 0}
+        self._covtab: FloatArray = p0[None].copy()
+        self._cov_update: dict[tuple[int, int], tuple[FloatArray, FloatArray, FloatArray, int]] = {}
+        self._cov_rollout: dict[tuple[int, int], FloatArray] = {}
+        if hasattr(self, "P") and len(self.P):  # re-key the live tracks by value
+            self._cid = np.array([self._cov_id(P) for P in self.P], np.int64)
+
+    def _cov_id(self, P: FloatArray) -> int:
+        key = P.tobytes()
+        cid = self._cov_ids.get(key)
+        if cid is None:
+            cid = len(self._covs)
+            self._covs.append(P.copy())
+            self._cov_ids[key] = cid
+            self._covtab = np.concatenate([self._covtab, P[None]])
+        return cid
+
+    def _covariance_update(self, cid: int, k: int) -> tuple[FloatArray, FloatArray, FloatArray, int]:
+        """``(F^k, K, S^-1, next id)`` of a track with covariance ``cid`` measured after
+        ``k`` periods (filterpy's predict x k, then update with H = I; the Joseph form
+        equals (I - K) P for the optimal gain, symmetrised)."""
+        hit = self._cov_update.get((cid, k))
+        if hit is None:
+            if len(self._cov_update) > self._COV_CACHE_MAX:
+                self._clear_covariance_cache()
+                return self._covariance_update(cid, k) if cid < len(self._covs) else self._covariance_update(0, k)
+            Fk, Qk = self._propagation(k)
+            P = Fk @ self._covs[cid] @ Fk.T + Qk
+            SI = np.linalg.inv(P + self._R)
+            K = P @ SI
+            P = P - K @ P
+            P = 0.5 * (P + P.T)
+            hit = (Fk, K, SI, self._cov_id(P))
+            self._cov_update[(cid, k)] = hit
+        return hit
+
+    def _covariance_rollout(self, cid: int, horizon: int) -> FloatArray:
+        """Position covariances (H, 2, 2) of the rollout from covariance ``cid``."""
+        hit = self._cov_rollout.get((cid, horizon))
+        if hit is None:
+            P = self._covs[cid]
+            kk = (self.params.dt_s * np.arange(1, horizon + 1))[:, None, None]
+            _, Qs = self._rollout(horizon)
+            # position block of F^k P F^kT + Q_k with F^k = [[I, k dt I], [0, I]]:
+            # Ppp + k dt (Ppv + Pvp) + (k dt)^2 Pvv + Q_k
+            hit = P[:2, :2] + kk * (P[:2, 2:] + P[2:, :2]) + (kk * kk) * P[2:, 2:] + Qs[:, :2, :2]
+            self._cov_rollout[(cid, horizon)] = hit
+        return hit
+
     def _rebuild_index(self) -> None:
         self._index = {int(i): n for n, i in enumerate(self.ids.tolist())}
 
@@ -169,38 +235,48 @@ class BatchedCVKF:
         z = np.concatenate(
             [np.asarray(positions, float).reshape(-1, 2), np.asarray(velocities, float).reshape(-1, 2)], axis=1
         )
-        get = self._index.get
-        idx = np.array([get(i, -1) for i in ids.tolist()], np.int64)
-        known = idx >= 0
-        if known.any():
+        n_old = len(self)
+        if ids.shape[0] == n_old and n_old and bool((ids == self.ids).all()):
+            rows = np.arange(n_old)  # the usual case: the same people as last time
+            known = np.ones(n_old, bool)
+            zk = z
+        else:
+            get = self._index.get
+            idx = np.array([get(i, -1) for i in ids.tolist()], np.int64)
+            known = idx >= 0
             rows = idx[known]
             zk = z[known]
+        if rows.size:
             steps = np.maximum(np.rint((t_s - self.t_last[rows]) / p.dt_s).astype(np.int64), 1)
+            cids = self._cid[rows]
             x = self.x[rows]
-            P = self.P[rows]
-            if bool((steps == 1).all()):  # the usual case: one period since the last update
-                F1, Q1 = self._propagation(1)
-                x = x @ F1.T
-                P = F1 @ P @ F1.T + Q1
-                steps = steps[:0]
-            for k in np.unique(steps).tolist():
-                sel = steps == k
-                Fk, Qk = self._propagation(int(k))
-                x[sel] = x[sel] @ Fk.T
-                P[sel] = Fk @ P[sel] @ Fk.T + Qk
-            # update, H = I: S = P + R, K = P S^-1. filterpy uses the Joseph form
-            # (I-K)P(I-K)' + KRK'; for the optimal gain it equals (I-K)P, which we
-            # symmetrise (equal to filterpy's within 1e-12; tested to 1e-9)
-            y = zk - x
-            S = P + self._R
-            SI = np.linalg.inv(S)
-            K = P @ SI
-            x = x + (K @ y[:, :, None])[:, :, 0]
-            P = P - K @ P
-            P = 0.5 * (P + P.transpose(0, 2, 1))
+            c0, k0 = int(cids[0]), int(steps[0])
+            if bool((cids == c0).all()) and bool((steps == k0).all()):
+                # one covariance history for all (the usual case): plain 2-D products
+                Fk, K, SI, nc = self._covariance_update(c0, k0)
+                x = x @ Fk.T
+                y = zk - x
+                x += y @ K.T
+                self.nis[rows] = (y * (y @ SI.T)).sum(axis=1)
+                self._cid[rows] = nc
+                self.P[rows] = self._covs[nc]
+            else:
+                key = cids * (int(steps.max()) + 1) + steps
+                inv = np.unique(key, return_inverse=True)[1]
+                first = np.unique(inv.reshape(-1), return_index=True)[1]
+                ups = [self._covariance_update(int(cids[i]), int(steps[i])) for i in first.tolist()]
+                g = inv.reshape(-1)
+                Fk = np.stack([u[0] for u in ups])[g]
+                K = np.stack([u[1] for u in ups])[g]
+                SI = np.stack([u[2] for u in ups])[g]
+                nc = np.array([u[3] for u in ups], np.int64)[g]
+                x = (Fk @ x[:, :, None])[:, :, 0]
+                y = zk - x
+                x += (K @ y[:, :, None])[:, :, 0]
+                self.nis[rows] = (y * (SI @ y[:, :, None])[:, :, 0]).sum(axis=1)
+                self._cid[rows] = nc
+                self.P[rows] = self._covtab[nc]
             self.x[rows] = x
-            self.P[rows] = P
-            self.nis[rows] = (y * (SI @ y[:, :, None])[:, :, 0]).sum(axis=1)
             self.t_last[rows] = t_s
         new = ~known
         if new.any():
@@ -213,6 +289,7 @@ class BatchedCVKF:
             self.P = np.concatenate([self.P, np.broadcast_to(p.P0, (n, 4, 4))])
             self.t_last = np.concatenate([self.t_last, np.full(n, float(t_s))])
             self.nis = np.concatenate([self.nis, np.zeros(n)])
+            self._cid = np.concatenate([self._cid, np.zeros(n, np.int64)])
             self._rebuild_index()
         self.drop_stale(t_s)
 
@@ -223,7 +300,7 @@ class BatchedCVKF:
         keep = (t_s - self.t_last) <= self.params.drop_after_s + 1e-9
         if not keep.all():
             self.ids, self.x, self.P = self.ids[keep], self.x[keep], self.P[keep]
-            self.t_last, self.nis = self.t_last[keep], self.nis[keep]
+            self.t_last, self.nis, self._cid = self.t_last[keep], self.nis[keep], self._cid[keep]
             self._rebuild_index()
 
     def predict(
@@ -243,15 +320,19 @@ class BatchedCVKF:
         if ids is None:
             rows = np.arange(len(self))
         else:
-            rows = np.array(
-                [self._index[int(i)] for i in np.asarray(ids).reshape(-1).tolist() if int(i) in self._index], np.int64
-            )
+            ids = np.asarray(ids).reshape(-1)
+            if ids.shape == self.ids.shape and bool((ids == self.ids).all()):
+                rows = np.arange(len(self))
+            else:
+                rows = np.array([self._index[int(i)] for i in ids.tolist() if int(i) in self._index], np.int64)
         now = float(self.t_last.max()) if (t_s is None and len(self)) else float(t_s or 0.0)
         age = now - self.t_last[rows]
-        x, P = self.x[rows], self.P[rows]
+        x = self.x[rows]
+        H = int(horizon_steps)
+        kdt = self.params.dt_s * np.arange(1, H + 1)
         if not from_last_update and rows.size:
+            P = self.P[rows]
             steps = np.rint(age / self.params.dt_s).astype(np.int64)
-            x, P = x.copy(), P.copy()
             for k in np.unique(steps).tolist():
                 if k <= 0:
                     continue
@@ -259,15 +340,21 @@ class BatchedCVKF:
                 Fk, Qk = self._propagation(int(k))
                 x[sel] = x[sel] @ Fk.T
                 P[sel] = Fk @ P[sel] @ Fk.T + Qk
-        H = int(horizon_steps)
-        kdt = self.params.dt_s * np.arange(1, H + 1)
+            _, Qs = self._rollout(H)
+            Ppp, Ppv, Pvv = P[:, None, :2, :2], P[:, None, :2, 2:], P[:, None, 2:, 2:]
+            kk = kdt[None, :, None, None]
+            covs = Ppp + kk * (Ppv + Ppv.transpose(0, 1, 3, 2)) + (kk * kk) * Pvv + Qs[None, :, :2, :2]
+        else:
+            # from the last update: the rollout covariance depends on the track's
+            # covariance id only (cached per id and horizon)
+            cids = self._cid[rows]
+            if rows.size and bool((cids == cids[0]).all()):
+                covs = np.broadcast_to(self._covariance_rollout(int(cids[0]), H), (rows.size, H, 2, 2)).copy()
+            else:
+                covs = np.empty((rows.size, H, 2, 2))
+                for c in np.unique(cids).tolist():
+                    covs[cids == c] = self._covariance_rollout(int(c), H)
         means = x[:, None, :2] + kdt[None, :, None] * x[:, None, 2:]
-        _, Qs = self._rollout(H)
-        # position block of F^k P F^kT + Q_k with F^k = [[I, k dt I], [0, I]]:
-        # Ppp + k dt (Ppv + Pvp) + (k dt)^2 Pvv + Q_k
-        Ppp, Ppv, Pvv = P[:, None, :2, :2], P[:, None, :2, 2:], P[:, None, 2:, 2:]
-        kk = kdt[None, :, None, None]
-        covs = Ppp + kk * (Ppv + Ppv.transpose(0, 1, 3, 2)) + (kk * kk) * Pvv + Qs[None, :, :2, :2]
         return TrackPrediction(
             ids=readonly(self.ids[rows], np.int64),
             t0_s=now,
