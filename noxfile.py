@@ -55,11 +55,30 @@ def tests(session: nox.Session, package: str) -> None:
 def integration(session: nox.Session) -> None:
     """Everything plus the example plugins, installed the way a user installs them."""
     _install(session, *ALL_DISTS, "examples/followbench-myplanner", "examples/followbench-scenarios-example")
-    session.run("python", "-c", GUARD, ",".join((*ALL_DISTS, "followbench-myplanner",
-                                                  "followbench-scenarios-example")))
+    session.run("python", "-c", GUARD, ",".join((*ALL_DISTS, "followbench-myplanner", "followbench-scenarios-example")))
     session.run("fb", "list", "plugins", "--json", silent=True)
-    session.run("pytest", "tests/integration", "examples/followbench-myplanner/tests",
-                "examples/followbench-scenarios-example/tests", *session.posargs)
+    session.run(
+        "pytest",
+        "tests/integration",
+        "examples/followbench-myplanner/tests",
+        "examples/followbench-scenarios-example/tests",
+        *session.posargs,
+    )
+
+
+@nox.session
+def ray(session: nox.Session) -> None:
+    """Ray executor on a local 2-CPU Ray instance (dashboard off, usage stats off; nothing leaves the machine)."""
+    session.install(*CONSTRAINTS, *TEST_DEPS)
+    session.install(
+        *CONSTRAINTS, "./followbench-core[ray]", "./followbench-scenarios", "./examples/followbench-myplanner"
+    )
+    session.run(
+        "pytest",
+        "tests/ray",
+        *session.posargs,
+        env={"RAY_USAGE_STATS_ENABLED": "0", "RAY_DISABLE_DOCKER_CPU_WARNING": "1"},
+    )
 
 
 @nox.session

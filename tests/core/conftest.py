@@ -14,8 +14,7 @@ import pytest
 from followbench.plugins import registry as registry_mod
 
 
-def write_fake_dist(root: Path, dist: str, version: str, entry_points: dict[str, str],
-                    modules: dict[str, str]) -> None:
+def write_fake_dist(root: Path, dist: str, version: str, entry_points: dict[str, str], modules: dict[str, str]) -> None:
     """A minimal installed distribution: METADATA, entry_points.txt and modules."""
     info = root / f"{dist.replace('-', '_')}-{version}.dist-info"
     info.mkdir(parents=True)
@@ -26,7 +25,7 @@ def write_fake_dist(root: Path, dist: str, version: str, entry_points: dict[str,
         (root / f"{name}.py").write_text(textwrap.dedent(source))
 
 
-GOOD_PLUGIN = '''
+GOOD_PLUGIN = """
 from followbench.plugins import hookimpl
 from followbench.params import ParamSpec
 from followbench.types import Command, PlanDebug
@@ -45,20 +44,20 @@ class Straight:
 @hookimpl
 def followbench_register_planners(registry):
     registry.register("straight", "fb_good_plugin:Straight", summary="drives straight")
-'''
+"""
 
-BROKEN_IMPORT = '''
+BROKEN_IMPORT = """
 raise ImportError("this plugin is broken on purpose")
-'''
+"""
 
-BROKEN_HOOK = '''
+BROKEN_HOOK = """
 from followbench.plugins import hookimpl
 
 @hookimpl
 def followbench_register_planners(registry):
     registry.register("halfway", "fb_broken_hook:Nothing", summary="registered before the failure")
     raise RuntimeError("hook exploded")
-'''
+"""
 
 
 @pytest.fixture

@@ -28,8 +28,10 @@ def test_defaults_and_coercion() -> None:
         ({"width": "nan"}, "corridor-v1: parameter 'width' must be a number in [5, 6.8], got 'nan'"),
         ({"crowd": "rvo"}, "corridor-v1: parameter 'crowd' must be one of orca, sfm, cv, got 'rvo'"),
         ({"loop": "maybe"}, "corridor-v1: parameter 'loop' must be true or false, got 'maybe'"),
-        ({"humas": 3}, "corridor-v1: unknown parameter 'humas'; did you mean 'humans'? "
-                       "(known: crowd, humans, loop, width)"),
+        (
+            {"humas": 3},
+            "corridor-v1: unknown parameter 'humas'; did you mean 'humans'? (known: crowd, humans, loop, width)",
+        ),
     ],
 )
 def test_errors_name_the_parameter(values: dict, message: str) -> None:

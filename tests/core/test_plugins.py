@@ -14,11 +14,13 @@ from .conftest import BROKEN_HOOK, BROKEN_IMPORT, GOOD_PLUGIN
 
 
 def test_import_followbench_discovers_nothing() -> None:
-    code = ("import sys, followbench, followbench.types, followbench.cli.main; "
-            "import followbench.plugins.registry as r; "
-            "assert r._registry is None; "
-            "assert not [m for m in sys.modules if m.startswith(('followbench_', 'followbench.sim'))], "
-            "sorted(sys.modules)")
+    code = (
+        "import sys, followbench, followbench.types, followbench.cli.main; "
+        "import followbench.plugins.registry as r; "
+        "assert r._registry is None; "
+        "assert not [m for m in sys.modules if m.startswith(('followbench_', 'followbench.sim'))], "
+        "sorted(sys.modules)"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
@@ -65,8 +67,10 @@ def test_unknown_name_suggests_and_mentions_failed_plugin(fake_site) -> None:
     assert str(err.value).startswith("unknown planner 'straigt'; did you mean 'straight'?")
     with pytest.raises(UnknownNameError) as err:
         reg.get("planner", "fancy")
-    assert str(err.value) == ("unknown planner 'fancy' (known: straight) [plugin(s) failed to load, which may have "
-                              "provided it: fancy (followbench-fancy): ImportError: this plugin is broken on purpose]")
+    assert str(err.value) == (
+        "unknown planner 'fancy' (known: straight) [plugin(s) failed to load, which may have "
+        "provided it: fancy (followbench-fancy): ImportError: this plugin is broken on purpose]"
+    )
 
 
 def test_two_providers_are_ambiguous_and_resolvable(fake_site) -> None:
@@ -76,8 +80,10 @@ def test_two_providers_are_ambiguous_and_resolvable(fake_site) -> None:
     reg = registry_mod.get_registry()
     with pytest.raises(AmbiguousNameError) as err:
         reg.get("planner", "straight")
-    assert str(err.value) == ("planner 'straight' is provided by more than one plugin (fb-good 1.2.0, fb-other 3.0); "
-                              "choose one as fb-good:straight or fb-other:straight")
+    assert str(err.value) == (
+        "planner 'straight' is provided by more than one plugin (fb-good 1.2.0, fb-other 3.0); "
+        "choose one as fb-good:straight or fb-other:straight"
+    )
     assert reg.get("planner", "fb-other:straight").dist == "fb-other"
     assert reg.get("planner", "fb_good:straight").dist == "fb-good"
 

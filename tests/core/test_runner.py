@@ -87,8 +87,9 @@ def test_wrong_return_type_is_a_planner_error() -> None:
 
 
 def test_time_cap() -> None:
-    log = run_episode(Pursue(sleep_s=0.02), tiny_world(), 0, simulator=FakeSimulator(),
-                      options=RunOptions(plan_time_cap_s=0.005))
+    log = run_episode(
+        Pursue(sleep_s=0.02), tiny_world(), 0, simulator=FakeSimulator(), options=RunOptions(plan_time_cap_s=0.005)
+    )
     assert log.termination == "planner_error"
     assert "over the per-call cap of 0.005 s" in log.header["error"]
 
@@ -101,14 +102,16 @@ def test_collision_ends_episode() -> None:
 
 def test_stop_on_lost() -> None:
     # N_min = 15 -> search timeout 7 steps; the double hides the target for 5 steps: not lost
-    log = run_episode(Pursue(), tiny_world(steps=30), 0, simulator=FakeSimulator(),
-                      options=RunOptions(stop_on_lost=True))
+    log = run_episode(
+        Pursue(), tiny_world(steps=30), 0, simulator=FakeSimulator(), options=RunOptions(stop_on_lost=True)
+    )
     assert log.termination == "completed"
 
 
 def test_realtime_mode_holds_the_last_command() -> None:
-    log = run_episode(Pursue(sleep_s=0.25), tiny_world(steps=9), 0, simulator=FakeSimulator(),
-                      options=RunOptions(realtime=True))
+    log = run_episode(
+        Pursue(sleep_s=0.25), tiny_world(steps=9), 0, simulator=FakeSimulator(), options=RunOptions(realtime=True)
+    )
     # each 0.25 s call costs 3 steps: the command computed at step 0 is applied from step 3 on
     assert list(log.planner_mode[:3]) == ["follow", "overrun", "overrun"]
     assert log.robot_vel[1, 0] == 0.0 and log.robot_vel[2, 0] == 0.0

@@ -176,8 +176,10 @@ class EpisodeLog:
         if header.get("format") != FORMAT:
             raise LogFormatError(f"{path}: header.format is {header.get('format')!r}, expected {FORMAT!r}")
         if int(header.get("version", -1)) > VERSION:
-            raise LogFormatError(f"{path}: log version {header.get('version')} is newer than this "
-                                 f"followbench reads ({VERSION}); upgrade followbench-core")
+            raise LogFormatError(
+                f"{path}: log version {header.get('version')} is newer than this "
+                f"followbench reads ({VERSION}); upgrade followbench-core"
+            )
         known = {f.name for f in fields(cls)}
         unknown = set(members) - known
         if unknown:
@@ -194,9 +196,15 @@ class EpisodeLog:
             if getattr(self, name) is None:
                 raise LogFormatError(f"{where}: missing required field {name!r}")
         expect_rows = {
-            "robot_pose": (T, 3), "robot_vel": (T, 2), "target_pos": (T, 2), "target_vel": (T, 2),
-            "target_visible": (T,), "target_visible_frac": (T,), "collision": (T,),
-            "collision_kind": (T,), "collision_index": (T,),
+            "robot_pose": (T, 3),
+            "robot_vel": (T, 2),
+            "target_pos": (T, 2),
+            "target_vel": (T, 2),
+            "target_visible": (T,),
+            "target_visible_frac": (T,),
+            "collision": (T,),
+            "collision_kind": (T,),
+            "collision_index": (T,),
         }
         for name, shape in expect_rows.items():
             arr = getattr(self, name)
@@ -208,8 +216,9 @@ class EpisodeLog:
             if arr is not None and tuple(arr.shape) != (T, H, 2):
                 raise LogFormatError(f"{where}: field {name!r} has shape {tuple(arr.shape)}, expected {(T, H, 2)}")
         if self.humans_visible is not None and tuple(self.humans_visible.shape) != (T, H):
-            raise LogFormatError(f"{where}: field 'humans_visible' has shape {tuple(self.humans_visible.shape)}, "
-                                 f"expected {(T, H)}")
+            raise LogFormatError(
+                f"{where}: field 'humans_visible' has shape {tuple(self.humans_visible.shape)}, expected {(T, H)}"
+            )
         for name in ("t_s", "robot_pose", "robot_vel", "target_pos", "target_vel"):
             arr = getattr(self, name)
             if arr is None:

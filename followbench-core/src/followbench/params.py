@@ -72,9 +72,15 @@ class ParamSpec:
         return out
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "type": self.type, "default": self.default, "low": self.low,
-                "high": self.high, "choices": list(self.choices) if self.choices is not None else None,
-                "help": self.help}
+        return {
+            "name": self.name,
+            "type": self.type,
+            "default": self.default,
+            "low": self.low,
+            "high": self.high,
+            "choices": list(self.choices) if self.choices is not None else None,
+            "help": self.help,
+        }
 
 
 def _fmt(x: float) -> str:
@@ -117,8 +123,7 @@ def _convert(kind: ParamType, value: Any) -> Any:
     return str(value)
 
 
-def resolve_params(specs: Sequence[ParamSpec], values: Mapping[str, Any] | None,
-                   owner: str = "") -> dict[str, Any]:
+def resolve_params(specs: Sequence[ParamSpec], values: Mapping[str, Any] | None, owner: str = "") -> dict[str, Any]:
     """Complete ``values`` with defaults and validate every entry.
 
     Unknown names raise :class:`ParamError` with close-match suggestions and the list of

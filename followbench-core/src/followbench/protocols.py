@@ -81,11 +81,24 @@ class CrowdModel(Protocol):
     limits. The simulator integrates positions.
     """
 
-    def reset(self, agents: Sequence[AgentSpec], segments: FloatArray, circles: FloatArray,
-              params: Mapping[str, float], dt_s: float, rng: np.random.Generator) -> None: ...
+    def reset(
+        self,
+        agents: Sequence[AgentSpec],
+        segments: FloatArray,
+        circles: FloatArray,
+        params: Mapping[str, float],
+        dt_s: float,
+        rng: np.random.Generator,
+    ) -> None: ...
 
-    def step(self, positions: FloatArray, velocities: FloatArray, pref_velocities: FloatArray,
-             robot: FloatArray, reacts_to_robot: np.ndarray) -> FloatArray: ...
+    def step(
+        self,
+        positions: FloatArray,
+        velocities: FloatArray,
+        pref_velocities: FloatArray,
+        robot: FloatArray,
+        reacts_to_robot: np.ndarray,
+    ) -> FloatArray: ...
 
 
 class Metric(Protocol):

@@ -65,7 +65,7 @@ class _Recorder:
     """Preallocated arrays for an episode of at most ``n`` steps and ``H`` humans."""
 
     def __init__(self, n: int, ids: np.ndarray, radii: np.ndarray) -> None:
-        self.n, self.H = n, int(len(ids))
+        self.n, self.H = n, len(ids)
         self._ids, self._radii = ids, radii
         T, H = n + 1, self.H
         self.t_s = np.zeros(T)
@@ -109,8 +109,9 @@ class _Recorder:
             self.collision_kind[k] = COLLISION_KINDS[c.kind]
             self.collision_index[k] = c.index
 
-    def action(self, i: int, cmd: tuple[float, float], clipped: bool, wall: float, mode: str,
-               path: np.ndarray | None) -> None:
+    def action(
+        self, i: int, cmd: tuple[float, float], clipped: bool, wall: float, mode: str, path: np.ndarray | None
+    ) -> None:
         self.cmd[i] = cmd
         self.cmd_clipped[i] = clipped
         self.plan_time_s[i] = wall
@@ -123,14 +124,26 @@ class _Recorder:
     def finish(self, steps: int, header: dict[str, Any]) -> EpisodeLog:
         T = steps + 1
         return EpisodeLog(
-            header=header, t_s=self.t_s[:T], robot_pose=self.robot_pose[:T], robot_vel=self.robot_vel[:T],
-            target_pos=self.target_pos[:T], target_vel=self.target_vel[:T],
-            target_visible=self.target_visible[:T], target_visible_frac=self.target_visible_frac[:T],
-            humans_ids=self._ids, humans_radii=self._radii,
-            humans_pos=self.humans_pos[:T], humans_vel=self.humans_vel[:T], humans_visible=self.humans_visible[:T],
-            collision=self.collision[:T], collision_kind=self.collision_kind[:T],
-            collision_index=self.collision_index[:T], cmd=self.cmd[:steps], cmd_clipped=self.cmd_clipped[:steps],
-            plan_time_s=self.plan_time_s[:steps], planner_mode=np.array(self.planner_mode[:steps], dtype=str),
+            header=header,
+            t_s=self.t_s[:T],
+            robot_pose=self.robot_pose[:T],
+            robot_vel=self.robot_vel[:T],
+            target_pos=self.target_pos[:T],
+            target_vel=self.target_vel[:T],
+            target_visible=self.target_visible[:T],
+            target_visible_frac=self.target_visible_frac[:T],
+            humans_ids=self._ids,
+            humans_radii=self._radii,
+            humans_pos=self.humans_pos[:T],
+            humans_vel=self.humans_vel[:T],
+            humans_visible=self.humans_visible[:T],
+            collision=self.collision[:T],
+            collision_kind=self.collision_kind[:T],
+            collision_index=self.collision_index[:T],
+            cmd=self.cmd[:steps],
+            cmd_clipped=self.cmd_clipped[:steps],
+            plan_time_s=self.plan_time_s[:steps],
+            planner_mode=np.array(self.planner_mode[:steps], dtype=str),
             path_offsets=self.path_offsets[: steps + 1],
             path_points=np.concatenate(self.paths) if self.paths else np.zeros((0, 2)),
         )
@@ -159,9 +172,16 @@ def _error_text(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}{where}"
 
 
-def run_episode(planner: Planner, world: WorldSpec, seed: int, *, options: RunOptions | None = None,
-                simulator: Any = None, header: Mapping[str, Any] | None = None,
-                on_step: Callable[[int, StepResult], None] | None = None) -> EpisodeLog:
+def run_episode(
+    planner: Planner,
+    world: WorldSpec,
+    seed: int,
+    *,
+    options: RunOptions | None = None,
+    simulator: Any = None,
+    header: Mapping[str, Any] | None = None,
+    on_step: Callable[[int, StepResult], None] | None = None,
+) -> EpisodeLog:
     """Run one episode and return its log. Never raises for planner misbehaviour.
 
     ``world.n_min_steps`` (or ``options.max_steps``) fixes the episode length; without
@@ -190,8 +210,9 @@ def run_episode(planner: Planner, world: WorldSpec, seed: int, *, options: RunOp
 
     wall0 = time.perf_counter()
     res = simulator.reset(world, seed)
-    rec = _Recorder(max_steps, np.array([h.id for h in world.humans], np.int64),
-                    np.array([h.radius for h in world.humans], float))
+    rec = _Recorder(
+        max_steps, np.array([h.id for h in world.humans], np.int64), np.array([h.radius for h in world.humans], float)
+    )
     rec.state(0, res)
 
     termination, error = "completed", None
@@ -241,8 +262,14 @@ def run_episode(planner: Planner, world: WorldSpec, seed: int, *, options: RunOp
                 res = simulator.step(v, w)
                 held, pending = (v, w), None
             dbg = cmd.debug
-            rec.action(k, (v, w), res.clipped, wall, dbg.mode if dbg is not None else "",
-                       dbg.path if (dbg is not None and options.record_paths and dbg.path is not None) else None)
+            rec.action(
+                k,
+                (v, w),
+                res.clipped,
+                wall,
+                dbg.mode if dbg is not None else "",
+                dbg.path if (dbg is not None and options.record_paths and dbg.path is not None) else None,
+            )
         k += 1
         steps = k
         rec.state(k, res)
@@ -262,15 +289,26 @@ def run_episode(planner: Planner, world: WorldSpec, seed: int, *, options: RunOp
             break
 
     hdr: dict[str, Any] = dict(header or {})
-    hdr.update({
-        "format": "followbench.episode", "version": 1, "source": "sim", "dt_s": world.dt_s,
-        "seed": int(seed), "termination": termination, "error": error,
-        "n_min_steps": n_min, "max_steps": n_max,
-        "steps_run": steps, "follow": to_jsonable(world.follow), "robot": to_jsonable(world.robot),
-        "world": to_jsonable(world), "realtime": options.realtime,
-        "clipped_count": int(rec.cmd_clipped[:steps].sum()),
-        "wall_s": time.perf_counter() - wall0,
-    })
+    hdr.update(
+        {
+            "format": "followbench.episode",
+            "version": 1,
+            "source": "sim",
+            "dt_s": world.dt_s,
+            "seed": int(seed),
+            "termination": termination,
+            "error": error,
+            "n_min_steps": n_min,
+            "max_steps": n_max,
+            "steps_run": steps,
+            "follow": to_jsonable(world.follow),
+            "robot": to_jsonable(world.robot),
+            "world": to_jsonable(world),
+            "realtime": options.realtime,
+            "clipped_count": int(rec.cmd_clipped[:steps].sum()),
+            "wall_s": time.perf_counter() - wall0,
+        }
+    )
     hdr.setdefault("versions", {"followbench-core": __version__})
     return rec.finish(steps, hdr)
 
@@ -304,8 +342,13 @@ def make_planner(name: str, params: Mapping[str, Any] | None = None, registry: A
         raise
     except Exception as exc:
         raise ParamError(f"planner {entry.name!r}: constructor failed ({type(exc).__name__}: {exc})") from exc
-    info = {"name": entry.name, "version": str(getattr(cls, "version", entry.dist_version)), "dist": entry.dist,
-            "dist_version": entry.dist_version, "params": resolved}
+    info = {
+        "name": entry.name,
+        "version": str(getattr(cls, "version", entry.dist_version)),
+        "dist": entry.dist,
+        "dist_version": entry.dist_version,
+        "params": resolved,
+    }
     return Built(obj, info)
 
 
@@ -319,9 +362,14 @@ def make_world(name: str, params: Mapping[str, Any] | None, seed: int, registry:
     cls = entry.load()
     world = build_instance(cls, params or {}, seed)
     meta = world.meta_dict()
-    info = {"name": entry.name, "version": int(getattr(cls, "version", 1)), "dist": entry.dist,
-            "dist_version": entry.dist_version, "params": meta.get("params", dict(params or {})),
-            "family": getattr(cls, "family", None)}
+    info = {
+        "name": entry.name,
+        "version": int(getattr(cls, "version", 1)),
+        "dist": entry.dist,
+        "dist_version": entry.dist_version,
+        "params": dict(meta.get("params", ())),
+        "family": getattr(cls, "family", None),
+    }
     return Built(world, info)
 
 

@@ -14,8 +14,18 @@ from followbench import types as T
 
 _SPEC_TYPES: dict[str, type] = {
     cls.__name__: cls
-    for cls in (T.RobotSpec, T.RobotState, T.LidarSpec, T.VisibilitySpec, T.FollowConfig,
-                T.PolygonObstacle, T.CircleObstacle, T.AgentSpec, T.CrowdSpec, T.WorldSpec)
+    for cls in (
+        T.RobotSpec,
+        T.RobotState,
+        T.LidarSpec,
+        T.VisibilitySpec,
+        T.FollowConfig,
+        T.PolygonObstacle,
+        T.CircleObstacle,
+        T.AgentSpec,
+        T.CrowdSpec,
+        T.WorldSpec,
+    )
 }
 
 

@@ -81,8 +81,15 @@ class RobotSpec:
         return readonly([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw]])
 
     def validate(self) -> None:
-        for name in ("length_m", "width_m", "wheelbase_m", "v_max_mps", "w_max_radps",
-                     "a_max_mps2", "alpha_max_radps2"):
+        for name in (
+            "length_m",
+            "width_m",
+            "wheelbase_m",
+            "v_max_mps",
+            "w_max_radps",
+            "a_max_mps2",
+            "alpha_max_radps2",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"RobotSpec.{name} must be a positive finite number, got {value!r}")
@@ -152,16 +159,25 @@ class People:
         return int(self.ids.shape[0])
 
     def person(self, i: int) -> Person:
-        return Person(id=int(self.ids[i]), x=float(self.positions[i, 0]),
-                      y=float(self.positions[i, 1]), vx=float(self.velocities[i, 0]),
-                      vy=float(self.velocities[i, 1]), radius=float(self.radii[i]))
+        return Person(
+            id=int(self.ids[i]),
+            x=float(self.positions[i, 0]),
+            y=float(self.positions[i, 1]),
+            vx=float(self.velocities[i, 0]),
+            vy=float(self.velocities[i, 1]),
+            radius=float(self.radii[i]),
+        )
 
     def __iter__(self):  # type: ignore[no-untyped-def]
         return (self.person(i) for i in range(len(self)))
 
 
-_EMPTY_PEOPLE = People(ids=readonly(np.zeros(0), np.int64), positions=readonly(np.zeros((0, 2))),
-                       velocities=readonly(np.zeros((0, 2))), radii=readonly(np.zeros(0)))
+_EMPTY_PEOPLE = People(
+    ids=readonly(np.zeros(0), np.int64),
+    positions=readonly(np.zeros((0, 2))),
+    velocities=readonly(np.zeros((0, 2))),
+    radii=readonly(np.zeros(0)),
+)
 
 
 # --------------------------------------------------------------------------- sensing

@@ -29,16 +29,40 @@ class PursuitPlanner:
     params = (
         ParamSpec(name="k_v", type="float", default=1.0, low=0.1, high=5.0, help="speed gain (1/s)"),
         ParamSpec(name="k_w", type="float", default=2.0, low=0.1, high=10.0, help="turn gain (1/s)"),
-        ParamSpec(name="brake_distance", type="float", default=1.2, low=0.1, high=5.0,
-                  help="start braking for obstacles this far ahead of the front bumper (m)"),
-        ParamSpec(name="stop_distance", type="float", default=0.25, low=0.0, high=2.0,
-                  help="stop for obstacles this close to the front bumper (m)"),
-        ParamSpec(name="search_horizon_s", type="float", default=2.0, low=0.0, high=10.0,
-                  help="extrapolate a lost target for at most this long (s)"),
+        ParamSpec(
+            name="brake_distance",
+            type="float",
+            default=1.2,
+            low=0.1,
+            high=5.0,
+            help="start braking for obstacles this far ahead of the front bumper (m)",
+        ),
+        ParamSpec(
+            name="stop_distance",
+            type="float",
+            default=0.25,
+            low=0.0,
+            high=2.0,
+            help="stop for obstacles this close to the front bumper (m)",
+        ),
+        ParamSpec(
+            name="search_horizon_s",
+            type="float",
+            default=2.0,
+            low=0.0,
+            high=10.0,
+            help="extrapolate a lost target for at most this long (s)",
+        ),
     )
 
-    def __init__(self, k_v: float = 1.0, k_w: float = 2.0, brake_distance: float = 1.2,
-                 stop_distance: float = 0.25, search_horizon_s: float = 2.0) -> None:
+    def __init__(
+        self,
+        k_v: float = 1.0,
+        k_w: float = 2.0,
+        brake_distance: float = 1.2,
+        stop_distance: float = 0.25,
+        search_horizon_s: float = 2.0,
+    ) -> None:
         if stop_distance >= brake_distance:
             raise ValueError("stop_distance must be smaller than brake_distance")
         self.k_v, self.k_w = k_v, k_w

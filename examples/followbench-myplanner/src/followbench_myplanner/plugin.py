@@ -5,5 +5,8 @@ from followbench.plugins import hookimpl
 
 @hookimpl
 def followbench_register_planners(registry):  # type: ignore[no-untyped-def]
-    registry.register("myplanner", "followbench_myplanner.planner:PursuitPlanner",
-                      summary="Pure pursuit of the following point with obstacle braking (example plugin)")
+    registry.register(
+        "myplanner",
+        "followbench_myplanner.planner:PursuitPlanner",
+        summary="Pure pursuit of the following point with obstacle braking (example plugin)",
+    )

@@ -48,8 +48,9 @@ def _clean(data: Any) -> Any:
     return data
 
 
-def print_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], title: str | None = None,
-                json_mode: bool = False) -> None:
+def print_table(
+    rows: Sequence[Mapping[str, Any]], columns: Sequence[str], title: str | None = None, json_mode: bool = False
+) -> None:
     """Print ``rows`` (dicts) with the given ``columns``.
 
     ``--json``: a JSON list of the row dicts (all keys, not only ``columns``).

@@ -13,7 +13,7 @@ from followbench.plugins.hookspecs import PROJECT
 
 hookimpl = pluggy.HookimplMarker(PROJECT)
 
-__all__ = ["hookimpl", "get_registry", "reset_registry"]
+__all__ = ["get_registry", "hookimpl", "reset_registry"]
 
 
 def get_registry():  # type: ignore[no-untyped-def]

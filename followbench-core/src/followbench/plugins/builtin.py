@@ -11,8 +11,11 @@ from followbench.plugins.registry import KindRegistrar
 
 @hookimpl
 def followbench_register_simulators(registry: KindRegistrar) -> None:
-    registry.register("reference", "followbench.sim.simulator:ReferenceSimulator",
-                      summary="Reference 2D simulator: diff-drive robot, exact LiDAR, analytic occlusion, crowds")
+    registry.register(
+        "reference",
+        "followbench.sim.simulator:ReferenceSimulator",
+        summary="Reference 2D simulator: diff-drive robot, exact LiDAR, analytic occlusion, crowds",
+    )
 
 
 @hookimpl

@@ -50,14 +50,15 @@ from followbench.types import (
     readonly,
 )
 
-__all__ = ["check_planner", "PlannerContractTests", "synthetic_episode", "default_context"]
+__all__ = ["PlannerContractTests", "check_planner", "default_context", "synthetic_episode"]
 
 PlannerFactory = Callable[[], Any]
 
 
 def default_context(follow: FollowConfig | None = None) -> PlannerContext:
-    return PlannerContext(robot=RobotSpec(), lidar=LidarSpec(), visibility=VisibilitySpec(),
-                          follow=follow or FollowConfig(), dt_s=0.1)
+    return PlannerContext(
+        robot=RobotSpec(), lidar=LidarSpec(), visibility=VisibilitySpec(), follow=follow or FollowConfig(), dt_s=0.1
+    )
 
 
 def _scan_wall(robot: RobotState, spec: LidarSpec, wall_y: float | None, empty: bool) -> LidarScan:
@@ -72,12 +73,12 @@ def _scan_wall(robot: RobotState, spec: LidarSpec, wall_y: float | None, empty: 
             r = np.where(np.abs(s) > 1e-9, dy / s, np.inf)
         hit = (r > 0) & (r < spec.range_max_m)
         ranges = np.where(hit, r, spec.range_max_m)
-    return LidarScan(angles=angles, ranges=readonly(ranges), range_max_m=spec.range_max_m,
-                     range_min_m=spec.range_min_m)
+    return LidarScan(angles=angles, ranges=readonly(ranges), range_max_m=spec.range_max_m, range_min_m=spec.range_min_m)
 
 
-def synthetic_episode(kind: str = "straight", steps: int = 60, follow: FollowConfig | None = None,
-                      n_humans: int = 3, seed: int = 0) -> list[Observation]:
+def synthetic_episode(
+    kind: str = "straight", steps: int = 60, follow: FollowConfig | None = None, n_humans: int = 3, seed: int = 0
+) -> list[Observation]:
     """A scripted sequence of observations (open loop: the robot pose follows the
     target at 1.5 m). ``kind``: ``straight`` | ``turn`` | ``occluded`` (target invisible
     for steps 20-45) | ``empty`` (no scan returns, no humans) | ``crowded`` (25 humans,
@@ -101,17 +102,36 @@ def synthetic_episode(kind: str = "straight", steps: int = 60, follow: FollowCon
         hum = hum + hvel * dt
         visible = not (kind == "occluded" and 20 <= k < 45)
         target = Person(id=0, x=tx, y=ty, vx=tvx, vy=tvy, radius=0.3) if visible else None
-        humans = People(ids=readonly(np.arange(1, H + 1), np.int64), positions=readonly(hum),
-                        velocities=readonly(hvel), radii=readonly(np.full(H, 0.3))) if H else People.empty()
+        humans = (
+            People(
+                ids=readonly(np.arange(1, H + 1), np.int64),
+                positions=readonly(hum),
+                velocities=readonly(hvel),
+                radii=readonly(np.full(H, 0.3)),
+            )
+            if H
+            else People.empty()
+        )
         wall = -4.0 if kind != "crowded" else ry - 1.2
         scan = _scan_wall(robot, spec, wall, empty=(kind == "empty"))
-        out.append(Observation(step=k, t_s=round(k * dt, 10), dt_s=dt, robot=robot, scan=scan, target=target,
-                               humans=humans, follow=follow))
+        out.append(
+            Observation(
+                step=k,
+                t_s=round(k * dt, 10),
+                dt_s=dt,
+                robot=robot,
+                scan=scan,
+                target=target,
+                humans=humans,
+                follow=follow,
+            )
+        )
     return out
 
 
-def _commands(planner: Any, observations: Sequence[Observation], seed: int,
-              context: PlannerContext) -> list[tuple[float, float]]:
+def _commands(
+    planner: Any, observations: Sequence[Observation], seed: int, context: PlannerContext
+) -> list[tuple[float, float]]:
     planner.reset(context, np.random.default_rng(seed))
     out = []
     for obs in observations:
@@ -144,8 +164,22 @@ def _children(o: Any) -> list[Any]:
     return out
 
 
-_LEAF = (str, bytes, int, float, bool, complex, np.ndarray, np.generic, type, types.ModuleType,
-         types.FunctionType, types.BuiltinFunctionType, types.MethodType, np.random.Generator)
+_LEAF = (
+    str,
+    bytes,
+    int,
+    float,
+    bool,
+    complex,
+    np.ndarray,
+    np.generic,
+    type,
+    types.ModuleType,
+    types.FunctionType,
+    types.BuiltinFunctionType,
+    types.MethodType,
+    np.random.Generator,
+)
 
 
 def _ground_truth_refs(obj: Any, limit: int = 20000) -> list[str]:
@@ -168,8 +202,9 @@ def _ground_truth_refs(obj: Any, limit: int = 20000) -> list[str]:
     return found
 
 
-def check_planner(factory: PlannerFactory, *, seeds: Iterable[int] = (0, 1), steps: int = 50,
-                  closed_loop: bool = True) -> None:
+def check_planner(
+    factory: PlannerFactory, *, seeds: Iterable[int] = (0, 1), steps: int = 50, closed_loop: bool = True
+) -> None:
     """Run every contract check on planners made by ``factory``; raise
     :class:`PlannerContractError` listing all problems found."""
     problems: list[str] = []
@@ -189,8 +224,9 @@ def check_planner(factory: PlannerFactory, *, seeds: Iterable[int] = (0, 1), ste
                 break
             if a != b:
                 i = next(i for i, (x, y) in enumerate(zip(a, b, strict=True)) if x != y)
-                problems.append(f"{kind}: not deterministic for seed {seed} (first difference at step {i}: "
-                                f"{a[i]} vs {b[i]})")
+                problems.append(
+                    f"{kind}: not deterministic for seed {seed} (first difference at step {i}: {a[i]} vs {b[i]})"
+                )
                 break
     for follow in (FollowConfig(mode="side", distance_m=1.0), FollowConfig(mode="back", distance_m=2.5)):
         try:
@@ -219,9 +255,16 @@ def _closed_loop_world() -> WorldSpec:
         AgentSpec(id=1, start=(14.0, 6.0), waypoints=((3.0, 6.0),), plan_path=False),
         AgentSpec(id=2, start=(9.0, 2.0), waypoints=((9.0, 9.0),), plan_path=False),
     )
-    return WorldSpec(bounds=(0.0, 0.0, 20.0, 10.0), obstacles=(CircleObstacle(center=(10.0, 3.5), radius=0.4),),
-                     robot_start=RobotState(x=2.5, y=5.0, theta=0.0), target=target, humans=humans,
-                     crowd=CrowdSpec(model="orca"), time_limit_steps=80, n_min_steps=40)
+    return WorldSpec(
+        bounds=(0.0, 0.0, 20.0, 10.0),
+        obstacles=(CircleObstacle(center=(10.0, 3.5), radius=0.4),),
+        robot_start=RobotState(x=2.5, y=5.0, theta=0.0),
+        target=target,
+        humans=humans,
+        crowd=CrowdSpec(model="orca"),
+        time_limit_steps=80,
+        n_min_steps=40,
+    )
 
 
 def _closed_loop_checks(factory: PlannerFactory, steps: int) -> list[str]:
@@ -253,11 +296,13 @@ def _closed_loop_checks(factory: PlannerFactory, steps: int) -> list[str]:
     try:
         replay = _commands(factory(), observations, rng_seed, sim.context)
     except Exception as exc:  # noqa: BLE001
-        return out + [f"replay: planner raised {type(exc).__name__}: {exc}"]
+        return [*out, f"replay: planner raised {type(exc).__name__}: {exc}"]
     if replay != commands:
         i = next(i for i, (x, y) in enumerate(zip(replay, commands, strict=True)) if x != y)
-        out.append(f"replay of the closed-loop observations differs at step {i} ({replay[i]} vs {commands[i]}): "
-                   "commands must depend only on observations and the rng")
+        out.append(
+            f"replay of the closed-loop observations differs at step {i} ({replay[i]} vs {commands[i]}): "
+            "commands must depend only on observations and the rng"
+        )
     return out
 
 
@@ -275,8 +320,9 @@ class PlannerContractTests:
 
     def test_deterministic_for_a_seed(self) -> None:
         obs = self._obs("crowded")
-        assert _commands(self.make_planner(), obs, 3, default_context()) == \
-            _commands(self.make_planner(), obs, 3, default_context())
+        assert _commands(self.make_planner(), obs, 3, default_context()) == _commands(
+            self.make_planner(), obs, 3, default_context()
+        )
 
     def test_handles_target_not_visible(self) -> None:
         _commands(self.make_planner(), self._obs("occluded", 60), 0, default_context())

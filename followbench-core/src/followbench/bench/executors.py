@@ -1,0 +1,277 @@
+"""Executors: where jobs run. Each yields batches of result rows as they complete; the
+driver (:func:`followbench.bench.sweep.run_sweep`) writes them to the store.
+
+* ``inline``: in this process, one job at a time (debugging, profiling, tiny suites);
+* ``process`` (default): a :class:`concurrent.futures.ProcessPoolExecutor` with the
+  ``spawn`` start method, sized to the CPUs this process may use, jobs sent in chunks, at
+  most ``2 x workers`` chunks in flight. Every worker pins BLAS/OpenMP/torch to one thread
+  (:mod:`followbench.bench._worker`). A worker that dies (segfault, OOM kill) is replaced;
+  the jobs lost with it are rerun one at a time, and a job that kills its worker alone
+  becomes an ``error`` row;
+* ``ray``: Ray tasks (``followbench-core[ray]``), on ``ray.init(address=...)`` or on a
+  local instance with ``num_cpus=workers`` (dashboard off, usage stats off); results are
+  streamed back with ``ray.wait`` as they finish.
+
+Leaving the :meth:`Executor.map` generator early (Ctrl-C, a full disk) ends the workers at
+once: what is in flight is lost, what was yielded is the driver's to keep.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+from collections import deque
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+from followbench.bench import _worker
+from followbench.bench.jobs import EpisodeJob, base_row, run_job
+from followbench.errors import FollowbenchError, ParamError
+
+__all__ = [
+    "EXECUTORS",
+    "Executor",
+    "InlineExecutor",
+    "ProcessExecutor",
+    "RayExecutor",
+    "default_workers",
+    "make_executor",
+]
+
+Batch = list[dict[str, Any]]
+
+
+def default_workers() -> int:
+    """CPUs this process may run on (``sched_getaffinity``), else ``os.cpu_count()``."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def auto_chunksize(n_jobs: int, workers: int) -> int:
+    """About 16 chunks per worker, at most 8 jobs per chunk: few IPC round trips for cheap
+    episodes, good load balance and a small loss on ``kill -9`` for expensive ones."""
+    return max(1, min(8, math.ceil(n_jobs / (16 * max(1, workers)))))
+
+
+def _chunks(jobs: Sequence[EpisodeJob], size: int) -> list[list[EpisodeJob]]:
+    return [list(jobs[i : i + size]) for i in range(0, len(jobs), size)]
+
+
+class Executor:
+    """Base class. ``map(jobs, log_dir)`` yields lists of result rows as they complete."""
+
+    name = "base"
+    workers = 1
+
+    def __init__(self, workers: int | None = None, **kw: Any) -> None:
+        self.workers = int(workers) if workers else 1
+
+    def map(self, jobs: Sequence[EpisodeJob], log_dir: str | None = None) -> Iterator[Batch]:
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        return f"{self.name} ({self.workers} worker{'s' if self.workers != 1 else ''})"
+
+
+class InlineExecutor(Executor):
+    """Runs every job in this process, in order."""
+
+    name = "inline"
+
+    def __init__(self, workers: int | None = None, **_: Any) -> None:
+        self.workers = 1
+
+    def map(self, jobs: Sequence[EpisodeJob], log_dir: str | None = None) -> Iterator[Batch]:
+        for job in jobs:
+            yield [run_job(job, log_dir=log_dir)]
+
+
+@contextlib.contextmanager
+def _thread_env() -> Iterator[None]:
+    """Set the one-thread variables in this process's environment while workers start, so
+    that spawned children have them before any import (restored afterwards)."""
+    saved = {k: os.environ.get(k) for k in _worker.THREAD_ENV}
+    os.environ.update(_worker.THREAD_ENV)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+class ProcessExecutor(Executor):
+    """A local process pool (see the module docstring)."""
+
+    name = "process"
+
+    def __init__(
+        self, workers: int | None = None, *, chunksize: int | None = None, start_method: str = "spawn", **_: Any
+    ) -> None:
+        self.workers = int(workers) if workers else default_workers()
+        if self.workers < 1:
+            raise ParamError(f"--workers must be >= 1, got {workers}")
+        self.chunksize = chunksize
+        self.start_method = start_method
+
+    def _pool(self) -> Any:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = mp.get_context(self.start_method)
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker.init_worker)
+
+    def map(self, jobs: Sequence[EpisodeJob], log_dir: str | None = None) -> Iterator[Batch]:
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        size = self.chunksize or auto_chunksize(len(jobs), self.workers)
+        queue: deque[list[EpisodeJob]] = deque(_chunks(jobs, size))
+        suspects: deque[EpisodeJob] = deque()  # jobs lost with a dead worker: rerun alone
+        max_in_flight = 2 * self.workers
+        with _thread_env():
+            pool = self._pool()
+            try:
+                in_flight: dict[Any, list[EpisodeJob]] = {}
+                while queue or in_flight or suspects:
+                    if suspects and not in_flight:
+                        # one at a time, so that a job that kills its worker again is the culprit
+                        job = suspects.popleft()
+                        try:
+                            yield pool.submit(_worker.run_chunk, [job], log_dir).result()
+                        except BrokenProcessPool:
+                            _kill(pool)
+                            pool = self._pool()
+                            yield [_crashed_row(job)]
+                        continue
+                    while queue and not suspects and len(in_flight) < max_in_flight:
+                        chunk = queue.popleft()
+                        in_flight[pool.submit(_worker.run_chunk, chunk, log_dir)] = chunk
+                    done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+                    broken = False
+                    for fut in done:
+                        chunk = in_flight.pop(fut)
+                        try:
+                            rows = fut.result()
+                        except BrokenProcessPool:
+                            suspects.extend(chunk)
+                            broken = True
+                            continue
+                        yield rows
+                    if broken:  # every future still in flight is lost with the pool
+                        for chunk in in_flight.values():
+                            suspects.extend(chunk)
+                        in_flight.clear()
+                        _kill(pool)
+                        pool = self._pool()
+            finally:
+                _kill(pool)
+
+
+def _kill(pool: Any) -> None:
+    """End a pool now: cancel what is queued, kill the workers (their jobs are lost)."""
+    procs = list(getattr(pool, "_processes", {}).values()) if getattr(pool, "_processes", None) else []
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.kill()
+    with contextlib.suppress(Exception):
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _crashed_row(job: EpisodeJob) -> dict[str, Any]:
+    from datetime import UTC, datetime
+
+    row = base_row(job)
+    row.update(
+        termination="error",
+        error="the worker process died while running this episode",
+        finished_at=datetime.now(UTC).isoformat(timespec="seconds"),
+    )
+    return row
+
+
+class RayExecutor(Executor):
+    """Ray tasks; see the module docstring. ``address=None`` starts a local instance."""
+
+    name = "ray"
+
+    def __init__(
+        self, workers: int | None = None, *, address: str | None = None, chunksize: int | None = None, **_: Any
+    ) -> None:
+        self.address = address
+        self.requested = workers
+        self.workers = int(workers) if workers else default_workers()
+        self.chunksize = chunksize
+
+    def describe(self) -> str:
+        where = self.address or "local instance"
+        return f"ray on {where} ({self.workers} CPU{'s' if self.workers != 1 else ''})"
+
+    def _init(self) -> tuple[Any, bool]:
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        try:
+            import ray
+        except ImportError:
+            raise FollowbenchError("the ray executor needs Ray: pip install 'followbench-core[ray]'") from None
+        if ray.is_initialized():
+            return ray, False
+        kw: dict[str, Any] = {"include_dashboard": False, "logging_level": "warning", "log_to_driver": True}
+        try:
+            if self.address:
+                ray.init(address=self.address, **kw)
+            else:
+                ray.init(num_cpus=self.workers, **kw)
+        except Exception as exc:  # noqa: BLE001 - connection errors come in many types
+            where = self.address or "a local instance"
+            raise FollowbenchError(f"cannot start Ray on {where}: {type(exc).__name__}: {exc}") from None
+        return ray, True
+
+    def map(self, jobs: Sequence[EpisodeJob], log_dir: str | None = None) -> Iterator[Batch]:
+        ray, started = self._init()
+        try:
+            cpus = int(ray.cluster_resources().get("CPU", self.workers))
+            self.workers = max(1, cpus if self.address or not self.requested else min(cpus, self.workers))
+            task = ray.remote(num_cpus=1, max_retries=2)(_worker.run_chunk_ray).options(
+                runtime_env={"env_vars": dict(_worker.THREAD_ENV)}
+            )
+            size = self.chunksize or auto_chunksize(len(jobs), self.workers)
+            queue = deque(_chunks(jobs, size))
+            in_flight: list[Any] = []
+            try:
+                while queue or in_flight:
+                    while queue and len(in_flight) < 2 * self.workers:
+                        in_flight.append(task.remote(queue.popleft(), log_dir))
+                    ready, in_flight = ray.wait(in_flight, num_returns=1)
+                    for ref in ready:
+                        try:
+                            yield ray.get(ref)
+                        except ray.exceptions.RayError as exc:
+                            raise FollowbenchError(
+                                f"a Ray task failed: {type(exc).__name__}: "
+                                f"{str(exc).splitlines()[0] if str(exc) else ''}"
+                            ) from None
+            finally:
+                for ref in in_flight:
+                    with contextlib.suppress(Exception):
+                        ray.cancel(ref, force=True)
+        finally:
+            if started:
+                ray.shutdown()
+
+
+EXECUTORS: dict[str, type[Executor]] = {"inline": InlineExecutor, "process": ProcessExecutor, "ray": RayExecutor}
+
+
+def make_executor(name: str, workers: int | None = None, **kw: Any) -> Executor:
+    """An executor by name (``inline``, ``process``, ``ray``)."""
+    cls = EXECUTORS.get(name)
+    if cls is None:
+        raise ParamError(f"unknown executor {name!r} (known: {', '.join(EXECUTORS)})")
+    if kw.get("address") and name != "ray":
+        raise ParamError("--address is only for --executor ray")
+    return cls(workers, **kw)

@@ -1,0 +1,240 @@
+"""Sweeps: a suite becomes jobs; the driver runs the jobs not yet stored and writes each
+result batch to the store as it arrives.
+
+Resume semantics: a job is done when its key is in the store. Rerunning the same command
+after an interruption (Ctrl-C, ``kill -9``, a full disk) runs only the missing keys; a key
+is never written twice. Failed episodes (planner errors, ...) are results like any other
+and are not rerun, except rows with termination ``error`` / ``scenario_error`` when
+``retry_errors`` is set (infrastructure failures rather than planner behaviour).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from followbench.bench.executors import Executor
+from followbench.bench.jobs import EpisodeJob, JobFactory
+from followbench.bench.store import ResultStore, StoreFullError
+from followbench.errors import FollowbenchError, ParamError, UnknownNameError
+
+__all__ = ["Progress", "SweepSummary", "jobs_from_suite", "run_sweep", "select_planners"]
+
+#: Terminations that ``retry_errors`` reruns (not the planner's doing).
+RETRYABLE = ("error", "scenario_error")
+
+
+@dataclass(slots=True)
+class Progress:
+    """What a progress callback is told after each stored batch (and once at the start)."""
+
+    total: int  # jobs to run in this invocation (not counting skipped ones)
+    done: int = 0
+    failed: int = 0  # rows whose episode did not succeed because of an error (not a planner's failure to follow)
+    unsuccessful: int = 0  # rows with success == 0 (collisions, losses, planner errors)
+    started: float = field(default_factory=time.perf_counter)
+
+    @property
+    def elapsed_s(self) -> float:
+        return time.perf_counter() - self.started
+
+    @property
+    def rate(self) -> float:
+        """Episodes per second so far."""
+        e = self.elapsed_s
+        return self.done / e if e > 0 else 0.0
+
+    @property
+    def eta_s(self) -> float | None:
+        r = self.rate
+        return (self.total - self.done) / r if r > 0 else None
+
+
+@dataclass(slots=True)
+class SweepSummary:
+    """What a sweep did."""
+
+    total: int  # distinct jobs in the sweep
+    skipped: int  # already in the store
+    done: int  # run and stored now
+    failed: int  # stored now with an error termination (planner_error, scenario_error, error)
+    unsuccessful: int  # stored now with success == 0
+    interrupted: bool
+    elapsed_s: float
+    store: str
+    executor: str
+    recovered: int = 0  # rows imported from the store's side file at opening
+
+    @property
+    def remaining(self) -> int:
+        return self.total - self.skipped - self.done
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "total": self.total,
+            "skipped": self.skipped,
+            "done": self.done,
+            "failed": self.failed,
+            "unsuccessful": self.unsuccessful,
+            "remaining": self.remaining,
+            "interrupted": self.interrupted,
+            "elapsed_s": round(self.elapsed_s, 3),
+            "episodes_per_s": round(self.done / self.elapsed_s, 3) if self.elapsed_s > 0 else None,
+            "store": self.store,
+            "executor": self.executor,
+            "recovered": self.recovered,
+        }
+
+
+def select_planners(suite_planners: Sequence[str] | None, requested: Sequence[str] | None, registry: Any) -> list[str]:
+    """The planners of a sweep: ``requested`` (``--planners``) if given, else the suite's,
+    else every registered planner. Every name is checked (close-match suggestions)."""
+    if requested:
+        names = list(dict.fromkeys(n.strip() for n in requested if n.strip()))
+        if not names:
+            raise ParamError("--planners: expected a comma-separated list of planner names")
+        where = "--planners"
+    elif suite_planners:
+        names, where = list(dict.fromkeys(suite_planners)), "suite planners"
+    else:
+        names, where = registry.names("planner"), "registered planners"
+        if not names:
+            raise UnknownNameError("no planner is installed (fb list planners); install one or pass --planners")
+    for n in names:
+        try:
+            registry.get("planner", n)
+        except FollowbenchError as exc:
+            raise type(exc)(f"{where}: {exc}") from None
+    return names
+
+
+def jobs_from_suite(
+    suite: Any,
+    planners: Sequence[str] | None = None,
+    *,
+    seeds: int | None = None,
+    profile: str = "paper",
+    realtime: bool = False,
+    max_steps: int | None = None,
+    simulator: str = "reference",
+    registry: Any = None,
+) -> list[EpisodeJob]:
+    """Every (planner x episode) job of ``suite`` (a :class:`followbench.suite.Suite`), in
+    the suite's order, planners innermost (so an interrupted sweep has comparable data for
+    every planner). Validates every name and parameter before returning; duplicates
+    (same key) are dropped. ``seeds``: keep only the first ``seeds`` seeds of each entry."""
+    factory = JobFactory(registry)
+    names = select_planners(getattr(suite, "planners", None), planners, factory.registry)
+    if seeds is not None and seeds < 1:
+        raise ParamError(f"--seeds must be >= 1, got {seeds}")
+    keep = None if seeds is None else _first_seeds(suite, seeds)
+    source = getattr(suite, "source", getattr(suite, "name", "suite"))
+    jobs: dict[str, EpisodeJob] = {}
+    for ep in suite.episodes():
+        if keep is not None and ep.seed not in keep.get(ep.scenario, ()):
+            continue
+        for p in names:
+            try:
+                job = factory.make(
+                    p,
+                    ep.scenario,
+                    ep.seed,
+                    scenario_params=ep.scenario_params(),
+                    profile=profile,
+                    realtime=realtime,
+                    max_steps=max_steps,
+                    simulator=simulator,
+                )
+            except UnknownNameError as exc:
+                raise UnknownNameError(f"suite {source}: {exc}") from None
+            except FollowbenchError as exc:
+                raise type(exc)(f"suite {source}: {exc}") from None
+            jobs.setdefault(job.key, job)
+    return list(jobs.values())
+
+
+def _first_seeds(suite: Any, n: int) -> dict[str, set[int]]:
+    """scenario name -> the first ``n`` seeds listed for it (entry seeds or the suite's)."""
+    out: dict[str, set[int]] = {}
+    for entry in getattr(suite, "scenarios", ()):
+        seeds = entry.seeds if getattr(entry, "seeds", None) is not None else suite.seeds
+        out.setdefault(entry.scenario, set()).update(list(seeds)[:n])
+    if not out:  # a suite-like object without entries: the first n distinct seeds overall
+        seen = list(dict.fromkeys(ep.seed for ep in suite.episodes()))
+        return {ep.scenario: set(seen[:n]) for ep in suite.episodes()}
+    return out
+
+
+def _is_failure(row: dict[str, Any]) -> bool:
+    return row.get("termination") in ("planner_error", "scenario_error", "error")
+
+
+def run_sweep(
+    jobs: Iterable[EpisodeJob],
+    store: ResultStore,
+    executor: Executor,
+    *,
+    log_dir: str | None = None,
+    on_progress: Callable[[Progress], None] | None = None,
+    retry_errors: bool = False,
+    limit: int | None = None,
+) -> SweepSummary:
+    """Run the ``jobs`` not yet in ``store`` with ``executor``; store rows as they arrive.
+
+    ``limit`` runs at most that many new jobs (then stops, resumable). KeyboardInterrupt
+    stops the sweep cleanly (workers ended, stored rows kept): the summary says
+    ``interrupted``. A full disk raises :class:`~followbench.bench.store.StoreFullError`
+    after ending the workers (the store is intact, unsaved rows are in its side file).
+    """
+    t0 = time.perf_counter()
+    unique = list({j.key: j for j in jobs}.values())
+    if retry_errors:
+        stale = store.keys_where("termination", RETRYABLE) & {j.key for j in unique}
+        store.delete(stale)
+    done_keys = store.done_keys()
+    todo = [j for j in unique if j.key not in done_keys]
+    skipped = len(unique) - len(todo)
+    if limit is not None:
+        todo = todo[: max(0, limit)]
+    prog = Progress(total=len(todo))
+    if on_progress is not None:
+        on_progress(prog)
+    interrupted = False
+    stream = executor.map(todo, log_dir=log_dir) if todo else iter(())
+    try:
+        for batch in stream:
+            store.insert(batch)
+            prog.done += len(batch)
+            prog.failed += sum(1 for r in batch if _is_failure(r))
+            prog.unsuccessful += sum(1 for r in batch if r.get("success") == 0)
+            if on_progress is not None:
+                on_progress(prog)
+    except KeyboardInterrupt:
+        interrupted = True
+    except StoreFullError:
+        _close(stream)
+        raise
+    finally:
+        _close(stream)
+    return SweepSummary(
+        total=len(unique),
+        skipped=skipped,
+        done=prog.done,
+        failed=prog.failed,
+        unsuccessful=prog.unsuccessful,
+        interrupted=interrupted,
+        elapsed_s=time.perf_counter() - t0,
+        store=store.label,
+        executor=executor.describe(),
+        recovered=store.recovered,
+    )
+
+
+def _close(stream: Any) -> None:
+    close = getattr(stream, "close", None)
+    if close is not None:
+        with contextlib.suppress(KeyboardInterrupt):  # a second Ctrl-C while the workers are ended
+            close()

@@ -1,0 +1,306 @@
+"""``fb bench``, ``fb report``, ``fb export``: sweeps into a resumable results store."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import click
+
+from followbench.cli.output import print_json
+from followbench.errors import ParamError
+
+_PLAIN_EVERY_S = 10.0
+
+
+def _fmt_s(s: float | None) -> str:
+    if s is None:
+        return "?"
+    s = round(s)
+    h, rem = divmod(s, 3600)
+    m, sec = divmod(rem, 60)
+    return f"{h}:{m:02d}:{sec:02d}" if h else f"{m}:{sec:02d}"
+
+
+class _ProgressView:
+    """A rich progress bar on a TTY (stderr), plain periodic lines otherwise."""
+
+    def __init__(self, enabled: bool, label: str) -> None:
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+        self.label = label
+        self._bar: Any = None
+        self._task: Any = None
+        self._last = 0.0
+
+    def __enter__(self) -> _ProgressView:
+        if self.enabled and self.tty:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self._bar = Progress(
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[failed]} failed"),
+                TextColumn("{task.fields[rate]} ep/s"),
+                TextColumn("ETA"),
+                TimeRemainingColumn(),
+                transient=False,
+                console=_stderr_console(),
+            )
+            self._bar.__enter__()
+        return self
+
+    def __call__(self, p: Any) -> None:
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            if self._task is None:
+                self._task = self._bar.add_task(self.label, total=p.total, failed=0, rate="-")
+            self._bar.update(self._task, completed=p.done, failed=p.failed, rate=f"{p.rate:.2f}")
+            return
+        now = time.perf_counter()
+        if p.done == 0 or p.done == p.total or now - self._last >= _PLAIN_EVERY_S:
+            self._last = now
+            pct = 100.0 * p.done / p.total if p.total else 100.0
+            click.echo(
+                f"{self.label}: {p.done}/{p.total} episodes ({pct:.0f}%), {p.failed} failed, "
+                f"{p.rate:.2f} ep/s, elapsed {_fmt_s(p.elapsed_s)}, ETA {_fmt_s(p.eta_s)}",
+                err=True,
+            )
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(None, None, None)
+
+
+def _stderr_console() -> Any:
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+def _split_csv(value: str | None) -> list[str] | None:
+    if value is None:
+        return None
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+def _check_profile(profile: str) -> str:
+    from followbench.metrics import PROFILES
+
+    if profile not in PROFILES:
+        raise ParamError(f"unknown metric profile {profile!r} (known: {', '.join(sorted(PROFILES))})")
+    return profile
+
+
+# ---------------------------------------------------------------------- fb bench
+
+
+@click.command("bench")
+@click.argument("suite")
+@click.option("--planners", default=None, metavar="A,B", help="Planners to run (default: the suite's, else all).")
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Worker processes (default: all CPUs).")
+@click.option(
+    "--executor",
+    "executor_name",
+    type=click.Choice(["inline", "process", "ray"]),
+    default="process",
+    show_default=True,
+    help="Where episodes run.",
+)
+@click.option("--address", default=None, help="Ray cluster address (--executor ray; default: a local instance).")
+@click.option(
+    "--store",
+    "store_path",
+    type=click.Path(dir_okay=False),
+    default="results.sqlite",
+    show_default=True,
+    help="Results store (SQLite); rerunning resumes into it.",
+)
+@click.option("--seeds", type=click.IntRange(min=1), default=None, help="Use only the first N seeds of the suite.")
+@click.option(
+    "--logs",
+    "log_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Keep every episode log (.npz) under this folder (needed for replays in fb report).",
+)
+@click.option("--profile", default="paper", show_default=True, help="Metric profile: paper or followbench-v1.")
+@click.option("--realtime", is_flag=True, help="Real-time mode: slow planners pay for their overruns.")
+@click.option("--max-steps", type=click.IntRange(min=1), default=None, help="Override N_max of every episode.")
+@click.option("--simulator", default="reference", show_default=True, help="Registered simulator to use.")
+@click.option("--chunksize", type=click.IntRange(min=1), default=None, help="Episodes per task (default: auto).")
+@click.option("--limit", type=click.IntRange(min=0), default=None, help="Run at most N new episodes, then stop.")
+@click.option("--retry-errors", is_flag=True, help="Rerun stored episodes that ended in an infrastructure error.")
+@click.option("--dry-run", is_flag=True, help="Count the episodes to run; run nothing.")
+@click.option("--json", "json_mode", is_flag=True, help="Print the summary as JSON (no progress bar).")
+def bench_cmd(
+    suite: str,
+    planners: str | None,
+    workers: int | None,
+    executor_name: str,
+    address: str | None,
+    store_path: str,
+    seeds: int | None,
+    log_dir: str | None,
+    profile: str,
+    realtime: bool,
+    max_steps: int | None,
+    simulator: str,
+    chunksize: int | None,
+    limit: int | None,
+    retry_errors: bool,
+    dry_run: bool,
+    json_mode: bool,
+) -> None:
+    """Run SUITE (a YAML file or a bundled suite name, e.g. quick) into a results store.
+
+    Episodes already in the store are skipped, so rerunning the same command after an
+    interruption resumes it. Ctrl-C stops cleanly and keeps what is stored.
+    """
+    from followbench.bench.executors import make_executor
+    from followbench.bench.store import ResultStore
+    from followbench.bench.sweep import jobs_from_suite, run_sweep
+    from followbench.suite import load_suite
+
+    profile = _check_profile(profile)
+    s = load_suite(suite)
+    jobs = jobs_from_suite(
+        s,
+        _split_csv(planners),
+        seeds=seeds,
+        profile=profile,
+        realtime=realtime,
+        max_steps=max_steps,
+        simulator=simulator,
+    )
+    executor = make_executor(executor_name, workers, address=address, chunksize=chunksize)
+    if dry_run:
+        with ResultStore(store_path, create=False) if Path(store_path).exists() else _NoStore() as st:
+            done = st.done_keys()
+        todo = sum(1 for j in jobs if j.key not in done)
+        names = sorted({j.planner for j in jobs})
+        info = {
+            "suite": s.name,
+            "episodes": len(jobs),
+            "in_store": len(jobs) - todo,
+            "to_run": todo,
+            "planners": names,
+            "executor": executor.describe(),
+        }
+        if json_mode:
+            print_json(info)
+        else:
+            click.echo(
+                f"suite {s.name}: {len(jobs)} episodes ({', '.join(names)}), "
+                f"{len(jobs) - todo} already in {store_path}, {todo} to run on {executor.describe()}"
+            )
+        return
+    with ResultStore(store_path) as store:
+        if store.recovered and not json_mode:
+            click.echo(f"recovered {store.recovered} unsaved row(s) from {store.side_file}", err=True)
+        label = f"{s.name}"
+        if not json_mode:
+            click.echo(f"suite {s.name}: {len(jobs)} episodes, {executor.describe()}, store {store_path}", err=True)
+        with _ProgressView(not json_mode, label) as view:
+            summary = run_sweep(
+                jobs, store, executor, log_dir=log_dir, on_progress=view, retry_errors=retry_errors, limit=limit
+            )
+    if json_mode:
+        print_json(summary.as_dict())
+    else:
+        rate = f", {summary.done / summary.elapsed_s:.2f} episodes/s" if summary.done and summary.elapsed_s else ""
+        click.echo(
+            f"{'interrupted' if summary.interrupted else 'done'}: {summary.done} run, {summary.skipped} "
+            f"skipped (already in the store), {summary.failed} failed, {summary.remaining} remaining "
+            f"in {_fmt_s(summary.elapsed_s)}{rate}"
+        )
+        click.echo(f"store: {Path(store_path).absolute()}")
+        if summary.interrupted or summary.remaining:
+            click.echo("rerun the same command to resume", err=True)
+    if summary.interrupted:
+        sys.exit(130)
+
+
+class _NoStore:
+    def __enter__(self) -> _NoStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    def done_keys(self) -> set[str]:
+        return set()
+
+
+# ---------------------------------------------------------------------- fb report
+
+
+@click.command("report")
+@click.argument("store_path", type=click.Path(dir_okay=False))
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    default="report",
+    show_default=True,
+    help="Folder for tables, figures and index.html.",
+)
+@click.option("--profile", default=None, help="Metric profile of the rows to report (default: the store's).")
+@click.option("--no-replays", is_flag=True, help="Do not render replays of the worst failures.")
+@click.option(
+    "--boot",
+    "n_boot",
+    type=click.IntRange(min=100),
+    default=2000,
+    show_default=True,
+    help="Bootstrap resamples for the 95% CIs.",
+)
+@click.option("--json", "json_mode", is_flag=True, help="Print what was written as JSON.")
+def report_cmd(
+    store_path: str, out_dir: str, profile: str | None, no_replays: bool, n_boot: int, json_mode: bool
+) -> None:
+    """Tables (Markdown, CSV), figures (PNG, SVG) and an index.html from a results store."""
+    from followbench.bench.report import build_report
+
+    if profile is not None:
+        profile = _check_profile(profile)
+    result = build_report(store_path, out_dir, profile=profile, replays=not no_replays, n_boot=n_boot)
+    if json_mode:
+        print_json(result.as_dict())
+        return
+    for w in result.warnings:
+        click.echo(f"warning: {w}", err=True)
+    click.echo(
+        f"{result.n_rows} episodes, {len(result.tables)} tables, {len(result.figures)} figures, "
+        f"{len(result.replays)} replays"
+    )
+    click.echo(f"wrote {Path(result.index).absolute()}")
+
+
+# ---------------------------------------------------------------------- fb export
+
+
+@click.command("export")
+@click.argument("store_path", type=click.Path(dir_okay=False))
+@click.option("--format", "fmt", type=click.Choice(["csv", "parquet"]), default="csv", show_default=True)
+@click.option(
+    "--out",
+    "out_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Output file (default: the store's name with .csv / .parquet).",
+)
+def export_cmd(store_path: str, fmt: str, out_path: str | None) -> None:
+    """Export a results store to CSV or Parquet: one row per episode, one column per metric."""
+    from followbench.bench.report import export_store
+
+    out = Path(out_path) if out_path else Path(store_path).with_suffix(f".{fmt}")
+    n = export_store(store_path, out, fmt)
+    click.echo(f"wrote {n} rows to {out}")
+
+
+__all__ = ["bench_cmd", "export_cmd", "report_cmd"]
