@@ -49,7 +49,7 @@ class Tiny(ScenarioBase):
 
 def test_params_spec_is_own_then_common() -> None:
     names = [p.name for p in Tiny.params_spec]
-    assert names == ["humans", "follow", "distance", "side", "crowd"]
+    assert names == ["humans", "follow", "distance", "side", "crowd", "robot"]
     assert Tiny.versioned_name() == "tiny-v3"
     assert [p.name for p in ScenarioBase.params_spec] == [p.name for p in COMMON_PARAMS]
 
@@ -97,7 +97,7 @@ def test_build_instance_stamps_meta_and_is_deterministic() -> None:
     w = build_instance(Tiny, {"humans": "3", "follow": "side"}, seed=7)
     meta = w.meta_dict()
     assert meta["scenario"] == "tiny" and meta["version"] == 3 and meta["seed"] == 7
-    assert dict(meta["params"]) == {"humans": 3, "follow": "side", "distance": 1.5, "side": "left", "crowd": "orca"}
+    assert dict(meta["params"]) == {"humans": 3, "follow": "side", "distance": 1.5, "side": "left", "crowd": "orca", "robot": "followbench"}
     assert content_hash(w) == content_hash(build_instance(Tiny, {"humans": 3, "follow": "side"}, seed=7))
     assert content_hash(w) != content_hash(build_instance(Tiny, {"humans": 3, "follow": "side"}, seed=8))
     assert world_from_dict(world_to_dict(w)) == w
@@ -118,7 +118,7 @@ def test_param_errors_name_parameter_and_allowed_values() -> None:
         build_instance(Tiny, {"humanz": 1}, 0)
     assert str(e.value) == (
         "scenario 'tiny-v3': unknown parameter 'humanz'; did you mean 'humans'? "
-        "(known: crowd, distance, follow, humans, side)"
+        "(known: crowd, distance, follow, humans, robot, side)"
     )
 
 
@@ -151,3 +151,16 @@ def test_free_space_components() -> None:
     assert not fs.reachable((5.0, 5.0), (15.0, 5.0))
     fs2 = FreeSpace((0.0, 0.0, 20.0, 20.0), (box(9.9, 0.0, 10.1, 17.0),), 0.5)
     assert fs2.reachable((5.0, 5.0), (15.0, 5.0))
+
+
+def test_robot_profile_parameter() -> None:
+    from followbench.scenario import build_instance
+
+    default = build_instance(Tiny, {}, 0)
+    paper = build_instance(Tiny, {"robot": "paper"}, 0)
+    released = build_instance(Tiny, {"robot": "released"}, 0)
+    assert default.robot.v_max_mps == 2.0 and default.robot.decel_max_mps2 is None
+    assert paper.robot.v_max_mps == 1.5 and paper.robot.decel_max_mps2 is None
+    assert released.robot.v_max_mps == 2.0 and released.robot.decel_max_mps2 == 100.0
+    # the robot profile does not change the crowd
+    assert paper.humans == released.humans == default.humans

@@ -54,6 +54,7 @@ from followbench.types import (
 __all__ = [
     "AFTER_LAST",
     "COMMON_PARAMS",
+    "ROBOT_PROFILES",
     "FAMILIES",
     "FOLLOW_DISTANCE_RANGE",
     "FreeSpace",
@@ -114,7 +115,26 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         choices=("orca", "sfm", "cv"),
         help="crowd model moving the target and humans (paper: ORCA; SFM variants)",
     ),
+    ParamSpec(
+        name="robot",
+        type="str",
+        default="followbench",
+        choices=("followbench", "paper", "released"),
+        help="robot limits: followbench (|v| <= 2 m/s as the released YAMLs, braking at 2 m/s^2), paper "
+        "(|v| <= 1.5 m/s as the paper's text) or released (|v| <= 2 m/s, braking 50x the acceleration)",
+    ),
 )
+
+#: Robot limit profiles selectable with the common ``robot`` parameter (docs/fidelity.md).
+#: ``paper``: the paper's text (+-1.5 m/s, +-2.0 m/s^2; angular limits as released) — the target
+#: also walks at 1.5 m/s, so a robot that falls behind can never catch up. ``released``: the
+#: authors' YAMLs (vel_max [2, pi], acce [2, pi]) with their 50x braking. ``followbench``
+#: (default): the released speed limits with physical braking at the acceleration limit.
+ROBOT_PROFILES: dict[str, RobotSpec] = {
+    "followbench": RobotSpec(v_min_mps=-2.0, v_max_mps=2.0),
+    "paper": RobotSpec(),
+    "released": RobotSpec(v_min_mps=-2.0, v_max_mps=2.0, decel_max_mps2=100.0),
+}
 
 #: The robot's start may be moved closer to the target (never farther) when the
 #: preferred pose collides with a wall; it never goes below this centre distance.
@@ -624,6 +644,7 @@ class ScenarioBase:
             route_inflation_m=lay.route_inflation_m,
             grid_resolution_m=lay.grid_resolution_m,
             meta=tuple(meta),
+            robot=ROBOT_PROFILES[str(params.get("robot", "followbench"))],
         )
         return world
 
