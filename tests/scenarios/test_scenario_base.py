@@ -97,7 +97,14 @@ def test_build_instance_stamps_meta_and_is_deterministic() -> None:
     w = build_instance(Tiny, {"humans": "3", "follow": "side"}, seed=7)
     meta = w.meta_dict()
     assert meta["scenario"] == "tiny" and meta["version"] == 3 and meta["seed"] == 7
-    assert dict(meta["params"]) == {"humans": 3, "follow": "side", "distance": 1.5, "side": "left", "crowd": "orca", "robot": "followbench"}
+    assert dict(meta["params"]) == {
+        "humans": 3,
+        "follow": "side",
+        "distance": 1.5,
+        "side": "left",
+        "crowd": "orca",
+        "robot": "followbench",
+    }
     assert content_hash(w) == content_hash(build_instance(Tiny, {"humans": 3, "follow": "side"}, seed=7))
     assert content_hash(w) != content_hash(build_instance(Tiny, {"humans": 3, "follow": "side"}, seed=8))
     assert world_from_dict(world_to_dict(w)) == w

@@ -54,9 +54,9 @@ from followbench.types import (
 __all__ = [
     "AFTER_LAST",
     "COMMON_PARAMS",
-    "ROBOT_PROFILES",
     "FAMILIES",
     "FOLLOW_DISTANCE_RANGE",
+    "ROBOT_PROFILES",
     "FreeSpace",
     "Layout",
     "Placer",
