@@ -83,7 +83,7 @@ def ray(session: nox.Session) -> None:
 
 @nox.session
 def lint(session: nox.Session) -> None:
-    session.install("ruff>=0.5")
+    session.install("ruff==0.17.7")  # pinned: formatting must not change under CI
     session.run("ruff", "check", ".")
     session.run("ruff", "format", "--check", ".")
 
