@@ -70,3 +70,19 @@ def test_search_goal_is_behind_the_prediction() -> None:
     kf.update(0.0, np.array([0]), np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]))
     g = TargetSearch().goal(kf.predict(20), robot=np.array([-2.0, 0.0]), heading_hint=0.0).goal
     assert (g.x, g.y) == pytest.approx((2.0 - 0.2, 0.0))
+
+
+def test_target_detour_round_and_sidestep() -> None:
+    from followbench_planners.following import TargetDetour
+
+    det = TargetDetour(pass_margin_m=0.3)
+    robot, goal = np.array([0.0, 0.1]), np.array([4.0, 0.0])
+    # a standing target on the robot -> goal line: pass beside it, on the robot's side (left, y > 0)
+    wp = det.waypoint(robot, goal, np.array([2.0, 0.0]), np.zeros(2), 0.945)
+    assert wp is not None and wp[1] > 0.0 and abs(np.hypot(*(wp - [2.0, 0.0])) - 1.245) < 0.05
+    # clear line: the goal itself
+    assert det.waypoint(robot, goal, np.array([2.0, 3.0]), np.zeros(2), 0.945) is None
+    # the target walks at the robot: step aside, abeam of the robot, 1.245 m off its path
+    det.reset()
+    wp = det.waypoint(robot, goal, np.array([1.5, 0.0]), np.array([-1.5, 0.0]), 0.945)
+    assert wp is not None and abs(wp[0] - 0.0) < 1e-9 and abs(wp[1] - 1.245) < 1e-9

@@ -193,3 +193,20 @@ def test_registered_through_the_entry_point() -> None:
         assert reg.load("planner", name) is cls
         assert cls.name == name and cls.summary and cls.version >= 1
         assert all(spec.help for spec in cls.params)
+
+
+def test_target_is_avoided_by_default() -> None:
+    """avoid_target: the target repels the SFM robot and is a DWA obstacle disk."""
+    from followbench_planners.dwa import obstacle_set
+
+    robot = RobotState(x=0.0, y=0.0, theta=0.0)
+    obs = observation(robot, Person(id=0, x=1.0, y=0.0, vx=0.0, vy=0.0))
+    for avoid, n in ((True, 1), (False, 0)):
+        dwa = DWAPlanner(avoid_target=avoid)
+        dwa.reset(context(), np.random.default_rng(0))
+        c, r = obstacle_set(dwa.perceive(obs), 0.2 - 0.6)
+        assert c.shape[0] == n and (n == 0 or abs(r[0] - (0.3 - 0.4)) < 1e-12)
+        sfm = SFMPlanner(avoid_target=avoid)
+        sfm.reset(context(), np.random.default_rng(0))
+        f_i = sfm.plan(obs).debug.info["f_i"]
+        assert (f_i > 1.0) if avoid else (f_i == 0.0)

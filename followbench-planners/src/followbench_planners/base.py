@@ -31,12 +31,12 @@ from followbench.types import (
     PlannerContext,
     RobotState,
 )
-from followbench_planners.following import FollowGoal, FollowGoalSelector, TargetHeading
+from followbench_planners.following import FollowGoal, FollowGoalSelector, TargetDetour, TargetHeading
 from followbench_planners.perception import ObstacleExtractor, Obstacles, remove_people_points, scan_points_world
 from followbench_planners.search import TargetSearch
 from followbench_planners.tracking import BatchedCVKF, KFParams, TargetTracker, TrackPrediction
 
-__all__ = ["COMMON_PARAMS", "ControlOutput", "FollowingPlanner", "Perception", "omni_to_diff"]
+__all__ = ["COMMON_PARAMS", "ControlOutput", "FollowingPlanner", "Perception", "avoid_people", "omni_to_diff"]
 
 COMMON_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
@@ -96,6 +96,22 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         help="m; adaptive side following switches when the other side is this much closer "
         "(Hu et al. 2013, Sekiguchi et al. 2021)",
     ),
+    ParamSpec(
+        name="avoid_target",
+        type="bool",
+        default=True,
+        help="treat the visible target as a person to avoid (SFM repulsion, DWA obstacle disk) and detour "
+        "round it to a pose on its far side (ours); false = released: its points removed, nothing added",
+    ),
+    ParamSpec(
+        name="target_margin_m",
+        type="float",
+        default=0.2,
+        low=0.0,
+        high=2.0,
+        help="m; with avoid_target, clearance kept from the target beyond robot circumradius + its radius "
+        "(DWAs' target inflation, detour radius); <= 1 m following distance - 0.745 m keeps every pose reachable",
+    ),
 )
 
 CLUSTER_PARAMS: tuple[ParamSpec, ...] = (
@@ -136,6 +152,10 @@ class Perception:
     ``target_prediction``: the target's CVKF rollout from its last sighting
     (``horizon_steps``), ``None`` before the first sighting. ``human_prediction``: the
     visible humans' rollouts (only with ``uses_human_tracks``).
+    ``avoid_target``: the visible target is to be avoided (``avoid_target`` parameter);
+    ``target_radius``: its radius (m). ``waypoint``: the point the control law steers to
+    now: the goal, or a via point beside the target when the straight way to the goal
+    passes through it (:class:`~followbench_planners.following.TargetDetour`).
     """
 
     t_s: float
@@ -151,6 +171,20 @@ class Perception:
     points: FloatArray
     obstacles: Obstacles | None
     human_prediction: TrackPrediction | None = None
+    avoid_target: bool = False
+    target_radius: float = 0.3
+    waypoint: FloatArray | None = None
+
+
+def avoid_people(per: Perception) -> tuple[FloatArray, FloatArray]:
+    """Centres (N, 2) and radii (N,) of the people to avoid: the visible humans and, with
+    ``per.avoid_target``, the target (last row)."""
+    pos = np.asarray(per.humans.positions, float)
+    rad = np.asarray(per.humans.radii, float)
+    if per.avoid_target and per.target_position is not None:
+        pos = np.concatenate([pos, per.target_position[None, :]])
+        rad = np.concatenate([rad, [per.target_radius]])
+    return pos, rad
 
 
 @dataclass(slots=True)
@@ -233,6 +267,7 @@ class FollowingPlanner:
         else:
             self.extractor = None
         self._search_cache: tuple[float, FollowGoal] | None = None
+        self.detour = TargetDetour()
         self.on_reset()
 
     def on_reset(self) -> None:
@@ -272,6 +307,13 @@ class FollowingPlanner:
             goal: FollowGoal | None = self.selector.goal(tpos, h_now, rpos, points=pts, humans=obs.humans)
             mode = "follow"
             self._search_cache = None
+            avoid = bool(self.p["avoid_target"])
+            waypoint = goal.position
+            if avoid:
+                rho = self.context.robot.circumradius_m + tgt.radius + self.p["target_margin_m"]
+                via = self.detour.waypoint(rpos, waypoint, tpos, tvel, rho)
+                if via is not None:
+                    waypoint = via
         elif pred is not None:
             tpos = pred.means[0, -1]
             tvel = pred.velocities[0]
@@ -282,11 +324,15 @@ class FollowingPlanner:
                 self._search_cache = (float(self.target_track.last_seen_s or 0.0), sg.goal)
             goal = self._search_cache[1]
             mode = "search"
+            # lost: the target's own scan points (if any) are not removed, so they are obstacles
+            avoid, waypoint = False, goal.position
+            self.detour.reset()
         else:
             tpos = tvel = None
             heading = None
             goal = None
             mode = "idle"
+            avoid, waypoint = False, None
         hp = (
             self.human_tracks.predict(self.horizon_steps, ids=obs.humans.ids, t_s=t) if self.uses_human_tracks else None
         )
@@ -304,6 +350,9 @@ class FollowingPlanner:
             points=pts,
             obstacles=obstacles,
             human_prediction=hp,
+            avoid_target=avoid,
+            target_radius=float(tgt.radius) if tgt is not None else 0.3,
+            waypoint=waypoint,
         )
 
     # ------------------------------------------------------------------ control

@@ -41,7 +41,7 @@ import numpy as np
 
 from followbench.params import ParamSpec
 from followbench.types import FloatArray, Observation, RobotSpec
-from followbench_planners.base import COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception
+from followbench_planners.base import COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception, avoid_people
 
 __all__ = [
     "DWAPlanner",
@@ -54,6 +54,7 @@ __all__ = [
     "rollouts",
     "rotate_in_place",
     "sample_window",
+    "waypoint",
 ]
 
 _T = "paper Tab. appendixHyperparams (DWA)"
@@ -107,16 +108,25 @@ def rollouts(x: float, y: float, theta: float, V: FloatArray, W: FloatArray, dt:
     return out
 
 
-def obstacle_set(per: Perception) -> tuple[FloatArray, FloatArray]:
-    """Obstacle centres (M, 2) and radii (M,): scan points (radius 0) and visible humans."""
+def obstacle_set(per: Perception, target_extra_m: float = 0.0) -> tuple[FloatArray, FloatArray]:
+    """Obstacle centres (M, 2) and radii (M,): scan points (radius 0), visible humans and,
+    with ``per.avoid_target``, the target as a disk of its radius + ``target_extra_m``
+    (its inflation minus the planner's common one, which :func:`clearances`' callers
+    subtract from every obstacle)."""
     pts = np.asarray(per.points, float)
-    h = per.humans
-    if len(h):
-        return (
-            np.concatenate([pts, np.asarray(h.positions, float)]),
-            np.concatenate([np.zeros(pts.shape[0]), np.asarray(h.radii, float)]),
-        )
+    pos, rad = avoid_people(per)
+    if per.avoid_target and rad.shape[0]:
+        rad = rad.copy()
+        rad[-1] += target_extra_m
+    if rad.shape[0]:
+        return np.concatenate([pts, pos]), np.concatenate([np.zeros(pts.shape[0]), rad])
     return pts, np.zeros(pts.shape[0])
+
+
+def waypoint(per: Perception) -> FloatArray:
+    """Where to steer now: ``per.waypoint`` (a via point round the target) or the goal."""
+    assert per.goal is not None
+    return per.waypoint if per.waypoint is not None else per.goal.position
 
 
 def clearances(pos: FloatArray, centres: FloatArray, radii: FloatArray) -> FloatArray:
@@ -171,10 +181,12 @@ def heading_error(states: FloatArray, goal: FloatArray) -> FloatArray:
 
 def rotate_in_place(per: Perception, win: tuple[float, float, float, float], theta: float) -> tuple[float, float]:
     """Stop (as far as the window allows) and turn toward the goal at the window's limit;
-    deterministic direction (left when the goal is straight ahead or behind)."""
+    deterministic direction (left when the goal is straight ahead or behind). The goal is
+    :func:`waypoint` (the detour point while the way to the goal leads through the target)."""
     assert per.goal is not None
     r = per.robot
-    err = math.atan2(per.goal.y - r.y, per.goal.x - r.x) - theta
+    g = waypoint(per)
+    err = math.atan2(g[1] - r.y, g[0] - r.x) - theta
     err = (err + math.pi) % (2 * math.pi) - math.pi
     v = min(max(0.0, win[0]), win[1])
     w = win[2] if err < 0 else win[3]
@@ -275,7 +287,7 @@ class DWAPlanner(FollowingPlanner):
         V, W = sample_window(win, self._res_v, self._res_w)
         steps = max(1, round(p["horizon_s"] / dt))
         traj = rollouts(r.x, r.y, r.theta, V, W, dt, steps)
-        centres, radii = obstacle_set(per)
+        centres, radii = obstacle_set(per, p["target_margin_m"] - p["obstacle_inflation_m"])
         clear = clearances(traj[:, :, :2], centres, radii) - self._radius - p["obstacle_inflation_m"]
         ok = feasible(clear[:, 1:], float(clear[0, 0]))
         if not ok.any():
@@ -283,7 +295,8 @@ class DWAPlanner(FollowingPlanner):
             return ControlOutput(v, w, np.array([[r.x, r.y]]), {"feasible": 0.0})
         idx = np.flatnonzero(ok)
         end = traj[idx, -1]
-        c_head = heading_error(end, per.goal.position)
+        wp = waypoint(per)
+        c_head = heading_error(end, wp)
         # released: 1 / max(clearance at the last state, 1e-6)
         c_obs = 1.0 / np.maximum(clear[idx, -1], 1e-6)
         rs = self.context.robot
@@ -291,7 +304,9 @@ class DWAPlanner(FollowingPlanner):
             c_vel = rs.v_max_mps - V[idx]
         else:
             dec = rs.decel_max_mps2 if rs.decel_max_mps2 is not None else rs.a_max_mps2
-            d_goal = np.hypot(per.goal.x - end[:, 0], per.goal.y - end[:, 1])
+            # distance still to go: via the detour point, if any
+            via = math.hypot(per.goal.x - wp[0], per.goal.y - wp[1])
+            d_goal = np.hypot(wp[0] - end[:, 0], wp[1] - end[:, 1]) + via
             c_vel = np.abs(V[idx] - np.minimum(rs.v_max_mps, np.sqrt(2.0 * dec * d_goal)))
         total = p["w_heading"] * minmax(c_head) + p["w_obstacle"] * minmax(c_obs) + p["w_velocity"] * minmax(c_vel)
         best = int(idx[int(np.argmin(total))])

@@ -141,6 +141,14 @@ class DWATrajPlanner(FollowingPlanner):
             help="drop rollouts that collide at any state (ours); false = released 1e6-cost scoring",
         ),
         ParamSpec(
+            name="target_motion",
+            type="str",
+            default="predicted",
+            choices=("predicted", "static"),
+            help="with avoid_target: the target disk moves along its CVKF prediction over the rollout, or stays "
+            "where it is now (as humans do)",
+        ),
+        ParamSpec(
             name="deadlock_recovery",
             type="bool",
             default=True,
@@ -184,12 +192,21 @@ class DWATrajPlanner(FollowingPlanner):
         win = dynamic_window(r.v, r.w, self.context.robot, dt)
         V, W = sample_window(win, self._res_v, self._res_w)
         traj = rollouts(r.x, r.y, r.theta, V, W, dt, steps)  # (S, steps + 1, 3)
-        centres, radii = obstacle_set(per)
         margin = self._radius + p["obstacle_inflation_m"]
+        moving = per.avoid_target and p["target_motion"] == "predicted" and per.target_prediction is not None
+        centres, radii = obstacle_set(per, p["target_margin_m"] - p["obstacle_inflation_m"])
+        if moving:  # the target (last row) becomes a moving disk along its CVKF prediction, below
+            centres, radii = centres[:-1], radii[:-1]
         if centres.shape[0]:
             clear = clearances(traj[:, :, :2], centres, radii) - margin  # (S, steps + 1)
         else:
             clear = np.full(traj.shape[:2], np.inf)
+        if moving:
+            assert per.target_position is not None and per.target_prediction is not None
+            tp = per.target_prediction.means[0, :steps]
+            tp = np.concatenate([per.target_position[None, :], tp, np.repeat(tp[-1:], steps - tp.shape[0], axis=0)])
+            dt_ = np.hypot(traj[:, :, 0] - tp[None, :, 0], traj[:, :, 1] - tp[None, :, 1])
+            clear = np.minimum(clear, dt_ - per.target_radius - self._radius - p["target_margin_m"])
         weights = self._weights if self._weights.shape[0] == steps else np.linspace(0.5, 1.0, steps)
         inv = 1.0 / np.maximum(clear[:, 1:], 1e-6)
         c_obs = (inv * weights).sum(axis=1) / weights.sum()

@@ -31,7 +31,7 @@ import numpy as np
 
 from followbench.types import FloatArray, FollowConfig, People, wrap_angle
 
-__all__ = ["FollowGoal", "FollowGoalSelector", "GoalVariant", "TargetHeading"]
+__all__ = ["FollowGoal", "FollowGoalSelector", "GoalVariant", "TargetDetour", "TargetHeading"]
 
 GoalVariant = Literal["paper", "released"]
 
@@ -199,3 +199,74 @@ class FollowGoalSelector:
             side = self.side or (cfg.side if cfg.side != "adaptive" else "left")
             off = h + (0.5 * math.pi if side == "left" else -0.5 * math.pi)
         return np.column_stack((t[:, 0] + d * np.cos(off), t[:, 1] + d * np.sin(off), h))
+
+
+class TargetDetour:
+    """A via point that keeps the way to the goal from leading through the target.
+
+    The following pose can lie on the far side of the target: back following when the
+    target turns round and walks toward the robot (U-turn, back-and-forth, L-turns), side
+    following when the pose swings round a turning target. Driving straight at it means
+    driving through the person, who does not yield. With ``radius`` the clearance to keep
+    (robot circumradius + target radius + margin) and ``r = radius + pass_margin_m``:
+
+    * **sidestep**: the target walks toward the robot (speed >= ``min_speed_mps``) and will
+      pass within ``radius`` of it in the next ``horizon_s``, or the way to the goal is
+      blocked while it approaches: the via point is abeam of the robot, ``r`` (or the
+      robot's present offset, if larger) to the side of the target's path, so the robot
+      steps out of the way and waits for the target to pass;
+    * **round**: the segment robot -> goal passes within ``radius`` of the target (which is
+      not approaching): the via point is beside the target, ``r`` from its centre,
+      perpendicular to the robot -> goal line;
+    * otherwise the goal itself (``None``).
+
+    The side is the one the robot is already on (ties: left), kept while the same kind of
+    detour lasts, so the robot does not dither when it is exactly in line.
+    """
+
+    def __init__(self, pass_margin_m: float = 0.3, horizon_s: float = 2.0, min_speed_mps: float = 0.1) -> None:
+        self.pass_margin_m = float(pass_margin_m)
+        self.horizon_s = float(horizon_s)
+        self.min_speed_mps = float(min_speed_mps)
+        self.kind: str | None = None
+        self.side: float = 1.0
+
+    def reset(self) -> None:
+        self.kind = None
+
+    def _keep(self, kind: str, lateral: float) -> float:
+        if self.kind != kind:
+            self.kind = kind
+            self.side = -1.0 if lateral < 0.0 else 1.0
+        return self.side
+
+    def waypoint(
+        self, robot: FloatArray, goal: FloatArray, target: FloatArray, velocity: FloatArray, radius: float
+    ) -> FloatArray | None:
+        """The via point (2,), or ``None`` when the way to ``goal`` is clear."""
+        rel = np.asarray(robot, float) - target  # target -> robot
+        d = np.asarray(goal, float) - robot
+        L2 = float(d @ d)
+        r = radius + self.pass_margin_m
+        blocked = False
+        if L2 > 1e-12:
+            t = min(max(float(-rel @ d) / L2, 0.0), 1.0)
+            e = -rel - t * d
+            blocked = t < 1.0 and float(e @ e) < radius * radius
+        speed = math.hypot(float(velocity[0]), float(velocity[1]))
+        if speed >= self.min_speed_mps:
+            u = np.asarray(velocity, float) / speed
+            along = float(rel @ u)  # > 0: the robot is ahead of the target
+            lateral = float(u[0] * rel[1] - u[1] * rel[0])  # > 0: left of the target's path
+            on_course = 0.0 < along < speed * self.horizon_s + radius and abs(lateral) < radius
+            if along > 0.0 and (on_course or blocked):
+                s = self._keep("sidestep", lateral)
+                n = np.array([-u[1], u[0]]) * s
+                return target + along * u + max(r, abs(lateral)) * n
+        if not blocked:
+            self.kind = None
+            return None
+        L = math.sqrt(L2)
+        n = np.array([-d[1], d[0]]) / L  # left of the robot -> goal line
+        s = self._keep("round", float(n @ rel))  # the side of the line the robot is on
+        return target + r * s * n

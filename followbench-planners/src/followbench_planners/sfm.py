@@ -40,6 +40,7 @@ from followbench_planners.base import (
     ControlOutput,
     FollowingPlanner,
     Perception,
+    avoid_people,
     omni_to_diff,
 )
 from followbench_planners.perception import polygon_distances
@@ -231,11 +232,12 @@ class SFMPlanner(FollowingPlanner):
                 od = np.hypot(opts[:, 0] - pos[0], opts[:, 1] - pos[1])
         else:
             opts, od = np.zeros((0, 2)), np.zeros(0)
-        humans = np.asarray(per.humans.positions, float)
+        humans = avoid_people(per)[0]  # with avoid_target the target is one of them
+        goal = per.waypoint if per.waypoint is not None else per.goal.position
         f_a, f_i, f_r = social_forces(
             pos,
             vel,
-            per.goal.position,
+            goal,
             humans,
             opts,
             od,
