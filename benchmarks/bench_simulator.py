@@ -5,6 +5,8 @@ the same world in IR-SIM (run through its own venv, if present).
 
 Prints medians in ms. Nothing here is a pass/fail test; the targets (issue 3) are
 LiDAR <= 0.1 ms, full step (30 ORCA humans, 10 polygons) <= 0.5 ms, >= 15x IR-SIM.
+Also: a step while following (robot 1.5 m behind the target in a crowd, where the
+robot constraint of the crowd model bites), the crowd step alone, and the A* worst case.
 """
 
 from __future__ import annotations
@@ -24,12 +26,13 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from _sim_worlds import bench_layout, bench_world  # noqa: E402
+from _sim_worlds import bench_layout, bench_world, rect_vertices  # noqa: E402
 
 from followbench.sim.lidar import Lidar  # noqa: E402
 from followbench.sim.simulator import ReferenceSimulator  # noqa: E402
 from followbench.sim.visibility import visible_fractions  # noqa: E402
 from followbench.sim.world import compile_world  # noqa: E402
+from followbench.types import AgentSpec, CrowdSpec, PolygonObstacle, RobotState, WorldSpec  # noqa: E402
 
 DEFAULT_IRSIM = "/work/irsim-venv/bin/python"
 
@@ -66,6 +69,126 @@ def step_ms(n_humans: int, steps: int, model: str = "orca") -> float:
     for _ in range(10):
         sim.step(0.6, 0.1)
     return median_ms(lambda: sim.step(0.6, 0.1), steps)
+
+
+def following_world(n_humans: int = 30, seed: int = 0) -> WorldSpec:
+    """The benchmark plaza with the robot 1.5 m behind the target, which walks back and
+    forth along y = 10 through a crowd: half the humans walk the same corridor (both
+    directions, back and forth), the rest cross the plaza as in :func:`bench_world`. The
+    robot is close to people at every step (the case where the robot constraint bites)."""
+    lay = bench_layout(n_humans, seed)
+    rng = np.random.default_rng(seed + 1)
+    obstacles = tuple(PolygonObstacle(vertices=rect_vertices(*r), name=f"box{i}") for i, r in enumerate(lay["rects"]))
+    ts, tg = lay["target"]
+    pts: list[tuple[float, float]] = [ts, (2.0, 10.0)]
+    humans = []
+    n_corr = n_humans // 2
+    for _ in range(100 * n_corr):  # the corridor holds about 40 people: stop trying when it is full
+        if len(humans) >= n_corr:
+            break
+        s = (float(rng.uniform(4.5, 17.0)), float(rng.uniform(8.6, 11.4)))
+        if min(np.hypot(s[0] - p[0], s[1] - p[1]) for p in pts) < 0.9:
+            continue
+        pts.append(s)
+        g = (2.5 if len(humans) % 2 else 17.5, s[1])
+        humans.append(AgentSpec(id=len(humans) + 1, start=s, waypoints=(g,), after_last="reverse", plan_path=False))
+    for s, g in bench_layout(n_humans + 20, seed)["humans"]:
+        if len(humans) >= n_humans:
+            break
+        if min(np.hypot(s[0] - p[0], s[1] - p[1]) for p in pts) < 0.9:
+            continue
+        pts.append(s)
+        humans.append(AgentSpec(id=len(humans) + 1, start=s, waypoints=(g,), after_last="reverse", plan_path=False))
+    target = AgentSpec(
+        id=0, start=ts, waypoints=(tg,), v_pref_mps=1.0, yields_to_robot=False, plan_path=False, after_last="reverse"
+    )
+    return WorldSpec(
+        bounds=lay["bounds"],
+        obstacles=obstacles,
+        robot_start=RobotState(x=2.0, y=10.0, theta=0.0),
+        target=target,
+        humans=tuple(humans),
+        crowd=CrowdSpec(model="orca"),
+    )
+
+
+def follow_command(state: object, dist_m: float = 1.5) -> tuple[float, float]:
+    """A plain pursuit controller on the ground truth: keep ``dist_m`` behind the target
+    (the target's speed as feed-forward plus a proportional term on the gap)."""
+    rb, tg = state.robot, state.target  # type: ignore[attr-defined]
+    dx, dy = tg.x - rb.x, tg.y - rb.y
+    err = (np.arctan2(dy, dx) - rb.theta + np.pi) % (2 * np.pi) - np.pi
+    v = np.hypot(tg.vx, tg.vy) + 1.5 * (np.hypot(dx, dy) - dist_m)
+    return float(np.clip(v, 0.0, 1.5) * max(np.cos(err), 0.0)), float(2.5 * err)
+
+
+def following_step_ms(steps: int, n_humans: int = 30) -> tuple[float, float]:
+    """Median step time (ms) while following the target 1.5 m behind through a crowd,
+    and the median distance (m) from the robot to the nearest human (how close the crowd is)."""
+    sim = ReferenceSimulator()
+    res = sim.reset(following_world(n_humans), seed=0)
+    ts = np.empty(steps)
+    near = np.empty(steps)
+    for i in range(steps + 20):
+        v, w = follow_command(res.state)
+        t0 = time.perf_counter()
+        res = sim.step(v, w)
+        dt = time.perf_counter() - t0
+        if i >= 20:
+            ts[i - 20] = dt
+            st = res.state
+            near[i - 20] = np.hypot(*(st.humans.positions - (st.robot.x, st.robot.y)).T).min()
+    return float(np.median(ts) * 1e3), float(np.median(near))
+
+
+def crowd_step_ms(steps: int, world: WorldSpec | None = None, follow: bool = False) -> float:
+    """Median time (ms) of the crowd model's step alone (ORCA, robot constraint included),
+    measured inside a running simulation of the benchmark (or following) world."""
+    sim = ReferenceSimulator()
+    res = sim.reset(world if world is not None else bench_world(30), seed=0)
+    crowd = sim._crowd  # noqa: SLF001 - benchmark instrumentation
+    inner = crowd.step
+    ts: list[float] = []
+
+    def timed(*a: object) -> object:
+        t0 = time.perf_counter()
+        out = inner(*a)
+        ts.append(time.perf_counter() - t0)
+        return out
+
+    crowd.step = timed  # type: ignore[method-assign]
+    for _ in range(steps + 20):
+        res = sim.step(*(follow_command(res.state) if follow else (0.6, 0.1)))
+    return float(np.median(ts[20:]) * 1e3)
+
+
+def astar_worst_ms(repeats: int = 3) -> tuple[float, float, int]:
+    """A* on a 400 x 400 grid (40 x 40 m at 0.1 m) from one side of a 30 m wall to the
+    other: best of ``repeats`` uncached searches (ms), then a repeated (cached) query (ms),
+    and the route length in points."""
+    from followbench.sim import routes
+
+    world = WorldSpec(
+        bounds=(0.0, 0.0, 40.0, 40.0),
+        obstacles=(PolygonObstacle(vertices=((5.0, 19.8), (35.0, 19.8), (35.0, 20.2), (5.0, 20.2)), name="wall"),),
+        robot_start=RobotState(x=1.0, y=1.0, theta=0.0),
+        target=AgentSpec(id=0, start=(1.0, 1.0), waypoints=((20.0, 39.0),)),
+        humans=(),
+    )
+    grid = routes.build_grid(world)
+    cache = getattr(routes, "_ROUTE_CACHE", None)
+    best = np.inf
+    path = np.zeros((0, 2))
+    for _ in range(repeats):
+        if cache is not None:
+            cache.clear()
+        t0 = time.perf_counter()
+        path = routes.astar(grid, (20.0, 10.0), (20.0, 30.0))
+        best = min(best, time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    routes.astar(grid, (20.0, 10.0), (20.0, 30.0))
+    again = time.perf_counter() - t0
+    return float(best * 1e3), float(again * 1e3), int(path.shape[0])
 
 
 def irsim_ms(python: str, n_humans: int, steps: int) -> float | None:
@@ -120,10 +243,22 @@ def main() -> None:
     )
     ours = step_ms(30, n)
     print(f"full step (30 ORCA humans + target, 10 polygons, lidar, visibility, collisions): {ours:.4f} ms")
+    fol, near = following_step_ms(max(n, 300))
+    print(
+        f"step while following (robot 1.5 m behind the target in a crowd of 30, ORCA; nearest human "
+        f"median {near:.2f} m): {fol:.4f} ms"
+    )
+    print(f"crowd step alone (30 ORCA humans + target, robot constraint): {crowd_step_ms(n):.4f} ms")
+    print(f"crowd step alone, following situation: {crowd_step_ms(max(n, 300), following_world(30), True):.4f} ms")
     print(f"full step, constant-velocity crowd (simulator cost without ORCA): {step_ms(30, n, 'cv'):.4f} ms")
     print("step cost vs humans (ORCA):")
     for h in (10, 30, 50, 100):
         print(f"  {h:4d} humans: {step_ms(h, n):.4f} ms")
+    a_ms, a_again, a_len = astar_worst_ms()
+    print(
+        f"A* worst case (400 x 400 grid, around a 30 m wall, {a_len} points): {a_ms:.1f} ms; "
+        f"same query again (route cache): {a_again:.2f} ms"
+    )
     if not args.no_irsim:
         theirs = irsim_ms(args.irsim_python, 30, max(100, n // 2))
         if theirs is not None:

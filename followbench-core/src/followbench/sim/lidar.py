@@ -116,18 +116,33 @@ class Lidar:
     def ranges(self, x: float, y: float, theta: float, segments: FloatArray, circles: FloatArray) -> FloatArray:
         """Exact noise-free hit distance per beam (m), ``inf`` where nothing is hit
         within ``range_max_m``; a writable array of shape (beams,)."""
+        seg_cols = (segments[:, 0, 0], segments[:, 0, 1], segments[:, 1, 0], segments[:, 1, 1])
+        return self._cast(x, y, theta, seg_cols, circles[:, 0], circles[:, 1], circles[:, 2])
+
+    def _cast(
+        self,
+        x: float,
+        y: float,
+        theta: float,
+        seg_cols: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+        cxs: FloatArray,
+        cys: FloatArray,
+        crs: FloatArray,
+    ) -> FloatArray:
+        """:meth:`ranges` with the segments as their end-point columns (ax, ay, bx, by)
+        and the disks as centre x, centre y and radius columns."""
         rmax = self.spec.range_max_m
         out = np.full(self._beams, np.inf)
-        nc, ns = circles.shape[0], segments.shape[0]
+        nc, ns = crs.shape[0], seg_cols[0].shape[0]
         if nc + ns == 0:
             return out
         ang = self._base + theta
         cb, sb = np.cos(ang), np.sin(ang)
         starts, widths = [], []
         if nc:
-            fx = circles[:, 0] - x
-            fy = circles[:, 1] - y
-            r = circles[:, 2]
+            fx = cxs - x
+            fy = cys - y
+            r = crs
             d2 = fx * fx + fy * fy
             d = np.sqrt(d2)
             ratio = r / np.maximum(d, 1e-300)
@@ -138,10 +153,10 @@ class Lidar:
             widths.append(hw + hw)
             c_a = r * r - d2
         if ns:
-            ax = segments[:, 0, 0] - x
-            ay = segments[:, 0, 1] - y
-            bx = segments[:, 1, 0] - x
-            by = segments[:, 1, 1] - y
+            ax = seg_cols[0] - x
+            ay = seg_cols[1] - y
+            bx = seg_cols[2] - x
+            by = seg_cols[3] - y
             ex = bx - ax
             ey = by - ay
             num = ax * ey - ay * ex  # cross(a - p, e): |num| / |e| is the line's distance
@@ -155,15 +170,19 @@ class Lidar:
         start = np.concatenate(starts) if len(starts) > 1 else starts[0]
         width = np.concatenate(widths) if len(widths) > 1 else widths[0]
         k, j, split = self._beam_pairs(start, width, theta, nc)
+        # hit distances of all (beam, object) pairs, then the nearest per beam (min is exact,
+        # so one minimum.at over both kinds gives the same result as one per kind)
+        parts = []
         if nc and split:
             kc, jc = k[:split], j[:split]
             q = fx[jc] * cb[kc] + fy[jc] * sb[kc]  # distance to the foot of the centre
-            t = q - np.sqrt(np.maximum(q * q + c_a[jc], 0.0))
-            np.minimum.at(out, kc, t)
+            parts.append(q - np.sqrt(np.maximum(q * q + c_a[jc], 0.0)))
         if ns and split < k.shape[0]:
             ks, js = k[split:], j[split:] - nc
             q = ey[js] * cb[ks] - ex[js] * sb[ks]  # cross(d, e), non-zero inside the arc
-            np.minimum.at(out, ks, num[js] / q)
+            parts.append(num[js] / q)
+        if parts:
+            np.minimum.at(out, k, np.concatenate(parts) if len(parts) > 1 else parts[0])
         out[out > rmax] = np.inf
         np.maximum(out, 0.0, out=out)
         return out
@@ -181,10 +200,20 @@ class Lidar:
         needed only when the spec has noise or dropout."""
         x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
         circles = static_world.circles
-        if len(people_r):
-            people = np.column_stack((people_xy, people_r))
-            circles = np.concatenate((circles, people)) if circles.shape[0] else people
-        r = self.ranges(x, y, theta, static_world.segments, circles)
+        people_xy = np.asarray(people_xy, dtype=np.float64).reshape(-1, 2)
+        if circles.shape[0] and len(people_r):
+            circles = np.concatenate((circles, np.column_stack((people_xy, people_r))))
+        if circles.shape[0] or not len(people_r):
+            cxs, cys, crs = circles[:, 0], circles[:, 1], circles[:, 2]
+        else:
+            cxs, cys, crs = people_xy[:, 0], people_xy[:, 1], np.asarray(people_r, dtype=np.float64)
+        cols = static_world.cache.get("lidar")
+        if cols is None:
+            segs = static_world.segments
+            cols = static_world.cache["lidar"] = tuple(
+                np.ascontiguousarray(c) for c in (segs[:, 0, 0], segs[:, 0, 1], segs[:, 1, 0], segs[:, 1, 1])
+            )
+        r = self._cast(x, y, theta, cols, cxs, cys, crs)
         spec = self.spec
         rmax = spec.range_max_m
         if spec.noise_std_m > 0.0 or spec.dropout > 0.0:

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import heapq
 import itertools
 import math
@@ -45,6 +46,8 @@ class Grid:
     inflated: BoolArray
     _labels: IntArray = field(repr=False, compare=False, default_factory=lambda: np.zeros((0, 0), np.int64))
     _moves: list[tuple[bytes, int, float]] | None = field(repr=False, compare=False, default=None)
+    _table: tuple[bytes, list[tuple[tuple[int, float], ...]]] | None = field(repr=False, compare=False, default=None)
+    _key: bytes | None = field(repr=False, compare=False, default=None)
 
     def world_to_cell(self, xy: FloatArray) -> IntArray:
         """Cells ``(row, col)`` containing world points ``xy`` (2,) or (K, 2); may lie outside."""
@@ -98,6 +101,30 @@ class Grid:
             )
         assert self._moves is not None
         return self._moves
+
+    def move_table(self) -> tuple[bytes, list[tuple[tuple[int, float], ...]]]:
+        """The A* moves as one byte per cell (bit k: move k of ``_MOVES`` allowed from it)
+        and, for each of the 256 byte values, the allowed (flat offset, cost) pairs in move
+        order. Computed once per grid."""
+        if self._table is None:
+            nx = self.shape[1]
+            code = np.zeros(self.shape[0] * nx, dtype=np.uint8)
+            for k, m in enumerate(_allowed_moves(~self.inflated)):
+                code |= np.frombuffer(m, dtype=np.uint8) << k
+            steps = [(dr * nx + dc, c) for dr, dc, c in _MOVES]
+            table = [tuple(steps[k] for k in range(8) if v >> k & 1) for v in range(256)]
+            object.__setattr__(self, "_table", (code.tobytes(), table))
+        assert self._table is not None
+        return self._table
+
+    def content_key(self) -> bytes:
+        """A digest of what A* depends on (shape and inflated cells), for the route cache."""
+        if self._key is None:
+            h = hashlib.blake2b(repr(self.shape).encode(), digest_size=16)
+            h.update(np.packbits(self.inflated).tobytes())
+            object.__setattr__(self, "_key", h.digest())
+        assert self._key is not None
+        return self._key
 
     def component_labels(self) -> IntArray:
         """Labels (ny, nx) of the free cells' connected components under the A* moves
@@ -201,14 +228,34 @@ def _allowed_moves(free: BoolArray) -> list[bytes]:
     return out
 
 
+#: A* results of this process, keyed by (grid content, start cell, goal cell): scenario
+#: worlds plan the same legs at every episode start. Bounded (oldest entries dropped).
+_ROUTE_CACHE: dict[tuple[bytes, int, int], tuple[int, ...] | None] = {}
+_ROUTE_CACHE_SIZE = 4096
+
+
 def _astar_cells(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> list[int] | None:
+    """A* over flat cell indices; returns the cells from start to goal, or None (cached)."""
+    nx = grid.shape[1]
+    key = (grid.content_key(), start[0] * nx + start[1], goal[0] * nx + goal[1])
+    if key in _ROUTE_CACHE:
+        got = _ROUTE_CACHE[key]
+        return None if got is None else list(got)
+    path = _astar_search(grid, start, goal)
+    if len(_ROUTE_CACHE) >= _ROUTE_CACHE_SIZE:
+        del _ROUTE_CACHE[next(iter(_ROUTE_CACHE))]
+    _ROUTE_CACHE[key] = None if path is None else tuple(path)
+    return path
+
+
+def _astar_search(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> list[int] | None:
     """A* over flat cell indices; returns the cells from start to goal, or None."""
     ny, nx = grid.shape
     s = start[0] * nx + start[1]
     g = goal[0] * nx + goal[1]
     if s == g:
         return [s]
-    moves = grid.move_masks()
+    code, table = grid.move_table()
     # octile heuristic (in cells) for every cell, computed once with numpy
     rr, cc = np.divmod(np.arange(ny * nx), nx)
     dr, dc = np.abs(rr - goal[0]), np.abs(cc - goal[1])
@@ -235,14 +282,13 @@ def _astar_cells(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> l
             return path[::-1]
         closed[node] = 1
         gn = g_score[node]
-        for ok, off, cost in moves:
-            if ok[node]:
-                nb = node + off
-                ng = gn + cost
-                if ng < g_score[nb]:
-                    g_score[nb] = ng
-                    parent[nb] = node
-                    push(heap, (int((ng + hl[nb] - 1e-7 * ng) * scale) << shift) | nb)
+        for off, cost in table[code[node]]:  # the allowed moves, in _MOVES order
+            nb = node + off
+            ng = gn + cost
+            if ng < g_score[nb]:
+                g_score[nb] = ng
+                parent[nb] = node
+                push(heap, (int((ng + hl[nb] - 1e-7 * ng) * scale) << shift) | nb)
     return None
 
 
@@ -350,6 +396,10 @@ class Routes:
             kinds.append(k)
         self._set_goals(goals, kinds)
         self._idx = np.zeros(n, dtype=np.int64)
+        self._rows = np.arange(n)
+        self._any_stop = bool(self._stop.any())
+        self._max_delay = float(self._delay.max()) if n else 0.0
+        self._c_stale = True
 
     # ---- construction helpers
 
@@ -401,6 +451,7 @@ class Routes:
         self._len[i] = len(g)
         self._final_idx[i] = len(g) - 1
         self._idx[i] = 0
+        self._c_stale = True
 
     # ---- public
 
@@ -419,27 +470,38 @@ class Routes:
         """(N, 2) the sub-goal each agent walks towards."""
         return self._goals[np.arange(self._n), np.minimum(self._idx, self._len - 1)].copy()
 
+    def _refresh(self) -> None:
+        """Per-agent data of the current sub-goal (changes only when an agent advances or
+        gets a new route): the goal, the step to the next sub-goal, kinds, thresholds."""
+        rows = self._rows
+        last = self._len - 1
+        idx = np.minimum(self._idx, last)
+        goal = self._goals[rows, idx]
+        self._c_goal = goal
+        self._c_seg = self._goals[rows, np.minimum(idx + 1, last)] - goal
+        self._c_final = idx == self._final_idx
+        self._c_end = idx == last
+        self._c_kind0 = self._kind[rows, idx] == 0
+        self._c_thr = np.where(self._c_final, self._goal_thr, self._wp_thr)
+        self._c_stale = False
+
     def preferred_velocities(self, positions: FloatArray, t_s: float) -> FloatArray:
         """Preferred velocities (N, 2) m/s at time ``t_s`` for agents at ``positions`` (N, 2)."""
         pos = np.asarray(positions, dtype=float).reshape(-1, 2)
         n = self._n
         if n == 0:
             return np.zeros((0, 2))
-        rows = np.arange(n)
+        if self._c_stale:
+            self._refresh()
+        goal = self._c_goal
+        d = pos - goal
+        dist = np.hypot(d[:, 0], d[:, 1])
         for _ in range(4):  # advance over sub-goals reached this step (at most a few)
-            idx = np.minimum(self._idx, self._len - 1)
-            goal = self._goals[rows, idx]
-            nxt = self._goals[rows, np.minimum(idx + 1, self._len - 1)]
-            d = pos - goal
-            dist = np.hypot(d[:, 0], d[:, 1])
-            is_final = idx == self._final_idx
-            is_end = idx == self._len - 1
-            kind = self._kind[rows, idx]
-            thr = np.where(is_final, self._goal_thr, self._wp_thr)
-            passed = (kind == 0) & (np.einsum("ij,ij->i", d, nxt - goal) > 0.0)
-            reached = ~self._halted & ((dist <= thr) | passed)
-            if not reached.any():
+            passed = self._c_kind0 & (np.einsum("ij,ij->i", d, self._c_seg) > 0.0)
+            reached = ~self._halted & ((dist <= self._c_thr) | passed)
+            if not np.count_nonzero(reached):
                 break
+            is_final, is_end = self._c_final, self._c_end
             self._done |= reached & is_final
             halt = reached & is_final & self._stop
             self._halted |= halt
@@ -449,19 +511,26 @@ class Routes:
             if wrap.any():
                 for i in np.flatnonzero(wrap).tolist():
                     self._wrap(i, pos[i])
-        idx = np.minimum(self._idx, self._len - 1)
-        goal = self._goals[rows, idx]
+            self._refresh()
+            goal = self._c_goal
+            d = pos - goal
+            dist = np.hypot(d[:, 0], d[:, 1])
+        # towards the current sub-goal (goal - pos = -(pos - goal) exactly; hypot ignores signs)
         d = goal - pos
-        dist = np.hypot(d[:, 0], d[:, 1])
-        speed = self._v_pref.copy()
-        final_goal = self._goals[rows, self._final_idx]
-        dfin = np.hypot(*(final_goal - pos).T)
-        slow = self._stop & (idx == self._final_idx)
-        speed = np.where(slow, speed * np.minimum(1.0, dfin / SLOW_RADIUS_M), speed)
-        speed = np.where(self._halted | (t_s < self._delay), 0.0, speed)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            unit = np.where(dist[:, None] > 1e-9, d / dist[:, None], 0.0)
-        return unit * speed[:, None]
+        speed = self._v_pref
+        if self._any_stop:
+            slow = (self._stop & self._c_final).nonzero()[0]  # stopping agents on their last leg
+            if slow.shape[0]:
+                dd = self._goals[slow, self._final_idx[slow]] - pos[slow]
+                dfin = np.hypot(dd[:, 0], dd[:, 1])
+                speed = speed.copy()
+                speed[slow] = speed[slow] * np.minimum(1.0, dfin / SLOW_RADIUS_M)
+        still = self._halted | (t_s < self._delay) if t_s < self._max_delay else self._halted
+        if np.count_nonzero(still):
+            speed = np.where(still, 0.0, speed)
+        dcol = dist[:, None]
+        unit = np.divide(d, dcol, out=np.zeros(d.shape), where=dcol > 1e-9)
+        return unit * speed[:, None]  # type: ignore[no-any-return]
 
     def _wrap(self, i: int, pos: FloatArray) -> None:
         a = self._agents[i]

@@ -16,6 +16,7 @@ the LiDAR noise. Same world and seed -> bit-identical states.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -47,6 +48,12 @@ __all__ = ["ReferenceSimulator"]
 
 #: Where the robot is put for the crowd model when ``with_robot=False`` (m).
 _FAR_AWAY = 1.0e9
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """``a`` (a fresh array, e.g. from fancy indexing) marked read-only."""
+    a.setflags(write=False)
+    return a
 
 
 def _make_crowd(name: str) -> CrowdModel:
@@ -128,6 +135,7 @@ class ReferenceSimulator:
         self._reacts = readonly([a.yields_to_robot for a in agents], np.bool_)
         self._pos = readonly([a.start for a in agents])
         self._vel = readonly(np.zeros((len(agents), 2)))
+        self._robot_r = float(world.robot.circumradius_m)
         rs = world.robot_start
         self._robot = RobotState(x=float(rs.x), y=float(rs.y), theta=float(rs.theta), v=float(rs.v), w=float(rs.w))
         self._step = 0
@@ -151,9 +159,7 @@ class ReferenceSimulator:
         if self._with_robot:
             v1, w1, clipped = clip_command(float(v), float(w), r0.v, r0.w, world.robot, dt)
             x1, y1, th1 = integrate(r0.x, r0.y, r0.theta, v1, w1, dt)
-            robot_vec = np.array(
-                [r0.x, r0.y, r0.v * np.cos(r0.theta), r0.v * np.sin(r0.theta), world.robot.circumradius_m]
-            )
+            robot_vec = np.array([r0.x, r0.y, r0.v * math.cos(r0.theta), r0.v * math.sin(r0.theta), self._robot_r])
             self._robot = RobotState(x=x1, y=y1, theta=th1, v=v1, w=w1)
         else:
             clipped = False
@@ -170,7 +176,7 @@ class ReferenceSimulator:
         # (3) collisions at the new state
         if self._with_robot:
             rb = self._robot
-            cols = robot_collisions(rb.x, rb.y, rb.theta, world.robot, self.static_world, pos, self._radii, self._ids)
+            cols = robot_collisions(rb.x, rb.y, rb.theta, world.robot, self._sw, pos, self._radii, self._ids)
         else:
             cols = ()
         # (4) sensing after everyone moved
@@ -181,12 +187,13 @@ class ReferenceSimulator:
 
     def _observe(self, *, collisions: tuple[Any, ...], clipped: bool) -> StepResult:
         world = self.world
+        sw = self.static_world
         rb = self._robot
         pos, vel, radii, ids = self._pos, self._vel, self._radii, self._ids
         n = radii.shape[0]
         if self._with_robot:
-            scan = self._lidar.scan((rb.x, rb.y, rb.theta), self.static_world, pos, radii, self._sensor_rng)
-            frac = visible_fractions((rb.x, rb.y), rb.theta, pos, radii, self.static_world, world.visibility)
+            scan = self._lidar.scan((rb.x, rb.y, rb.theta), sw, pos, radii, self._sensor_rng)
+            frac = visible_fractions((rb.x, rb.y), rb.theta, pos, radii, sw, world.visibility)
             visible = frac >= world.visibility.min_visible_fraction
         else:
             scan = self._empty_scan
@@ -202,13 +209,14 @@ class ReferenceSimulator:
         )
         humans_vis = visible[1:]
         humans_vis.setflags(write=False)
-        if humans_vis.any():
-            sel = np.flatnonzero(humans_vis) + 1
+        sel = humans_vis.nonzero()[0]
+        if sel.shape[0]:
+            sel += 1
             seen = People(
-                ids=readonly(ids[sel], np.int64),
-                positions=readonly(pos[sel]),
-                velocities=readonly(vel[sel]),
-                radii=readonly(radii[sel]),
+                ids=_frozen(ids[sel]),
+                positions=_frozen(pos[sel]),
+                velocities=_frozen(vel[sel]),
+                radii=_frozen(radii[sel]),
             )
         else:
             seen = People.empty()

@@ -32,7 +32,7 @@ import math
 import numpy as np
 
 from followbench.sim.world import StaticWorld
-from followbench.types import FloatArray, VisibilitySpec
+from followbench.types import FloatArray, IntArray, VisibilitySpec
 
 __all__ = ["union_length", "visible_fractions"]
 
@@ -59,6 +59,21 @@ def union_length(lo: FloatArray, hi: FloatArray, floor: FloatArray) -> FloatArra
     return np.maximum(hi_s - np.maximum(lo_s, prev), 0.0).sum(axis=1)  # type: ignore[no-any-return]
 
 
+def _segment_cache(static_world: StaticWorld, rng_m: float) -> tuple[FloatArray, ...]:
+    """Pose-independent edge data, computed once per compiled world (and range) and kept
+    in its ``cache``: starts a (2, M), e = b - a (2, M), range * |e| (M,), facing (M,)."""
+    cache = static_world.cache
+    key = ("visibility", rng_m)
+    got = cache.get(key)
+    if got is None:
+        segs = static_world.segments
+        a0 = np.ascontiguousarray(segs[:, 0, :].T)
+        e = np.ascontiguousarray((segs[:, 1, :] - segs[:, 0, :]).T)
+        got = (a0, e, rng_m * np.hypot(e[0], e[1]), static_world.segment_facing)
+        cache[key] = got
+    return got  # type: ignore[no-any-return]
+
+
 def visible_fractions(
     sensor_xy: FloatArray | tuple[float, float],
     sensor_theta: float,
@@ -70,7 +85,12 @@ def visible_fractions(
     """Visible fraction of each person's angular extent seen from the sensor, shape (N,),
     values in [0, 1]; see the module docstring for the exact definition. ``sensor_xy``
     (m) and ``sensor_theta`` (rad) are the sensor pose in the world frame; ``people_xy``
-    (N, 2) and ``people_r`` (N,) the people's centres and radii (m)."""
+    (N, 2) and ``people_r`` (N,) the people's centres and radii (m).
+
+    Work: the arcs of all (occluder, person) pairs are intersected on one (J, T) array
+    (a few cheap operations); only the pairs whose arcs overlap get the ray test, and the
+    union of each person's occluded intervals is taken over those pairs only (one sort
+    by (person, lower end) and a running maximum that restarts at each person)."""
     sx, sy = float(sensor_xy[0]), float(sensor_xy[1])
     n = people_r.shape[0]
     out = np.zeros(n)
@@ -79,31 +99,34 @@ def visible_fractions(
     rng_m = spec.range_m
     fx = people_xy[:, 0] - sx
     fy = people_xy[:, 1] - sy
-    d2 = fx * fx + fy * fy
-    d = np.sqrt(d2)
+    d = np.sqrt(fx * fx + fy * fy)
     in_range = d - people_r <= rng_m
     inside = d <= people_r
     # the sensor sits inside the disk: it fills the view, whatever the FOV or occluders
     out[in_range & inside] = 1.0
-    tgt = np.flatnonzero(in_range & ~inside)
-    if tgt.shape[0] == 0:
+    tgt = (in_range & ~inside).nonzero()[0]
+    nt = tgt.shape[0]
+    if nt == 0:
         return out
     full_fov = spec.fov_rad >= _TWO_PI - 1e-12
 
-    # ---- disk occluders (rows of a table): people in range (the targets, first), then
-    #      circle obstacles in range; id -1 for obstacles
-    tab = np.vstack((fx, fy, people_r, np.arange(n, dtype=np.float64), d))[:, tgt]
+    # ---- disk occluders: people in range (the targets, first), then circle obstacles in range
+    if nt == n:
+        ox, oy, orad, od = fx, fy, people_r, d
+    else:
+        ox, oy, orad, od = fx[tgt], fy[tgt], people_r[tgt], d[tgt]
     circ = static_world.circles
     if circ.shape[0]:
         gx = circ[:, 0] - sx
         gy = circ[:, 1] - sy
         gd = np.hypot(gx, gy)
         keep = (gd - circ[:, 2] <= rng_m) & (gd > circ[:, 2])
-        if keep.any():
-            ctab = np.vstack((gx, gy, circ[:, 2], np.full(gx.shape[0], -1.0), gd))[:, keep]
-            tab = np.concatenate((tab, ctab), axis=1)
-    ox, oy, orad, _, od = tab
-    nt = tgt.shape[0]
+        if np.count_nonzero(keep):
+            ox = np.concatenate((ox, gx[keep]))
+            oy = np.concatenate((oy, gy[keep]))
+            orad = np.concatenate((orad, circ[keep, 2]))
+            od = np.concatenate((od, gd[keep]))
+    nd = ox.shape[0]
     opsi = np.arctan2(oy, ox)
     s_a = np.minimum(orad / od, 1.0)  # sin of the half-extent
     c_a = np.sqrt(1.0 - s_a * s_a)
@@ -112,41 +135,22 @@ def visible_fractions(
     lx = (ox * c_a + oy * s_a) / od
     ly = (oy * c_a - ox * s_a) / od
     oa = orad * orad - od * od  # first hit along unit u: q - sqrt(q^2 + oa), q = f . u
-    phi, hw = opsi[:nt, None], ohalf[:nt, None]  # (T, 1)
-    tx, ty, ta = ox[:nt, None], oy[:nt, None], oa[:nt, None]
-    tlx, tly = lx[:nt, None], ly[:nt, None]
-
-    def target_hit(ux: FloatArray, uy: FloatArray) -> FloatArray:
-        q = tx * ux + ty * uy
-        return q - np.sqrt(np.maximum(q * q + ta, 0.0))  # type: ignore[no-any-return]
-
-    # The overlap's lower end is the lower tangent of the target or of the occluder: a ray
-    # in the (closed) overlap, computed without trigonometry on (T, J) arrays.
-    rel = _wrap_diff(opsi - phi)  # (T, J) occluder bearing relative to the target's
-    lo_d = np.maximum(rel - ohalf, -hw)
-    hi_d = np.minimum(rel + ohalf, hw)
-    use_t = rel - ohalf <= -hw
-    ux = np.where(use_t, tlx, lx)
-    uy = np.where(use_t, tly, ly)
-    q = ox * ux + oy * uy
-    t_occ = q - np.sqrt(np.maximum(q * q + oa, 0.0))
-    front = (hi_d > lo_d) & (t_occ < target_hit(ux, uy))
-    front[:, :nt] &= ~np.eye(nt, dtype=bool)  # a person never occludes itself
-    los, his, fronts = [lo_d], [hi_d], [front]
+    phi, hw = opsi[:nt], ohalf[:nt]
+    neg_hw = -hw
 
     # ---- segment occluders: front-facing polygon edges whose line is within range
-    segs = static_world.segments
-    if segs.shape[0]:
-        ax = segs[:, 0, 0] - sx
-        ay = segs[:, 0, 1] - sy
-        ex = segs[:, 1, 0] - segs[:, 0, 0]
-        ey = segs[:, 1, 1] - segs[:, 0, 1]
-        num = ax * ey - ay * ex  # cross(a - s, e)
-        keep = np.abs(num) <= rng_m * np.hypot(ex, ey)
+    n_seg = 0
+    if static_world.segments.shape[0]:
+        a0, e_all, rlen, facing = _segment_cache(static_world, rng_m)
+        a0x, a0y = a0
+        sex, sey = e_all
+        ax = a0x - sx
+        ay = a0y - sy
+        num = ax * sey - ay * sex  # cross(a - s, e)
         # back faces of a closed polygon never occlude more than its front faces do
-        keep &= num * static_world.segment_facing > 0.0
-        if keep.any():
-            ax, ay, ex, ey, num = np.vstack((ax, ay, ex, ey, num))[:, keep]
+        keep = (np.abs(num) <= rlen) & (num * facing > 0.0)
+        if np.count_nonzero(keep):
+            ax, ay, ex, ey, num = ax[keep], ay[keep], sex[keep], sey[keep], num[keep]
             bx, by = ax + ex, ay + ey
             a1 = np.arctan2(ay, ax)
             delta = _wrap_diff(np.arctan2(by, bx) - a1)
@@ -155,40 +159,84 @@ def visible_fractions(
             px = np.where(lower_a, ax, bx)
             py = np.where(lower_a, ay, by)
             pd = np.hypot(px, py)
-            rel = _wrap_diff(a1 + 0.5 * delta - phi)
-            lo_s = np.maximum(rel - half, -hw)
-            hi_s = np.minimum(rel + half, hw)
-            use_t = rel - half <= -hw
-            ux = np.where(use_t, tlx, px / pd)
-            uy = np.where(use_t, tly, py / pd)
-            denom = ux * ey - uy * ex
-            ok = (hi_s > lo_s) & (denom != 0.0)
-            t_seg = np.divide(num, denom, out=np.full(denom.shape, np.inf), where=ok)
-            los.append(lo_s)
-            his.append(hi_s)
-            fronts.append(ok & (t_seg >= 0.0) & (t_seg < target_hit(ux, uy)))
+            n_seg = ax.shape[0]
+            psi = np.concatenate((opsi, a1 + 0.5 * delta))
+            halves = np.concatenate((ohalf, half))
+            olx = np.concatenate((lx, px / pd))
+            oly = np.concatenate((ly, py / pd))
+    if n_seg == 0:
+        psi, halves, olx, oly = opsi, ohalf, lx, ly
+
+    # ---- (occluder, person) arcs: which pairs overlap at all (J, T)
+    rel = _wrap_diff(psi[:, None] - phi)
+    rm = rel - halves[:, None]
+    lo = np.maximum(rm, neg_hw)
+    hi = np.minimum(rel + halves[:, None], hw)
+    cand = hi > lo
+    cand[:nt].flat[:: nt + 1] = False  # a person never occludes itself
+    flat = cand.ravel().nonzero()[0]
+    oj, ti = np.divmod(flat, nt)
+    lo_p = lo.ravel()[flat]
+    hi_p = hi.ravel()[flat]
+    # the ray through the overlap's lower end: the target's lower tangent or the occluder's
+    use_t = rm.ravel()[flat] <= neg_hw[ti]
+    ux = np.where(use_t, lx[ti], olx[oj])
+    uy = np.where(use_t, ly[ti], oly[oj])
+    qt = ox[ti] * ux + oy[ti] * uy
+    t_tgt = qt - np.sqrt(np.maximum(qt * qt + oa[ti], 0.0))
+    k_d = int(np.count_nonzero(cand[:nd]))  # pairs are occluder-major: disks first, then edges
+    if k_d == oj.shape[0]:
+        jd = oj
+        q = ox[jd] * ux + oy[jd] * uy
+        front = q - np.sqrt(np.maximum(q * q + oa[jd], 0.0)) < t_tgt
+    else:
+        jd = oj[:k_d]
+        uxd, uyd = ux[:k_d], uy[:k_d]
+        q = ox[jd] * uxd + oy[jd] * uyd
+        front_d = q - np.sqrt(np.maximum(q * q + oa[jd], 0.0)) < t_tgt[:k_d]
+        js = oj[k_d:] - nd
+        uxs, uys = ux[k_d:], uy[k_d:]
+        denom = uxs * ey[js] - uys * ex[js]
+        ok = denom != 0.0
+        t_seg = np.divide(num[js], denom, out=np.full(denom.shape, np.inf), where=ok)
+        front = np.concatenate((front_d, ok & (t_seg >= 0.0) & (t_seg < t_tgt[k_d:])))
+    g, lo_e, hi_e = ti[front], lo_p[front], hi_p[front]
 
     # ---- field of view: the blocked arc (and its copy one turn down), in i's frame
     if not full_fov:
         half_fov = 0.5 * spec.fov_rad
-        df = _wrap_diff(sensor_theta - phi)  # (T, 1)
-        lo_f = np.maximum(np.hstack((df + half_fov, df - _TWO_PI + half_fov)), -hw)
-        hi_f = np.minimum(np.hstack((df + _TWO_PI - half_fov, df - half_fov)), hw)
-        los.append(lo_f)
-        his.append(hi_f)
-        fronts.append(hi_f > lo_f)
+        df = _wrap_diff(sensor_theta - phi)
+        lo_f = np.maximum(np.concatenate((df + half_fov, df - _TWO_PI + half_fov)), np.tile(neg_hw, 2))
+        hi_f = np.minimum(np.concatenate((df + _TWO_PI - half_fov, df - half_fov)), np.tile(hw, 2))
+        f_ok = hi_f > lo_f
+        g = np.concatenate((g, np.tile(np.arange(nt), 2)[f_ok]))
+        lo_e = np.concatenate((lo_e, lo_f[f_ok]))
+        hi_e = np.concatenate((hi_e, hi_f[f_ok]))
 
-    front = np.concatenate(fronts, axis=1) if len(fronts) > 1 else fronts[0]
-    lo_all = np.concatenate(los, axis=1) if len(los) > 1 else los[0]
-    hi_all = np.concatenate(his, axis=1) if len(his) > 1 else his[0]
-    cols = front.any(axis=0)  # only occluders that cover some target enter the sort
-    if not cols.all():
-        front, lo_all, hi_all = front[:, cols], lo_all[:, cols], hi_all[:, cols]
-    if front.shape[1] == 0:
+    if g.shape[0] == 0:
         out[tgt] = 1.0
         return out
-    lo_all = np.where(front, lo_all, -hw)
-    hi_all = np.where(front, hi_all, -hw)
-    covered = union_length(lo_all, hi_all, -hw[:, 0])
-    out[tgt] = np.clip(1.0 - covered / (2.0 * hw[:, 0]), 0.0, 1.0)
+    covered = _grouped_union_length(g, lo_e, hi_e, neg_hw)
+    out[tgt] = np.minimum(np.maximum(1.0 - covered / (2.0 * hw), 0.0), 1.0)
     return out
+
+
+def _grouped_union_length(g: IntArray, lo: FloatArray, hi: FloatArray, floor: FloatArray) -> FloatArray:
+    """Length of the union of the intervals ``[lo[k], hi[k]]`` of each group ``g[k]`` in
+    ``0..len(floor)-1``, all at or above ``floor[g]``; (len(floor),).
+
+    Sorted by (group, lo); the running maximum of ``hi`` restarts at each group because it
+    is taken over the complex numbers ``g + i hi``, which numpy orders lexicographically."""
+    order = np.lexsort((lo, g))
+    gs = g[order]
+    lo_s = lo[order]
+    hi_s = hi[order]
+    key = np.empty(gs.shape[0], dtype=np.complex128)
+    key.real = gs
+    key.imag = hi_s
+    run = np.maximum.accumulate(key).imag
+    prev = floor[gs]
+    same = gs[1:] == gs[:-1]
+    prev[1:] = np.where(same, run[:-1], prev[1:])  # run >= floor: every hi lies above it
+    contrib = np.maximum(hi_s - np.maximum(lo_s, prev), 0.0)
+    return np.bincount(gs, weights=contrib, minlength=floor.shape[0])  # type: ignore[no-any-return]

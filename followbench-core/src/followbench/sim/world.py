@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -58,6 +59,9 @@ class StaticWorld:
     segment_bboxes: FloatArray
     #: (K, 4) each obstacle's bounding box (circles included), indexed like ``obstacles``.
     obstacle_bboxes: FloatArray
+    #: Derived, pose-independent arrays that the sensing code computes once per compiled
+    #: world (e.g. edge vectors and lengths); not part of the world's value.
+    cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
 
 def compile_world(spec: WorldSpec) -> StaticWorld:

@@ -64,14 +64,14 @@ def apply_limits(v_old: FloatArray, v_new: FloatArray, vmax: FloatArray, amax: F
     ``v_old``, ``v_new`` (N, 2) m/s; ``vmax`` (N,) m/s; ``amax`` (N,) m/s^2 (``inf`` allowed).
     """
     dv = v_new - v_old
-    n = np.sqrt(np.einsum("ij,ij->i", dv, dv))
+    dx, dy = dv[:, 0], dv[:, 1]
+    n = np.sqrt(dx * dx + dy * dy)
     lim = amax * dt_s
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(n > lim, lim / n, 1.0)
+    scale = np.divide(lim, n, out=np.ones(n.shape), where=n > lim)
     v = v_old + dv * scale[:, None]
-    s = np.sqrt(np.einsum("ij,ij->i", v, v))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(s > vmax, vmax / s, 1.0)
+    vx, vy = v[:, 0], v[:, 1]
+    s = np.sqrt(vx * vx + vy * vy)
+    scale = np.divide(vmax, s, out=np.ones(s.shape), where=s > vmax)
     return v * scale[:, None]
 
 

@@ -33,7 +33,9 @@ Model (both engines):
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
+from itertools import repeat
 from typing import Any, ClassVar
 
 import numpy as np
@@ -52,6 +54,16 @@ from followbench.types import AgentSpec, BoolArray, FloatArray, IntArray
 
 #: RVO2's epsilon for (near-)parallel lines.
 RVO_EPSILON = 1e-5
+
+#: How far (m/s) RVO2's float32 velocity must lie beyond the robot line for the rvo2
+#: engine to take the float64 re-solve's last step directly (see ``_Rvo2Engine``).
+_SURE_VIOLATION = 1e-3
+
+
+def _consume(it: Any) -> None:
+    """Run an iterator of calls for their side effects."""
+    deque(it, maxlen=0)
+
 
 _PER_AGENT = ("safe_dist", "time_horizon", "time_horizon_obst", "neighbor_dist", "max_neighbors")
 
@@ -681,9 +693,12 @@ class _AgentConfig:
     __slots__ = (
         "amax",
         "dt_s",
+        "inv_tau",
         "max_neighbors",
         "neighbor_dist",
+        "neighbor_dist_sq",
         "orca_radius",
+        "orca_radius_robot",
         "radius",
         "safe",
         "tau",
@@ -708,6 +723,10 @@ class _AgentConfig:
         self.radius, self.orca_radius, self.safe = radius, orca_radius, safe
         self.vmax, self.amax, self.tau, self.tau_obst = vmax, amax, tau, tau_obst
         self.neighbor_dist, self.max_neighbors, self.dt_s = neighbor_dist, max_neighbors, dt_s
+        #: derived: 1 / tau, and the ORCA radius against the robot less the robot's radius
+        self.inv_tau = 1.0 / tau
+        self.neighbor_dist_sq = neighbor_dist**2
+        self.orca_radius_robot = orca_radius + 0.5 * safe
 
 
 def _robot_lines(
@@ -716,44 +735,70 @@ def _robot_lines(
     """The full-responsibility ORCA line of each reacting agent against the robot.
 
     Same construction as :func:`agent_lines` (responsibility 1, combined radius
-    ``orca_radius + safe_dist/2 + R``), written with complex numbers for the few-agent
-    case. Returns the agents concerned (indices), the line points and directions (complex).
+    ``orca_radius + safe_dist/2 + R``), written with complex numbers (fewer numpy calls
+    than real pairs). Returns the agents concerned (indices), the line points and
+    directions (complex).
+
+    The cut-off-circle and collision branches are evaluated only when some agent takes
+    them (``np.where`` with an all-false mask returns the other branch unchanged), and
+    positions/velocities are read as complex views of the (N, 2) arrays: the values are
+    the same as building ``x + 1j * y``.
     """
-    rel = (robot[0] - pos[:, 0]) + 1j * (robot[1] - pos[:, 1])
-    dist_sq = rel.real * rel.real + rel.imag * rel.imag
-    idx = np.flatnonzero(reacts & (dist_sq < cfg.neighbor_dist**2))
-    if idx.size == 0 or robot[4] <= 0.0:
+    posc = _as_complex(pos)
+    rel = complex(robot[0], robot[1]) - posc
+    rr, ri = rel.real, rel.imag
+    dist_sq = rr * rr + ri * ri
+    sel = reacts & (dist_sq < cfg.neighbor_dist_sq)
+    idx = sel.nonzero()[0]
+    if robot[4] <= 0.0 or idx.shape[0] == 0:
         e = np.zeros(0, dtype=complex)
-        return idx[:0], e, e
-    p, d_sq = rel[idx], dist_sq[idx]
-    v = vel[idx, 0] + 1j * vel[idx, 1]
-    vr = v - (robot[2] + 1j * robot[3])
-    comb = cfg.orca_radius[idx] + 0.5 * cfg.safe[idx] + robot[4]
-    inv_tau = 1.0 / cfg.tau[idx]
+        return idx, e, e
+    velc = _as_complex(vel)
+    if idx.shape[0] == pos.shape[0]:
+        p, d_sq, v = rel, dist_sq, velc
+        comb = cfg.orca_radius_robot + robot[4]
+        inv_tau = cfg.inv_tau
+    else:
+        p, d_sq, v = rel[idx], dist_sq[idx], velc[idx]
+        comb = cfg.orca_radius_robot[idx] + robot[4]
+        inv_tau = cfg.inv_tau[idx]
+    vr = v - complex(robot[2], robot[3])
     inv_dt = 1.0 / cfg.dt_s
+    comb_sq = comb * comb
     with np.errstate(divide="ignore", invalid="ignore"):
         w = vr - inv_tau * p
         wl = np.abs(w)
         dotp = (w.conjugate() * p).real
-        cut = (dotp < 0.0) & (dotp * dotp > comb * comb * wl * wl)
-        uw = w / wl
-        leg = np.sqrt(np.maximum(d_sq - comb * comb, 0.0))
+        cut = (dotp < 0.0) & (dotp * dotp > comb_sq * wl * wl)
+        leg = np.sqrt(np.maximum(d_sq - comb_sq, 0.0))
         left = (p.conjugate() * w).imag > 0.0
-        legdir = np.where(left, p * (leg + 1j * comb), -(p * (leg - 1j * comb))) / d_sq
-        w2 = vr - inv_dt * p
-        wl2 = np.abs(w2)
-        uw2 = w2 / wl2
-        coll = d_sq <= comb * comb
-        direction = np.where(coll, -1j * uw2, np.where(cut, -1j * uw, legdir))
-        u = np.where(
-            coll,
-            (comb * inv_dt - wl2) * uw2,
-            np.where(cut, (comb * inv_tau - wl) * uw, (vr.conjugate() * legdir).real * legdir - vr),
-        )
+        lc = np.empty(leg.shape, dtype=complex)
+        lc.real = leg
+        lc.imag = comb
+        legdir = np.where(left, p * lc, -(p * lc.conjugate())) / d_sq
+        direction = legdir
+        u = (vr.conjugate() * legdir).real * legdir - vr
+        if np.count_nonzero(cut):
+            uw = w / wl
+            direction = np.where(cut, -1j * uw, direction)
+            u = np.where(cut, (comb * inv_tau - wl) * uw, u)
+        coll = d_sq <= comb_sq
+        if np.count_nonzero(coll):
+            w2 = vr - inv_dt * p
+            wl2 = np.abs(w2)
+            uw2 = w2 / wl2
+            direction = np.where(coll, -1j * uw2, direction)
+            u = np.where(coll, (comb * inv_dt - wl2) * uw2, u)
     bad = ~(np.isfinite(direction) & np.isfinite(u))
-    if bad.any():
+    if np.count_nonzero(bad):
         direction, u = np.where(bad, 1.0 + 0j, direction), np.where(bad, 0j, u)
     return idx, v + u, direction
+
+
+def _as_complex(a: FloatArray) -> np.ndarray:
+    """An (N, 2) float array as (N,) complex ``x + iy`` (a view when the layout allows)."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    return a.view(np.complex128).reshape(-1)
 
 
 class _NumpyEngine:
@@ -838,6 +883,15 @@ class _Rvo2Engine:
     :func:`solve_orca_lp_scalar` (the same programs as :func:`solve_orca_lp`, scalar,
     since only a few agents need it). Where RVO2's LP2 was feasible this equals solving with the
     robot line from the start (a satisfied constraint does not move a convex optimum).
+
+    Shortcut (same result): the robot line is the last line, so the re-run's LP2 ends, when
+    its float64 result over RVO2's lines violates the robot line, with LP1 on the robot line
+    against all earlier lines, which depends only on the lines, ``vmax`` and the preferred
+    velocity. Where RVO2's float32 velocity violates the robot line by more than
+    ``_SURE_VIOLATION`` (1e-3 m/s, far above the float32/float64 difference), that LP1 is
+    solved directly; otherwise (borderline, about 1 % of the re-solves while following) or
+    if it is infeasible, the full LP2/LP3 runs as before. Checked against the full re-solve
+    on 9214 re-solves in following situations: identical.
     """
 
     def __init__(self, cfg: _AgentConfig, obst: ObstacleVertices) -> None:
@@ -867,6 +921,7 @@ class _Rvo2Engine:
         sim.process_obstacles()
         self.sim = sim
         self.n = n
+        self._agents = range(n)
         self._set_pos = sim.set_agent_position
         self._set_vel = sim.set_agent_velocity
         self._set_pref = sim.set_agent_pref_velocity
@@ -875,14 +930,14 @@ class _Rvo2Engine:
     def velocities(
         self, pos: FloatArray, vel: FloatArray, pref: FloatArray, robot: FloatArray, reacts: BoolArray
     ) -> FloatArray:
-        set_pos, set_vel, set_pref, get_vel = self._set_pos, self._set_vel, self._set_pref, self._get_vel
-        for i, (p, v, w) in enumerate(zip(pos.tolist(), vel.tolist(), pref.tolist(), strict=True)):
-            set_pos(i, p)
-            set_vel(i, v)
-            set_pref(i, w)
+        rn = self._agents
+        _consume(map(self._set_pos, rn, pos.tolist()))
+        _consume(map(self._set_vel, rn, vel.tolist()))
+        _consume(map(self._set_pref, rn, pref.tolist()))
         self.sim.do_step()
-        out = np.array([get_vel(i).to_tuple() for i in range(self.n)], dtype=float)
-        if robot[4] > 0.0 and reacts.any():
+        get_vel = self._get_vel
+        out = np.array([get_vel(i).to_tuple() for i in rn], dtype=float)
+        if robot[4] > 0.0 and np.count_nonzero(reacts):
             out = self._add_robot(pos, vel, pref, robot, reacts, out)
         return out
 
@@ -892,30 +947,32 @@ class _Rvo2Engine:
         ridx, rpt, rdir = _robot_lines(self.cfg, pos, vel, robot, reacts)
         if ridx.size == 0:
             return out
-        res = out[ridx, 0] + 1j * out[ridx, 1]
-        viol = (rdir.conjugate() * (rpt - res)).imag > 0.0
-        if not viol.any():
+        res = _as_complex(out)[ridx]
+        gap = (rdir.conjugate() * (rpt - res)).imag  # > 0: RVO2's velocity violates the robot line
+        sel = (gap > 0.0).nonzero()[0]
+        if sel.shape[0] == 0:
             return out
         sim = self.sim
-        idx = ridx[viol]
-        rpt, rdir = rpt[viol], rdir[viol]
-        rows: list[list[tuple[float, float, float, float]]] = []
-        n_obs: list[int] = []
-        for i in idx.tolist():
-            k = sim.get_agent_num_orca_lines(i)
-            n_obs.append(k - sim.get_agent_num_agent_neighbors(i))
-            got = []
-            for j in range(k):
-                (ldx, ldy), (lpx, lpy) = sim.get_agent_orca_line(i, j)
-                got.append((lpx, lpy, ldx, ldy))
-            rows.append(got)
+        get_line = sim.get_agent_orca_line
+        idx = ridx[sel].tolist()
+        rlines = np.column_stack((rpt.real[sel], rpt.imag[sel], rdir.real[sel], rdir.imag[sel])).tolist()
+        gaps = gap[sel].tolist()
+        vmax = self.cfg.vmax[ridx[sel]].tolist()
+        prefs = pref[ridx[sel]].tolist()
         out = out.copy()
-        for row, i in enumerate(idx.tolist()):
-            lines = [
-                *rows[row],
-                (float(rpt[row].real), float(rpt[row].imag), float(rdir[row].real), float(rdir[row].imag)),
-            ]
-            out[i] = solve_orca_lp_scalar(
-                lines, n_obs[row], float(self.cfg.vmax[i]), (float(pref[i, 0]), float(pref[i, 1]))
-            )
+        for i, rline, g, vm, (ox, oy) in zip(idx, rlines, gaps, vmax, prefs, strict=True):
+            k = sim.get_agent_num_orca_lines(i)
+            lines = [(lpx, lpy, ldx, ldy) for (ldx, ldy), (lpx, lpy) in map(get_line, repeat(i, k), range(k))]
+            lines.append(tuple(rline))
+            new = None
+            if g > _SURE_VIOLATION:
+                # RVO2's velocity violates the robot line clearly, so the float64 LP2 over
+                # RVO2's lines does too (it differs from RVO2's float32 result by round-off),
+                # and appending the robot line as the last line makes LP2 end with exactly
+                # this LP1 on it: the same result without re-running LP2 over all lines.
+                new = _lp1_scalar(lines, k, vm, ox, oy, False)
+            if new is None:  # borderline or infeasible: the full LP2/LP3 with the robot line
+                n_obs = k - sim.get_agent_num_agent_neighbors(i)
+                new = solve_orca_lp_scalar(lines, n_obs, vm, (ox, oy))
+            out[i] = new
         return out
