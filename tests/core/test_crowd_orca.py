@@ -74,7 +74,7 @@ def _run_rvo2(start, goal, loops=(), steps=100):
     sim = pyrvo.RVOSimulator()
     sim.set_time_step(DT)
     for s in start.tolist():
-        sim.add_agent(tuple(s), 10.0, 10, 5.0, 2.0, 0.3 + SAFE / 2, 1.5, (0.0, 0.0))
+        sim.add_agent(tuple(s), 10.0, 10, 5.0, 2.0, (0.3 + 0.1 + SAFE) / 2, 1.5, (0.0, 0.0))
     for loop in loops:
         sim.add_obstacle([tuple(x) for x in loop.tolist()])
     sim.process_obstacles()

@@ -12,9 +12,10 @@ Two engines compute the same model:
 
 Model (both engines):
 
-* Each agent is a disk of ORCA radius ``radius + safe_dist / 2`` (m): two agents keep a
-  surface gap of ``safe_dist`` (the mean of their two values), an agent keeps
-  ``safe_dist / 2`` from walls.
+* Each agent is a disk of ORCA radius ``max(radius, (radius + 0.1 + safe_dist) / 2)`` (m):
+  two equal agents keep the centre distance ``radius + 0.1 + safe_dist`` of the released
+  code's combined radius (0.9 m for r = 0.3, safe_dist = 0.5: a 0.3 m surface gap), and an
+  agent keeps ``(0.1 + safe_dist - radius) / 2`` beyond its body from walls.
 * Agent neighbours: the ``max_neighbors`` nearest other agents whose centres are closer
   than ``neighbor_dist`` (RVO2); obstacle edges closer than
   ``time_horizon_obst * v_max + r`` that face the agent (RVO2).
@@ -64,6 +65,9 @@ def _consume(it: Any) -> None:
     """Run an iterator of calls for their side effects."""
     deque(it, maxlen=0)
 
+
+#: The released ir-sim ORCA inflates each agent's radius by 0.1 m before adding safe_dist.
+RELEASED_INFLATION_M = 0.1
 
 _PER_AGENT = ("safe_dist", "time_horizon", "time_horizon_obst", "neighbor_dist", "max_neighbors")
 
@@ -574,7 +578,7 @@ class OrcaCrowd:
             default=0.5,
             low=0.0,
             high=5.0,
-            help="desired surface gap between agents (m); ORCA radius = radius + safe_dist/2; "
+            help="released-code safe distance (m): two agents keep centre distance r + 0.1 + safe_dist; "
             "paper Tab. appendixSimulator: 0.5 dynamic crowds, 0.4 layouts",
         ),
         ParamSpec(
@@ -639,7 +643,7 @@ class OrcaCrowd:
         obst = build_obstacles(segments, circles)
         cfg = _AgentConfig(
             radius=radius,
-            orca_radius=radius + 0.5 * per["safe_dist"],
+            orca_radius=np.maximum(radius, 0.5 * (radius + RELEASED_INFLATION_M + per["safe_dist"])),
             safe=per["safe_dist"],
             vmax=vmax,
             amax=amax,
