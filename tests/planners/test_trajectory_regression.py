@@ -46,15 +46,15 @@ MEASURED: dict[tuple[str, str, str], tuple[float, float, float]] = {
     ("sfm", "back", "l-turn-30"): (100, 100.00, 7.28),
     ("sfm", "back", "l-turn-45"): (100, 100.00, 6.69),
     ("sfm", "back", "l-turn-60"): (100, 100.00, 6.78),
-    ("sfm", "back", "back-and-forth"): (0, 100.00, 20.00),
-    ("sfm", "side", "two-triangle"): (100, 100.00, 64.19),
+    ("sfm", "back", "back-and-forth"): (100, 92.80, 15.79),
+    ("sfm", "side", "two-triangle"): (100, 100.00, 63.18),
     ("sfm", "side", "two-square"): (100, 100.00, 48.62),
-    ("sfm", "side", "u-turn"): (100, 100.00, 76.43),
+    ("sfm", "side", "u-turn"): (100, 100.00, 78.66),
     ("sfm", "side", "figure-eight"): (100, 100.00, 57.11),
-    ("sfm", "side", "l-turn-30"): (0, 100.00, 75.44),
-    ("sfm", "side", "l-turn-45"): (0, 100.00, 76.51),
-    ("sfm", "side", "l-turn-60"): (100, 100.00, 75.25),
-    ("sfm", "side", "back-and-forth"): (100, 100.00, 30.75),
+    ("sfm", "side", "l-turn-30"): (100, 100.00, 76.16),
+    ("sfm", "side", "l-turn-45"): (100, 100.00, 66.22),
+    ("sfm", "side", "l-turn-60"): (100, 100.00, 66.10),
+    ("sfm", "side", "back-and-forth"): (100, 100.00, 32.96),
     ("dwa", "back", "two-triangle"): (100, 100.00, 12.27),
     ("dwa", "back", "two-square"): (100, 64.83, 3.57),
     ("dwa", "back", "u-turn"): (100, 71.97, 7.96),
@@ -62,15 +62,15 @@ MEASURED: dict[tuple[str, str, str], tuple[float, float, float]] = {
     ("dwa", "back", "l-turn-30"): (100, 80.13, 12.58),
     ("dwa", "back", "l-turn-45"): (100, 100.00, 12.04),
     ("dwa", "back", "l-turn-60"): (100, 100.00, 10.85),
-    ("dwa", "back", "back-and-forth"): (0, 100.00, 30.48),
-    ("dwa", "side", "two-triangle"): (0, 31.90, 8.59),
-    ("dwa", "side", "two-square"): (100, 64.34, 2.27),
-    ("dwa", "side", "u-turn"): (100, 52.87, 7.32),
-    ("dwa", "side", "figure-eight"): (100, 13.98, 2.89),
-    ("dwa", "side", "l-turn-30"): (100, 43.71, 4.64),
-    ("dwa", "side", "l-turn-45"): (100, 24.08, 4.68),
-    ("dwa", "side", "l-turn-60"): (100, 24.41, 4.75),
-    ("dwa", "side", "back-and-forth"): (0, 82.91, 16.77),
+    ("dwa", "back", "back-and-forth"): (100, 54.85, 11.08),
+    ("dwa", "side", "two-triangle"): (100, 61.37, 4.83),
+    ("dwa", "side", "two-square"): (100, 72.61, 27.88),
+    ("dwa", "side", "u-turn"): (100, 51.91, 4.78),
+    ("dwa", "side", "figure-eight"): (100, 13.98, 2.65),
+    ("dwa", "side", "l-turn-30"): (100, 65.56, 15.89),
+    ("dwa", "side", "l-turn-45"): (100, 49.83, 5.02),
+    ("dwa", "side", "l-turn-60"): (100, 44.07, 5.08),
+    ("dwa", "side", "back-and-forth"): (100, 64.54, 8.86),
     ("dwa-traj", "back", "two-triangle"): (100, 100.00, 35.21),
     ("dwa-traj", "back", "two-square"): (100, 100.00, 26.09),
     ("dwa-traj", "back", "u-turn"): (100, 100.00, 33.76),
@@ -108,7 +108,13 @@ def _cases() -> list[object]:
     for key, (asr, _, _) in MEASURED.items():
         marks = []
         if asr < 100:
-            marks.append(pytest.mark.xfail(strict=True, reason="still collides with the target (see MEASURED)"))
+            marks.append(
+                pytest.mark.xfail(
+                    strict=True,
+                    reason="still collides with the target: the target curves toward the robot or closes head-on, "
+                    "and DWA w/ Traj. gives way only with give_way_reverse=true (see docs/planners.md)",
+                )
+            )
         out.append(pytest.param(*key, marks=marks, id="-".join(key)))
     return out
 
@@ -122,7 +128,8 @@ def test_trajectory_scenario(planner: str, follow: str, scenario: str) -> None:
     _, tvr, tint = MEASURED[(planner, follow, scenario)]
     m = _metrics(planner, scenario, follow)
     assert m["collisions_target"] == 0 and m["asr"] == 100.0, m
-    assert m["tvr"] >= TVR_FLOOR.get(planner, tvr - TVR_TOL), m
+    # a back-and-forth that now runs to its end loses sight of the target while it gives way: its floor is its own
+    assert m["tvr"] >= min(TVR_FLOOR.get(planner, tvr - TVR_TOL), tvr - TVR_TOL), m
     assert abs(m["tvr"] - tvr) <= TVR_TOL, (m, tvr)
     assert abs(m["tin_tperson"] - tint) <= TINT_TOL, (m, tint)
 
@@ -136,6 +143,27 @@ def test_released_behaviour_drives_into_the_target(planner: str, scenario: str, 
     collides with the target where the fixed planners do not (or later)."""
     m = _metrics(planner, scenario, follow, avoid_target=False)
     assert m["collisions_target"] == 1.0 and m["asr"] == 0.0, m
+
+
+@pytest.mark.parametrize(
+    ("planner", "scenario", "follow", "params"),
+    [
+        ("sfm", "back-and-forth", "back", {"reverse": "never"}),
+        ("sfm", "l-turn-30", "side", {"give_way_horizon_s": 0.0}),
+        ("dwa", "back-and-forth", "back", {"give_way_reverse": False, "target_braking_check": False}),
+        ("dwa", "two-triangle", "side", {"give_way_reverse": False, "target_braking_check": False}),
+    ],
+)
+def test_without_give_way_the_target_is_hit(planner: str, scenario: str, follow: str, params: dict) -> None:
+    """The pre-give-way behaviour stays reachable (and still collides): the released heading controller
+    (reverse=never), the DWA without its give-way terms, or no give way at all (give_way_horizon_s=0)."""
+    m = _metrics(planner, scenario, follow, **params)
+    assert m["collisions_target"] == 1.0 and m["asr"] == 0.0, m
+
+
+def test_dwa_traj_give_way_reverse_fixes_back_and_forth() -> None:
+    m = _metrics("dwa-traj", "back-and-forth", "back", give_way_reverse=True)
+    assert m["collisions_target"] == 0.0 and m["asr"] == 100.0, m
 
 
 def _quick_crowd_layout() -> list[tuple[str, dict[str, object]]]:

@@ -112,6 +112,15 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         help="m; with avoid_target, clearance kept from the target beyond robot circumradius + its radius "
         "(DWAs' target inflation, detour radius); <= 1 m following distance - 0.745 m keeps every pose reachable",
     ),
+    ParamSpec(
+        name="give_way_horizon_s",
+        type="float",
+        default=1.5,
+        low=0.0,
+        high=10.0,
+        help="s; with avoid_target, give way (back away / sidestep, reversing allowed) when the target's "
+        "straight-line path passes within the detour radius of the robot this soon (ours); 0 = off",
+    ),
 )
 
 CLUSTER_PARAMS: tuple[ParamSpec, ...] = (
@@ -174,6 +183,8 @@ class Perception:
     avoid_target: bool = False
     target_radius: float = 0.3
     waypoint: FloatArray | None = None
+    give_way: bool = False
+    target_closing: bool = False
 
 
 def avoid_people(per: Perception) -> tuple[FloatArray, FloatArray]:
@@ -206,6 +217,7 @@ def omni_to_diff(
     time_constant_s: float = 0.2,
     tolerance_rad: float = 0.01,
     min_speed_mps: float = 0.02,
+    reverse: bool = False,
 ) -> tuple[float, float]:
     """Holonomic velocity (vx, vy) (m/s) -> differential-drive (v, w).
 
@@ -213,13 +225,22 @@ def omni_to_diff(
     w_max=2.0)``: turn toward the velocity direction with ``w = dtheta / time_constant``
     clipped to ``w_max``, and drive at the projected speed ``|u| cos(dtheta)`` (never
     backwards). Below ``min_speed_mps`` the robot stops.
+
+    ``reverse``: when the velocity points backwards (|dtheta| > 90 deg), align the robot's
+    *rear* with it instead (dtheta measured from theta + pi) and drive backwards at
+    ``-|u| cos(dtheta)``: a bidirectional heading controller, which never turns by more than
+    90 deg before it moves.
     """
     speed = math.hypot(vx, vy)
     if speed <= min_speed_mps:
         return 0.0, 0.0
     d = (math.atan2(vy, vx) - theta + math.pi) % (2.0 * math.pi) - math.pi
+    sign = 1.0
+    if reverse and abs(d) > 0.5 * math.pi:
+        d = (d + 2.0 * math.pi) % (2.0 * math.pi) - math.pi
+        sign = -1.0
     w = 0.0 if abs(d) < tolerance_rad else max(-w_max, min(w_max, d / time_constant_s))
-    return max(0.0, speed * math.cos(d)), w
+    return sign * max(0.0, speed * math.cos(d)), w
 
 
 class FollowingPlanner:
@@ -267,7 +288,7 @@ class FollowingPlanner:
         else:
             self.extractor = None
         self._search_cache: tuple[float, FollowGoal] | None = None
-        self.detour = TargetDetour()
+        self.detour = TargetDetour(give_way_horizon_s=p["give_way_horizon_s"])
         self.on_reset()
 
     def on_reset(self) -> None:
@@ -309,11 +330,13 @@ class FollowingPlanner:
             self._search_cache = None
             avoid = bool(self.p["avoid_target"])
             waypoint = goal.position
+            give_way = closing = False
             if avoid:
                 rho = self.context.robot.circumradius_m + tgt.radius + self.p["target_margin_m"]
                 via = self.detour.waypoint(rpos, waypoint, tpos, tvel, rho)
                 if via is not None:
                     waypoint = via
+                give_way, closing = self.detour.give_way, self.detour.closing
         elif pred is not None:
             tpos = pred.means[0, -1]
             tvel = pred.velocities[0]
@@ -325,14 +348,14 @@ class FollowingPlanner:
             goal = self._search_cache[1]
             mode = "search"
             # lost: the target's own scan points (if any) are not removed, so they are obstacles
-            avoid, waypoint = False, goal.position
+            avoid, waypoint, give_way, closing = False, goal.position, False, False
             self.detour.reset()
         else:
             tpos = tvel = None
             heading = None
             goal = None
             mode = "idle"
-            avoid, waypoint = False, None
+            avoid, waypoint, give_way, closing = False, None, False, False
         hp = (
             self.human_tracks.predict(self.horizon_steps, ids=obs.humans.ids, t_s=t) if self.uses_human_tracks else None
         )
@@ -353,6 +376,8 @@ class FollowingPlanner:
             avoid_target=avoid,
             target_radius=float(tgt.radius) if tgt is not None else 0.3,
             waypoint=waypoint,
+            give_way=give_way,
+            target_closing=closing,
         )
 
     # ------------------------------------------------------------------ control

@@ -45,6 +45,7 @@ from followbench_planners.base import COMMON_PARAMS, ControlOutput, FollowingPla
 
 __all__ = [
     "DWAPlanner",
+    "braking_clearance",
     "clearances",
     "dynamic_window",
     "feasible",
@@ -152,6 +153,36 @@ def clearances(pos: FloatArray, centres: FloatArray, radii: FloatArray) -> Float
     return (np.sqrt(dx * dx + dy * dy) - orad).min(axis=2)
 
 
+def braking_clearance(
+    end: FloatArray,
+    V: FloatArray,
+    W: FloatArray,
+    t0: float,
+    dt: float,
+    dec: float,
+    target: FloatArray,
+    velocity: FloatArray,
+    radius: float,
+) -> FloatArray:
+    """Clearance (S, K) to a moving disk while each sample brakes to a stop after its rollout.
+
+    The admissible-velocity test of the original DWA (Fox et al. 1997: a velocity is
+    admissible if the robot can stop before it reaches the obstacle), against a disk of
+    ``radius`` at ``target`` moving on at ``velocity``: from the rollout's last state
+    ``end`` (S, 3), reached at ``t0``, the robot decelerates at ``dec`` on the same turn rate
+    ``W``; the disk is where its straight-line prediction puts it at the same time."""
+    t_stop = float(np.abs(V).max(initial=0.0)) / dec
+    k = max(1, math.ceil(t_stop / dt - 1e-9))
+    tk = np.arange(1, k + 1) * dt  # (K,)
+    sp = np.maximum(np.abs(V)[:, None] - dec * tk[None, :], 0.0) * np.sign(V)[:, None]  # (S, K)
+    th = end[:, 2:3] + W[:, None] * (tk[None, :] - dt)
+    x = end[:, 0:1] + np.cumsum(sp * dt * np.cos(th), axis=1)
+    y = end[:, 1:2] + np.cumsum(sp * dt * np.sin(th), axis=1)
+    tx = target[0] + velocity[0] * (t0 + tk)
+    ty = target[1] + velocity[1] * (t0 + tk)
+    return np.hypot(x - tx[None, :], y - ty[None, :]) - radius
+
+
 def minmax(c: FloatArray) -> FloatArray:
     """Min-max normalisation to [0, 1] (all-equal -> zeros), as the released code."""
     lo, hi = float(c.min()), float(c.max())
@@ -173,9 +204,14 @@ def feasible(clear_future: FloatArray, clear_now: float) -> FloatArray:
     return worst >= clear_now - 1e-9
 
 
-def heading_error(states: FloatArray, goal: FloatArray) -> FloatArray:
-    """|wrap(bearing(state -> goal) - state heading)| for states (S, 3), goal (2,)."""
+def heading_error(states: FloatArray, goal: FloatArray, v: FloatArray | None = None) -> FloatArray:
+    """|wrap(bearing(state -> goal) - state heading)| for states (S, 3), goal (2,).
+
+    With the sample speeds ``v`` (S,), the heading of a reversing sample (v < 0) is its
+    direction of travel, theta + pi (give way: backing toward the goal costs no turn)."""
     a = np.arctan2(goal[1] - states[:, 1], goal[0] - states[:, 0]) - states[:, 2]
+    if v is not None:
+        a = a + np.where(v < 0.0, np.pi, 0.0)
     return np.abs((a + np.pi) % (2 * np.pi) - np.pi)
 
 
@@ -269,6 +305,21 @@ class DWAPlanner(FollowingPlanner):
             default=True,
             help="turn at -w_max when chosen and current speed < 0.01 m/s (released dwa.py)",
         ),
+        ParamSpec(
+            name="give_way_reverse",
+            type="bool",
+            default=True,
+            help="while giving way to the approaching target, score a reversing sample by its direction of travel "
+            "(heading theta + pi, speed |v|), so that backing away can win (ours); false = always by the nose",
+        ),
+        ParamSpec(
+            name="target_braking_check",
+            type="bool",
+            default=True,
+            help="with avoid_target, a sample is admissible only if the robot can still brake to a stop after it "
+            "without touching the target's straight-line-predicted disk (Fox et al. 1997 admissible velocities; "
+            "ours: the one-step horizon cannot see a target closing at 3 m/s); false = one-step check only",
+        ),
     )
 
     def on_reset(self) -> None:
@@ -289,25 +340,39 @@ class DWAPlanner(FollowingPlanner):
         traj = rollouts(r.x, r.y, r.theta, V, W, dt, steps)
         centres, radii = obstacle_set(per, p["target_margin_m"] - p["obstacle_inflation_m"])
         clear = clearances(traj[:, :, :2], centres, radii) - self._radius - p["obstacle_inflation_m"]
+        rs = self.context.robot
+        dec = rs.decel_max_mps2 if rs.decel_max_mps2 is not None else rs.a_max_mps2
         ok = feasible(clear[:, 1:], float(clear[0, 0]))
+        if p["target_braking_check"] and per.avoid_target and per.target_position is not None:
+            assert per.target_velocity is not None
+            rho = per.target_radius + self._radius + p["target_margin_m"]
+            tpos, tvel = per.target_position, np.asarray(per.target_velocity, float)
+            cb = braking_clearance(traj[:, -1], V, W, steps * dt, dt, dec, tpos, tvel, rho)
+            now = float(math.hypot(r.x - tpos[0], r.y - tpos[1])) - rho
+            okb = ok & feasible(cb, now)
+            if okb.any():
+                ok = okb
+            elif ok.any():  # the target walks into wherever the robot stops: escape, farthest from it
+                worst = np.where(ok, cb.min(axis=1), -np.inf)
+                ok = worst >= float(worst.max()) - 1e-9
         if not ok.any():
             v, w = rotate_in_place(per, win, r.theta)
             return ControlOutput(v, w, np.array([[r.x, r.y]]), {"feasible": 0.0})
         idx = np.flatnonzero(ok)
         end = traj[idx, -1]
         wp = waypoint(per)
-        c_head = heading_error(end, wp)
+        rev = p["give_way_reverse"] and per.give_way
+        c_head = heading_error(end, wp, V[idx] if rev else None)
         # released: 1 / max(clearance at the last state, 1e-6)
         c_obs = 1.0 / np.maximum(clear[idx, -1], 1e-6)
-        rs = self.context.robot
         if p["velocity_cost"] == "max":
             c_vel = rs.v_max_mps - V[idx]
         else:
-            dec = rs.decel_max_mps2 if rs.decel_max_mps2 is not None else rs.a_max_mps2
             # distance still to go: via the detour point, if any
             via = math.hypot(per.goal.x - wp[0], per.goal.y - wp[1])
             d_goal = np.hypot(wp[0] - end[:, 0], wp[1] - end[:, 1]) + via
-            c_vel = np.abs(V[idx] - np.minimum(rs.v_max_mps, np.sqrt(2.0 * dec * d_goal)))
+            speed = np.abs(V[idx]) if rev else V[idx]
+            c_vel = np.abs(speed - np.minimum(rs.v_max_mps, np.sqrt(2.0 * dec * d_goal)))
         total = p["w_heading"] * minmax(c_head) + p["w_obstacle"] * minmax(c_obs) + p["w_velocity"] * minmax(c_vel)
         best = int(idx[int(np.argmin(total))])
         v, w = float(V[best]), float(W[best])

@@ -154,6 +154,14 @@ class DWATrajPlanner(FollowingPlanner):
             default=True,
             help="turn at -w_max when chosen and current speed < 0.01 m/s (released dwa_improve.py)",
         ),
+        ParamSpec(
+            name="give_way_reverse",
+            type="bool",
+            default=False,
+            help="while the target's straight-line path closes on the robot, track the escape point (aside and "
+            "back along its path) instead of the following path, and score reversing rollouts by their direction "
+            "of travel (theta + pi, |v|) (ours; off: fixes back-and-forth back, but 7/8 side episodes then collide)",
+        ),
     )
 
     def on_reset(self) -> None:
@@ -188,7 +196,12 @@ class DWATrajPlanner(FollowingPlanner):
         r = obs.robot
         dt = obs.dt_s
         steps = self._steps(dt)
-        ref = self.reference_path(per, steps)
+        rev = p["give_way_reverse"] and per.target_closing and per.waypoint is not None
+        if rev:
+            assert per.waypoint is not None
+            ref = np.repeat(np.array([[per.waypoint[0], per.waypoint[1], per.goal.theta]]), steps, axis=0)
+        else:
+            ref = self.reference_path(per, steps)
         win = dynamic_window(r.v, r.w, self.context.robot, dt)
         V, W = sample_window(win, self._res_v, self._res_w)
         traj = rollouts(r.x, r.y, r.theta, V, W, dt, steps)  # (S, steps + 1, 3)
@@ -221,12 +234,13 @@ class DWATrajPlanner(FollowingPlanner):
             idx = np.arange(V.shape[0])
         t = traj[idx]
         a = p["heading_short_fraction"]
-        c_head = a * heading_error(t[:, 1], ref[0, :2]) + (1.0 - a) * heading_error(t[:, -1], ref[-1, :2])
+        vs = V[idx] if rev else None
+        c_head = a * heading_error(t[:, 1], ref[0, :2], vs) + (1.0 - a) * heading_error(t[:, -1], ref[-1, :2], vs)
         if p["distance_cost"] == "first":
             c_dist = np.hypot(t[:, 1, 0] - ref[0, 0], t[:, 1, 1] - ref[0, 1])
         else:
             c_dist = np.hypot(t[:, 1:, 0] - ref[None, :, 0], t[:, 1:, 1] - ref[None, :, 1]).mean(axis=1)
-        c_vel = self.context.robot.v_max_mps - V[idx]
+        c_vel = self.context.robot.v_max_mps - (np.abs(V[idx]) if rev else V[idx])
         total = (
             p["w_heading"] * minmax(c_head)
             + p["w_distance"] * minmax(c_dist)

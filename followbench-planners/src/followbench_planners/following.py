@@ -222,17 +222,48 @@ class TargetDetour:
 
     The side is the one the robot is already on (ties: left), kept while the same kind of
     detour lasts, so the robot does not dither when it is exactly in line.
+
+    **Give way** (``give_way_horizon_s`` > 0): while sidestepping, the via point also moves
+    back along the target's path by ``speed * give_way_horizon_s`` (aside and away), and
+    :attr:`give_way` is set, so that the control laws may reverse; :attr:`closing` is set when
+    the target's straight-line path passes within ``radius`` of the robot within that horizon.
     """
 
-    def __init__(self, pass_margin_m: float = 0.3, horizon_s: float = 2.0, min_speed_mps: float = 0.1) -> None:
+    def __init__(
+        self,
+        pass_margin_m: float = 0.3,
+        horizon_s: float = 2.0,
+        min_speed_mps: float = 0.1,
+        give_way_horizon_s: float = 0.0,
+    ) -> None:
         self.pass_margin_m = float(pass_margin_m)
         self.horizon_s = float(horizon_s)
         self.min_speed_mps = float(min_speed_mps)
+        self.give_way_horizon_s = float(give_way_horizon_s)
         self.kind: str | None = None
         self.side: float = 1.0
+        #: Set by :meth:`waypoint`: the target's predicted path passes within ``radius`` of the robot
+        #: within ``give_way_horizon_s`` (the robot has to get out of its way, backwards if need be).
+        self.give_way: bool = False
+        #: The straight-line closest-approach part of ``give_way`` alone (not the sidestep).
+        self.closing: bool = False
 
     def reset(self) -> None:
         self.kind = None
+        self.give_way = self.closing = False
+
+    def approaching(self, robot: FloatArray, target: FloatArray, velocity: FloatArray, radius: float) -> bool:
+        """Whether the target, walking on at ``velocity``, comes within ``radius`` of the (standing) robot
+        within ``give_way_horizon_s``: the closest approach of the straight-line prediction."""
+        if self.give_way_horizon_s <= 0.0:
+            return False
+        rel = np.asarray(robot, float) - target
+        vv = float(velocity @ velocity)
+        if vv < self.min_speed_mps**2:
+            return False
+        t = min(max(float(rel @ velocity) / vv, 0.0), self.give_way_horizon_s)
+        e = rel - t * np.asarray(velocity, float)
+        return t > 0.0 and float(e @ e) < radius * radius
 
     def _keep(self, kind: str, lateral: float) -> float:
         if self.kind != kind:
@@ -254,6 +285,8 @@ class TargetDetour:
             e = -rel - t * d
             blocked = t < 1.0 and float(e @ e) < radius * radius
         speed = math.hypot(float(velocity[0]), float(velocity[1]))
+        self.closing = self.approaching(robot, target, np.asarray(velocity, float), radius)
+        self.give_way = self.closing
         if speed >= self.min_speed_mps:
             u = np.asarray(velocity, float) / speed
             along = float(rel @ u)  # > 0: the robot is ahead of the target
@@ -262,7 +295,11 @@ class TargetDetour:
             if along > 0.0 and (on_course or blocked):
                 s = self._keep("sidestep", lateral)
                 n = np.array([-u[1], u[0]]) * s
-                return target + along * u + max(r, abs(lateral)) * n
+                via = target + along * u + max(r, abs(lateral)) * n
+                if self.give_way_horizon_s > 0.0:  # give way: aside and back along its path, as far as it walks
+                    self.give_way = True
+                    via = via + speed * self.give_way_horizon_s * u
+                return via
         if not blocked:
             self.kind = None
             return None

@@ -212,6 +212,14 @@ class SFMPlanner(FollowingPlanner):
             high=10.0,
             help="s; w = heading error / this (irsim omni_to_diff guarantee_time 0.2)",
         ),
+        ParamSpec(
+            name="reverse",
+            type="str",
+            default="give_way",
+            choices=("never", "give_way", "always"),
+            help="omni->diff drives backwards when u points behind the robot (|dtheta| > 90 deg): never (released "
+            "omni_to_diff, turns in place), only while giving way to the approaching target (ours), or always",
+        ),
     )
 
     def control(self, obs: Observation, per: Perception) -> ControlOutput:
@@ -257,7 +265,8 @@ class SFMPlanner(FollowingPlanner):
         if s > p["v_max"]:
             u = u * (p["v_max"] / s)
         w_max = min(p["heading_w_max_radps"], self.context.robot.w_max_radps)
-        v, w = omni_to_diff(r.theta, float(u[0]), float(u[1]), w_max, p["heading_time_constant_s"])
+        rev = p["reverse"] == "always" or (p["reverse"] == "give_way" and per.give_way)
+        v, w = omni_to_diff(r.theta, float(u[0]), float(u[1]), w_max, p["heading_time_constant_s"], reverse=rev)
         # planned path: 2 s straight-line extrapolation of u (as the released sfm.py)
         k = np.arange(20)[:, None] * obs.dt_s
         path = pos[None, :] + k * u[None, :]
