@@ -87,7 +87,7 @@ def list_cmd(what: str, json_mode: bool) -> None:
         return
     kind = _KIND_ALIASES[what]
     rows = []
-    for e in reg.list(kind):
+    for e in reg.entries_of(kind):
         row = e.as_dict()
         row["status"] = "ok"
         if kind in ("scenario", "planner", "crowd_model"):

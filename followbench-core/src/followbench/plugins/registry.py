@@ -197,7 +197,7 @@ class Registry:
             raise PluginError(f"plugin {record.name!r} ({record.dist}) failed: {record.error}") from exc
 
     # ------------------------------------------------------------------ queries
-    def list(self, kind: Kind) -> list[Entry]:
+    def entries_of(self, kind: Kind) -> list[Entry]:
         return sorted(self.entries[kind], key=lambda e: (e.name, e.dist))
 
     def names(self, kind: Kind) -> list[str]:
