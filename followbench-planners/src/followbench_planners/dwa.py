@@ -56,6 +56,7 @@ __all__ = [
     "rotate_in_place",
     "sample_window",
     "waypoint",
+    "window_counts",
 ]
 
 _T = "paper Tab. appendixHyperparams (DWA)"
@@ -82,11 +83,15 @@ def dynamic_window(
     return v_lo, v_hi, w_lo, w_hi
 
 
+def window_counts(win: tuple[float, float, float, float], res_v: float, res_w: float) -> tuple[int, int]:
+    """Number of v and w values :func:`sample_window` takes (``int(width / res) + 1`` each)."""
+    return int((win[1] - win[0]) / res_v + 1e-9) + 1, int((win[3] - win[2]) / res_w + 1e-9) + 1
+
+
 def sample_window(win: tuple[float, float, float, float], res_v: float, res_w: float) -> tuple[FloatArray, FloatArray]:
     """All (v, w) samples of the window, flattened (S,) each, v-major (released sampling:
     ``int(width / res) + 1`` evenly spaced values per axis)."""
-    nv = int((win[1] - win[0]) / res_v + 1e-9) + 1
-    nw = int((win[3] - win[2]) / res_w + 1e-9) + 1
+    nv, nw = window_counts(win, res_v, res_w)
     vs = np.linspace(win[0], win[1], nv)
     ws = np.linspace(win[2], win[3], nw)
     return np.repeat(vs, nw), np.tile(ws, nv)
@@ -137,20 +142,31 @@ def clearances(pos: FloatArray, centres: FloatArray, radii: FloatArray) -> Float
     Exact pruning: for each time index the positions of all samples lie within ``r_t`` of
     their centroid ``c_t``; an obstacle whose lower bound ``|c_t - o| - r_t - r_o``
     exceeds the best upper bound ``min(|c_t - o| + r_t - r_o)`` cannot be the nearest one
-    for any sample at that time, so only the union of the survivors is evaluated.
+    for any sample at that time, so only the union of the survivors is evaluated (with a
+    1e-9 m slack, so that rounding never prunes the nearest obstacle: the result is the
+    unpruned minimum, bit for bit).
     """
     S, T, _ = pos.shape
     if centres.shape[0] == 0:
         return np.full((S, T), np.inf)
-    c = pos.mean(axis=0)  # (T, 2)
-    r = np.sqrt(((pos - c[None]) ** 2).sum(-1)).max(axis=0)  # (T,)
-    dc = np.sqrt(((c[:, None, :] - centres[None, :, :]) ** 2).sum(-1)) - radii[None, :]  # (T, M)
-    upper = (dc + r[:, None]).min(axis=1)
-    keep = ((dc - r[:, None]) <= upper[:, None]).any(axis=0)
-    oc, orad = centres[keep], radii[keep]
+    oc, orad = centres, radii
+    if S * T > _PRUNE_MIN:  # (a handful of positions: pruning costs more than it saves)
+        c = pos.sum(axis=0) * (1.0 / S)  # (T, 2); any point works, the centroid keeps r_t small
+        d = pos - c
+        r = np.sqrt((d * d).sum(-1).max(axis=0))  # (T,)
+        ex = c[:, 0, None] - centres[None, :, 0]
+        ey = c[:, 1, None] - centres[None, :, 1]
+        dc = np.sqrt(ex * ex + ey * ey) - radii  # (T, M)
+        upper = (dc + r[:, None]).min(axis=1)
+        keep = ((dc - r[:, None]) <= upper[:, None] + 1e-9).any(axis=0)
+        oc, orad = centres[keep], radii[keep]
     dx = pos[:, :, None, 0] - oc[None, None, :, 0]
     dy = pos[:, :, None, 1] - oc[None, None, :, 1]
     return (np.sqrt(dx * dx + dy * dy) - orad).min(axis=2)
+
+
+#: :func:`clearances` evaluates up to this many positions against every obstacle unpruned.
+_PRUNE_MIN = 16
 
 
 def braking_clearance(
@@ -163,6 +179,7 @@ def braking_clearance(
     target: FloatArray,
     velocity: FloatArray,
     radius: float,
+    v_stop_mps: float | None = None,
 ) -> FloatArray:
     """Clearance (S, K) to a moving disk while each sample brakes to a stop after its rollout.
 
@@ -170,8 +187,12 @@ def braking_clearance(
     admissible if the robot can stop before it reaches the obstacle), against a disk of
     ``radius`` at ``target`` moving on at ``velocity``: from the rollout's last state
     ``end`` (S, 3), reached at ``t0``, the robot decelerates at ``dec`` on the same turn rate
-    ``W``; the disk is where its straight-line prediction puts it at the same time."""
-    t_stop = float(np.abs(V).max(initial=0.0)) / dec
+    ``W``; the disk is where its straight-line prediction puts it at the same time.
+
+    ``K`` steps cover the stop from ``v_stop_mps`` (default ``max |V|``; pass the whole
+    window's when ``V`` is a subset of it, so that every sample gets the same columns)."""
+    vmax = float(np.abs(V).max(initial=0.0)) if v_stop_mps is None else float(v_stop_mps)
+    t_stop = vmax / dec
     k = max(1, math.ceil(t_stop / dt - 1e-9))
     tk = np.arange(1, k + 1) * dt  # (K,)
     sp = np.maximum(np.abs(V)[:, None] - dec * tk[None, :], 0.0) * np.sign(V)[:, None]  # (S, K)
@@ -335,26 +356,38 @@ class DWAPlanner(FollowingPlanner):
         r = obs.robot
         dt = obs.dt_s
         win = dynamic_window(r.v, r.w, self.context.robot, dt, p["window_includes_zero"])
+        nw = window_counts(win, self._res_v, self._res_w)[1]
         V, W = sample_window(win, self._res_v, self._res_w)
         steps = max(1, round(p["horizon_s"] / dt))
         traj = rollouts(r.x, r.y, r.theta, V, W, dt, steps)
         centres, radii = obstacle_set(per, p["target_margin_m"] - p["obstacle_inflation_m"])
-        clear = clearances(traj[:, :, :2], centres, radii) - self._radius - p["obstacle_inflation_m"]
+        margin_r, margin_i = self._radius, p["obstacle_inflation_m"]
+        # state 0 is the robot's pose for every sample; with the one-step horizon, state 1 depends on v
+        # only (every sample leaves along the current heading): clearances once per distinct position
+        clear_now = float(clearances(traj[:1, :1, :2], centres, radii)[0, 0]) - margin_r - margin_i
+        if steps == 1:
+            c_fut = np.repeat(clearances(traj[::nw, 1:, :2], centres, radii), nw, axis=0)
+        else:
+            c_fut = clearances(traj[:, 1:, :2], centres, radii)
+        clear = c_fut - margin_r - margin_i  # (S, steps): future states only
         rs = self.context.robot
         dec = rs.decel_max_mps2 if rs.decel_max_mps2 is not None else rs.a_max_mps2
-        ok = feasible(clear[:, 1:], float(clear[0, 0]))
-        if p["target_braking_check"] and per.avoid_target and per.target_position is not None:
+        ok = feasible(clear, clear_now)
+        if p["target_braking_check"] and per.avoid_target and per.target_position is not None and ok.any():
             assert per.target_velocity is not None
             rho = per.target_radius + self._radius + p["target_margin_m"]
             tpos, tvel = per.target_position, np.asarray(per.target_velocity, float)
-            cb = braking_clearance(traj[:, -1], V, W, steps * dt, dt, dec, tpos, tvel, rho)
+            # only the samples still admissible (the braking horizon is the whole window's)
+            sub = np.flatnonzero(ok)
+            vstop = float(np.abs(V).max(initial=0.0))
+            cb = braking_clearance(traj[sub, -1], V[sub], W[sub], steps * dt, dt, dec, tpos, tvel, rho, vstop)
             now = float(math.hypot(r.x - tpos[0], r.y - tpos[1])) - rho
-            okb = ok & feasible(cb, now)
-            if okb.any():
-                ok = okb
-            elif ok.any():  # the target walks into wherever the robot stops: escape, farthest from it
-                worst = np.where(ok, cb.min(axis=1), -np.inf)
-                ok = worst >= float(worst.max()) - 1e-9
+            okb = feasible(cb, now)
+            if not okb.any():  # the target walks into wherever the robot stops: escape, farthest from it
+                worst = cb.min(axis=1)
+                okb = worst >= float(worst.max()) - 1e-9
+            ok = np.zeros_like(ok)
+            ok[sub[okb]] = True
         if not ok.any():
             v, w = rotate_in_place(per, win, r.theta)
             return ControlOutput(v, w, np.array([[r.x, r.y]]), {"feasible": 0.0})

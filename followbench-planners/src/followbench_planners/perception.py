@@ -247,18 +247,21 @@ def min_area_rectangles(points: FloatArray, labels: IntArray, min_size_m: float 
     else:  # a one-point cluster is no LineString
         geoms = shapely.multipoints(pts, indices=lab)
     rects = shapely.minimum_rotated_rectangle(geoms)
-    poly = shapely.get_type_id(rects) == 3
-    if poly.all():
-        out = shapely.get_coordinates(rects).reshape(k, 5, 2)[:, :4]
+    # one coordinate read for all: a rectangle has 5 (closed ring), a segment 2, a point 1
+    xy, idx = shapely.get_coordinates(rects, return_index=True)
+    cnt = np.bincount(idx, minlength=k)
+    if bool((cnt == 5).all()):
+        out = xy.reshape(k, 5, 2)[:, :4].copy()
     else:
+        poly = shapely.get_type_id(rects) == 3
+        starts = np.zeros(k, np.int64)
+        np.cumsum(cnt[:-1], out=starts[1:])
         out = np.empty((k, 4, 2))
         if poly.any():
-            out[poly] = shapely.get_coordinates(rects[poly]).reshape(-1, 5, 2)[:, :4]
+            out[poly] = xy[starts[poly, None] + np.arange(4)]
         # segments / points: first and last vertex of each
-        xy, idx = shapely.get_coordinates(rects[~poly], return_index=True)
-        starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
-        ends = np.r_[starts[1:], idx.shape[0]] - 1
-        out[~poly] = _thin_rectangles(xy[starts], xy[ends], min_size_m)
+        thin = ~poly
+        out[thin] = _thin_rectangles(xy[starts[thin]], xy[starts[thin] + cnt[thin] - 1], min_size_m)
     # counter-clockwise
     e1 = out[:, 1] - out[:, 0]
     e2 = out[:, 2] - out[:, 1]
@@ -273,13 +276,24 @@ def _thin_rectangles(a: FloatArray, b: FloatArray, width: float) -> FloatArray:
     ``width`` long (a point becomes a ``width`` square)."""
     d = b - a
     n = np.hypot(d[:, 0], d[:, 1])
-    u = np.where(n[:, None] > 1e-12, d / np.maximum(n, 1e-12)[:, None], np.array([1.0, 0.0]))
+    u = d / np.maximum(n, 1e-12)[:, None]
+    if not bool((n > 1e-12).all()):
+        u = np.where(n[:, None] > 1e-12, u, np.array([1.0, 0.0]))
     short = n < width
-    c = 0.5 * (a + b)
-    a = np.where(short[:, None], c - 0.5 * width * u, a)
-    b = np.where(short[:, None], c + 0.5 * width * u, b)
-    nrm = np.column_stack((-u[:, 1], u[:, 0])) * 0.5 * width
-    return np.stack([a - nrm, b - nrm, b + nrm, a + nrm], axis=1)
+    if short.any():
+        c = 0.5 * (a + b)
+        a = np.where(short[:, None], c - 0.5 * width * u, a)
+        b = np.where(short[:, None], c + 0.5 * width * u, b)
+    nrm = np.empty_like(u)
+    nrm[:, 0] = -u[:, 1]
+    nrm[:, 1] = u[:, 0]
+    nrm = nrm * 0.5 * width
+    out = np.empty((a.shape[0], 4, 2))
+    out[:, 0] = a - nrm
+    out[:, 1] = b - nrm
+    out[:, 2] = b + nrm
+    out[:, 3] = a + nrm
+    return out
 
 
 def polygon_distances(p: FloatArray, polygons: FloatArray) -> tuple[FloatArray, FloatArray]:

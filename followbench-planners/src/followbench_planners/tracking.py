@@ -236,8 +236,9 @@ class BatchedCVKF:
             [np.asarray(positions, float).reshape(-1, 2), np.asarray(velocities, float).reshape(-1, 2)], axis=1
         )
         n_old = len(self)
+        rows: IntArray | slice
         if ids.shape[0] == n_old and n_old and bool((ids == self.ids).all()):
-            rows = np.arange(n_old)  # the usual case: the same people as last time
+            rows = slice(None)  # the usual case: the same people as last time (views, no gathers)
             known = np.ones(n_old, bool)
             zk = z
         else:
@@ -246,7 +247,8 @@ class BatchedCVKF:
             known = idx >= 0
             rows = idx[known]
             zk = z[known]
-        if rows.size:
+        n_rows = n_old if isinstance(rows, slice) else int(rows.size)
+        if n_rows:
             steps = np.maximum(np.rint((t_s - self.t_last[rows]) / p.dt_s).astype(np.int64), 1)
             cids = self._cid[rows]
             x = self.x[rows]
