@@ -71,6 +71,7 @@ class Lidar:
         self._fov = spec.fov_rad
         self._full = abs(spec.fov_rad - _TWO_PI) < 1e-12
         self._base = np.asarray(self.angles, dtype=np.float64).copy()
+        self._no_hit = np.full(self._beams, np.inf)  # copied for each cast (cheaper than np.full)
 
     # ---------------------------------------------------------------- pairs
 
@@ -102,7 +103,7 @@ class Lidar:
         else:
             n_first_int = n_first
         counts = np.maximum(hi - lo + 1.0, 0.0).astype(np.int64)
-        ends = np.cumsum(counts)
+        ends = counts.cumsum()
         total = int(ends[-1]) if ends.shape[0] else 0
         split = int(ends[n_first_int - 1]) if n_first_int else 0
         obj = idx.repeat(counts)
@@ -132,7 +133,7 @@ class Lidar:
         """:meth:`ranges` with the segments as their end-point columns (ax, ay, bx, by)
         and the disks as centre x, centre y and radius columns."""
         rmax = self.spec.range_max_m
-        out = np.full(self._beams, np.inf)
+        out = self._no_hit.copy()
         nc, ns = crs.shape[0], seg_cols[0].shape[0]
         if nc + ns == 0:
             return out
@@ -226,6 +227,8 @@ class Lidar:
             if spec.dropout > 0.0:
                 drop = rng.random(self._beams) < spec.dropout
                 r = np.where(drop, np.inf, r)
-        r = np.clip(r, spec.range_min_m, rmax)
+        # clip to [range_min, range_max] in place: r is a fresh array here (same values as np.clip)
+        np.maximum(r, spec.range_min_m, out=r)
+        np.minimum(r, rmax, out=r)
         r.setflags(write=False)
         return LidarScan(angles=self.angles, ranges=r, range_max_m=rmax, range_min_m=spec.range_min_m)

@@ -460,6 +460,10 @@ class Routes:
         """(N,) whether each agent has reached its last waypoint at least once."""
         return self._done.copy()
 
+    def is_done(self, i: int) -> bool:
+        """Whether agent ``i`` has reached its last waypoint at least once (no copy of :attr:`done`)."""
+        return bool(self._done[i])
+
     @property
     def paths(self) -> list[FloatArray]:
         """The planned route (start -> waypoints) of each agent, (K, 2) each, for rendering."""
@@ -478,11 +482,16 @@ class Routes:
         idx = np.minimum(self._idx, last)
         goal = self._goals[rows, idx]
         self._c_goal = goal
-        self._c_seg = self._goals[rows, np.minimum(idx + 1, last)] - goal
+        seg = self._goals[rows, np.minimum(idx + 1, last)] - goal
+        self._c_segx, self._c_segy = seg[:, 0], seg[:, 1]
         self._c_final = idx == self._final_idx
         self._c_end = idx == last
         self._c_kind0 = self._kind[rows, idx] == 0
         self._c_thr = np.where(self._c_final, self._goal_thr, self._wp_thr)
+        # stopping agents on their last leg, and their final goals
+        slow = (self._stop & self._c_final).nonzero()[0]
+        self._c_slow = slow
+        self._c_slow_goal = self._goals[slow, self._final_idx[slow]]
         self._c_stale = False
 
     def preferred_velocities(self, positions: FloatArray, t_s: float) -> FloatArray:
@@ -497,7 +506,8 @@ class Routes:
         d = pos - goal
         dist = np.hypot(d[:, 0], d[:, 1])
         for _ in range(4):  # advance over sub-goals reached this step (at most a few)
-            passed = self._c_kind0 & (np.einsum("ij,ij->i", d, self._c_seg) > 0.0)
+            # d . seg, written out (the same value as einsum("ij,ij->i"), fewer Python layers)
+            passed = self._c_kind0 & (d[:, 0] * self._c_segx + d[:, 1] * self._c_segy > 0.0)
             reached = ~self._halted & ((dist <= self._c_thr) | passed)
             if not np.count_nonzero(reached):
                 break
@@ -519,9 +529,9 @@ class Routes:
         d = goal - pos
         speed = self._v_pref
         if self._any_stop:
-            slow = (self._stop & self._c_final).nonzero()[0]  # stopping agents on their last leg
+            slow = self._c_slow  # stopping agents on their last leg
             if slow.shape[0]:
-                dd = self._goals[slow, self._final_idx[slow]] - pos[slow]
+                dd = self._c_slow_goal - pos[slow]
                 dfin = np.hypot(dd[:, 0], dd[:, 1])
                 speed = speed.copy()
                 speed[slow] = speed[slow] * np.minimum(1.0, dfin / SLOW_RADIUS_M)

@@ -136,6 +136,7 @@ class ReferenceSimulator:
         self._pos = readonly([a.start for a in agents])
         self._vel = readonly(np.zeros((len(agents), 2)))
         self._robot_r = float(world.robot.circumradius_m)
+        self._target_id, self._target_r = int(agents[0].id), float(self._radii[0])
         rs = world.robot_start
         self._robot = RobotState(x=float(rs.x), y=float(rs.y), theta=float(rs.theta), v=float(rs.v), w=float(rs.w))
         self._step = 0
@@ -199,14 +200,10 @@ class ReferenceSimulator:
             scan = self._empty_scan
             frac = np.zeros(n)
             visible = np.zeros(n, dtype=bool)
-        target = Person(
-            id=int(ids[0]),
-            x=float(pos[0, 0]),
-            y=float(pos[0, 1]),
-            vx=float(vel[0, 0]),
-            vy=float(vel[0, 1]),
-            radius=float(radii[0]),
-        )
+        tx, ty = pos[0].tolist()
+        tvx, tvy = vel[0].tolist()
+        target = Person(id=self._target_id, x=tx, y=ty, vx=tvx, vy=tvy, radius=self._target_r)
+        target_visible = bool(visible[0])
         humans_vis = visible[1:]
         humans_vis.setflags(write=False)
         sel = humans_vis.nonzero()[0]
@@ -227,21 +224,20 @@ class ReferenceSimulator:
             dt_s=world.dt_s,
             robot=rb,
             scan=scan,
-            target=target if bool(visible[0]) else None,
+            target=target if target_visible else None,
             humans=seen,
             follow=world.follow,
         )
-        done = np.asarray(self._routes.done)
         state = WorldState(
             step=self._step,
             t_s=t_s,
             robot=rb,
             target=target,
             humans=People(ids=ids[1:], positions=pos[1:], velocities=vel[1:], radii=radii[1:]),
-            target_visible=bool(visible[0]),
+            target_visible=target_visible,
             target_visible_fraction=float(frac[0]),
             humans_visible=humans_vis,
             collisions=collisions,
-            target_done=bool(done[0]),
+            target_done=self._routes.is_done(0),
         )
         return StepResult(observation=obs, state=state, clipped=clipped, executed_v=rb.v, executed_w=rb.w)

@@ -173,7 +173,7 @@ def visible_fractions(
     lo = np.maximum(rm, neg_hw)
     hi = np.minimum(rel + halves[:, None], hw)
     cand = hi > lo
-    cand[:nt].flat[:: nt + 1] = False  # a person never occludes itself
+    cand[:nt].reshape(-1)[:: nt + 1] = False  # a person never occludes itself (cand[:nt] is contiguous: a view)
     flat = cand.ravel().nonzero()[0]
     oj, ti = np.divmod(flat, nt)
     lo_p = lo.ravel()[flat]
@@ -198,7 +198,7 @@ def visible_fractions(
         uxs, uys = ux[k_d:], uy[k_d:]
         denom = uxs * ey[js] - uys * ex[js]
         ok = denom != 0.0
-        t_seg = np.divide(num[js], denom, out=np.full(denom.shape, np.inf), where=ok)
+        t_seg = num[js] / np.where(ok, denom, 1.0)  # where denom == 0 (ok false) the value is not used
         front = np.concatenate((front_d, ok & (t_seg >= 0.0) & (t_seg < t_tgt[k_d:])))
     g, lo_e, hi_e = ti[front], lo_p[front], hi_p[front]
 

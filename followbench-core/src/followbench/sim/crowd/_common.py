@@ -67,12 +67,15 @@ def apply_limits(v_old: FloatArray, v_new: FloatArray, vmax: FloatArray, amax: F
     dx, dy = dv[:, 0], dv[:, 1]
     n = np.sqrt(dx * dx + dy * dy)
     lim = amax * dt_s
-    scale = np.divide(lim, n, out=np.ones(n.shape), where=n > lim)
-    v = v_old + dv * scale[:, None]
+    over = n > lim
+    # the scales are 1 where nothing is clipped, and x * 1.0 == x: skip the products then
+    v = v_old + dv * np.divide(lim, n, out=np.ones(n.shape), where=over)[:, None] if over.any() else v_old + dv
     vx, vy = v[:, 0], v[:, 1]
     s = np.sqrt(vx * vx + vy * vy)
-    scale = np.divide(vmax, s, out=np.ones(s.shape), where=s > vmax)
-    return v * scale[:, None]
+    over = s > vmax
+    if over.any():
+        return v * np.divide(vmax, s, out=np.ones(s.shape), where=over)[:, None]  # type: ignore[no-any-return]
+    return v
 
 
 @dataclass(frozen=True, slots=True)

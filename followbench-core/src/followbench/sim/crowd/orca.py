@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping, Sequence
-from itertools import repeat
+from itertools import chain, repeat
 from typing import Any, ClassVar
 
 import numpy as np
@@ -930,6 +930,7 @@ class _Rvo2Engine:
         self._set_vel = sim.set_agent_velocity
         self._set_pref = sim.set_agent_pref_velocity
         self._get_vel = sim.get_agent_velocity
+        self._to_tuple = pyrvo.Vector2.to_tuple
 
     def velocities(
         self, pos: FloatArray, vel: FloatArray, pref: FloatArray, robot: FloatArray, reacts: BoolArray
@@ -939,8 +940,9 @@ class _Rvo2Engine:
         _consume(map(self._set_vel, rn, vel.tolist()))
         _consume(map(self._set_pref, rn, pref.tolist()))
         self.sim.do_step()
-        get_vel = self._get_vel
-        out = np.array([get_vel(i).to_tuple() for i in rn], dtype=float)
+        out = np.fromiter(
+            chain.from_iterable(map(self._to_tuple, map(self._get_vel, rn))), dtype=np.float64, count=2 * self.n
+        ).reshape(self.n, 2)
         if robot[4] > 0.0 and np.count_nonzero(reacts):
             out = self._add_robot(pos, vel, pref, robot, reacts, out)
         return out
