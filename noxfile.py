@@ -1,8 +1,9 @@
 """Test sessions: each package alone, all together, lint, typecheck, benchmarks.
 
-Run everything CI runs with ``nox`` (the default sessions). Other sessions:
-``nox -s slow`` (exhaustive scenario checks), ``nox -s bench`` (benchmarks, prints our
-figures beside the reference ones), ``nox -s typecheck``.
+Run everything CI runs with ``nox`` (the default sessions: tests, integration, lint,
+typecheck). Other sessions: ``nox -s slow`` (exhaustive scenario checks), ``nox -s bench``
+(benchmarks, prints our figures beside the reference ones), ``nox -s ray`` (Ray executor on a
+local 2-CPU instance).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import nox
 nox.options.default_venv_backend = "venv"  # pip, not uv: torch==2.13.0 comes from local disk
 nox.options.download_python = "never"
 nox.options.reuse_venv = "yes"
-nox.options.sessions = ["tests", "integration", "lint"]
+nox.options.sessions = ["tests", "integration", "lint", "typecheck"]
 
 CONSTRAINTS = ("-c", "constraints.txt")
 TEST_DEPS = ("pytest>=7", "hypothesis>=6")
@@ -91,7 +92,7 @@ def lint(session: nox.Session) -> None:
 @nox.session
 def typecheck(session: nox.Session) -> None:
     _install(session, *ALL_DISTS)
-    session.install("mypy>=1.8")
+    session.install("mypy==2.4.1")  # pinned: new releases add checks
     session.run("mypy", "followbench-core/src/followbench")
 
 

@@ -177,7 +177,7 @@ class ReferenceSimulator:
         # (3) collisions at the new state
         if self._with_robot:
             rb = self._robot
-            cols = robot_collisions(rb.x, rb.y, rb.theta, world.robot, self._sw, pos, self._radii, self._ids)
+            cols = robot_collisions(rb.x, rb.y, rb.theta, world.robot, self._sw, pos, self._radii, self._ids)  # type: ignore[arg-type]
         else:
             cols = ()
         # (4) sensing after everyone moved

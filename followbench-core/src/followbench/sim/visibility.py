@@ -239,4 +239,4 @@ def _grouped_union_length(g: IntArray, lo: FloatArray, hi: FloatArray, floor: Fl
     same = gs[1:] == gs[:-1]
     prev[1:] = np.where(same, run[:-1], prev[1:])  # run >= floor: every hi lies above it
     contrib = np.maximum(hi_s - np.maximum(lo_s, prev), 0.0)
-    return np.bincount(gs, weights=contrib, minlength=floor.shape[0])  # type: ignore[no-any-return]
+    return np.bincount(gs, weights=contrib, minlength=floor.shape[0])  # type: ignore[return-value]

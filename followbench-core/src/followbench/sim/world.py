@@ -61,7 +61,7 @@ class StaticWorld:
     obstacle_bboxes: FloatArray
     #: Derived, pose-independent arrays that the sensing code computes once per compiled
     #: world (e.g. edge vectors and lengths); not part of the world's value.
-    cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    cache: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
 
 
 def compile_world(spec: WorldSpec) -> StaticWorld:

@@ -796,7 +796,7 @@ def _robot_lines(
     bad = ~(np.isfinite(direction) & np.isfinite(u))
     if np.count_nonzero(bad):
         direction, u = np.where(bad, 1.0 + 0j, direction), np.where(bad, 0j, u)
-    return idx, v + u, direction
+    return idx, v + u, direction  # type: ignore[return-value]  # complex-valued 2D vectors
 
 
 def _as_complex(a: FloatArray) -> np.ndarray:
