@@ -38,7 +38,8 @@ def test_dynamic_h_expansion() -> None:
     assert {e.seed for e in eps} == set(range(100))
     assert eps[0] == EpisodeSpec("circular", (("humans", 5),), FollowConfig(mode="back"), 0)
     assert eps[0].scenario_params() == {"humans": 5, "follow": "back", "distance": 1.5, "side": "left"}
-    assert eps[100].follow.mode == "side" and eps[100].seed == 0
+    # back and side of one seed are adjacent (they share the crowd)
+    assert eps[1].follow.mode == "side" and eps[1].seed == 0 and eps[2].seed == 1
     assert eps[0].label() == "circular humans=5 back@1.5 seed=0"
 
 
@@ -68,7 +69,7 @@ def test_suite_file_and_overrides(tmp_path: Path) -> None:
     assert s.planners == ("mpc",) and s.source == "mine.yaml"
     eps = list(s.episodes())
     assert len(s) == len(eps) == 2 * 2 + 2 * 1 * 3
-    assert [e.seed for e in eps[:4]] == [3, 5, 3, 5]
+    assert [e.seed for e in eps[:4]] == [3, 3, 5, 5]  # seed-major: back and side of a seed adjacent
     assert {e.seed for e in eps[4:]} == {10, 11, 12}
     assert {e.follow for e in eps[4:]} == {FollowConfig(mode="side", distance_m=2.0)}
 

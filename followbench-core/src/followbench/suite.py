@@ -142,8 +142,10 @@ class Suite:
             follows = entry.follow if entry.follow is not None else self.follow
             seeds = entry.seeds if entry.seeds is not None else self.seeds
             for params in entry.combinations():
-                for f in follows:
-                    for seed in seeds:
+                # seed outside follow: back and side episodes of one seed share the crowd (and
+                # so its routes and N_min), and stay next to each other for the sweep's chunks
+                for seed in seeds:
+                    for f in follows:
                         yield EpisodeSpec(entry.scenario, params, f, seed)
 
     def __len__(self) -> int:

@@ -56,8 +56,32 @@ def auto_chunksize(n_jobs: int, workers: int) -> int:
     return max(1, min(8, math.ceil(n_jobs / (16 * max(1, workers)))))
 
 
+_FOLLOW_KEYS = frozenset(("follow", "distance", "side"))
+
+
+def _world_group(job: EpisodeJob) -> tuple[Any, ...]:
+    """Jobs that meet the same crowd: same scenario, seed and non-following parameters
+    (back/side and every planner). They share routes and N_min, which each worker caches."""
+    return (job.scenario, job.seed, tuple(kv for kv in job.scenario_params if kv[0] not in _FOLLOW_KEYS))
+
+
 def _chunks(jobs: Sequence[EpisodeJob], size: int) -> list[list[EpisodeJob]]:
-    return [list(jobs[i : i + size]) for i in range(0, len(jobs), size)]
+    """Consecutive chunks of about ``size`` jobs that do not split a run of jobs of one
+    world group (so one worker computes its routes and N_min once), unless the run is
+    longer than ``2 x size``."""
+    out: list[list[EpisodeJob]] = []
+    cur: list[EpisodeJob] = []
+    prev: tuple[Any, ...] | None = None
+    for job in jobs:
+        g = _world_group(job)
+        if cur and ((len(cur) >= size and g != prev) or len(cur) >= 2 * size):
+            out.append(cur)
+            cur = []
+        cur.append(job)
+        prev = g
+    if cur:
+        out.append(cur)
+    return out
 
 
 class Executor:
