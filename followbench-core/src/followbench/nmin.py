@@ -52,6 +52,20 @@ class NMinError(FollowbenchError):
     """The target did not finish its route without the robot within the step limit."""
 
 
+#: In-process memo of the disk cache, (cache file, key) -> (file stamp, N_min): a sweep worker
+#: asks for one world's N_min once per planner and following config; the file is re-read only
+#: when it changed (another process wrote it, or it was edited).
+_MEMO: dict[tuple[str, str], tuple[tuple[int, int] | None, int]] = {}
+
+
+def _stamp(path: Path) -> tuple[int, int] | None:
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return (st.st_mtime_ns, st.st_size)
+
+
 def cache_path() -> Path:
     """``$FB_CACHE_DIR/nmin.json`` or ``~/.cache/followbench/nmin.json``."""
     root = os.environ.get("FB_CACHE_DIR")
@@ -119,8 +133,13 @@ def compute_n_min(
     key = nmin_key(world, seed)
     path = cache_path()
     if use_cache:
+        stamp = _stamp(path)
+        memo = _MEMO.get((str(path), key))
+        if memo is not None and memo[0] == stamp:
+            return memo[1]
         hit = _read(path).get(key)
         if isinstance(hit, dict) and isinstance(hit.get("n_min"), int):
+            _MEMO[(str(path), key)] = (stamp, int(hit["n_min"]))
             return int(hit["n_min"])
     n = simulate_n_min(world, seed, limit_steps=limit_steps)
     if use_cache:
@@ -128,6 +147,7 @@ def compute_n_min(
         entry = {"n_min": n, "scenario": meta.get("scenario"), "version": meta.get("version"), "seed": int(seed)}
         with contextlib.suppress(OSError):
             _update(path, key, entry)
+        _MEMO[(str(path), key)] = (_stamp(path), n)
     return n
 
 
