@@ -80,6 +80,8 @@ def list_cmd(what: str, json_mode: bool) -> None:
         for p in reg.plugins:
             d = p.as_dict()
             d["provides"] = ", ".join(f"{len(v)} {k}" for k, v in sorted(p.contributions.items())) or "-"
+            if not json_mode and d["error"] is None:
+                d["error"] = "-"
             rows.append(d)
         print_table(
             rows, ["name", "dist", "version", "status", "provides", "error"], title="plugins", json_mode=json_mode
@@ -370,7 +372,8 @@ def doctor_cmd(json_mode: bool) -> None:
         print_json(info)
         return
     click.echo(f"followbench-core {__version__} on Python {info['python']} ({info['platform']})")
-    print_table(plugins, ["name", "dist", "version", "status", "error"], title="plugins")
+    shown = [{**p, "error": p["error"] or "-"} for p in plugins]
+    print_table(shown, ["name", "dist", "version", "status", "error"], title="plugins")
     print_table(optional, ["module", "present", "version", "for"], title="optional dependencies")
     if reg.failed_plugins():
         raise FollowbenchError(f"{len(reg.failed_plugins())} plugin(s) failed to load (see above)")
