@@ -5,7 +5,8 @@ the robot, 20 humans in view walking around it, an exact 200-beam 5 m LiDAR scan
 people's disks). Each planner runs ``--steps`` consecutive observations (so its tracks are
 warm); we report the median of ``plan()`` (everything), of the shared perception +
 prediction alone (people removed, DBSCAN + rectangles, target and 20 human CVKF
-updates and 2 s predictions) and of the control law alone (plan minus perception).
+updates and 2 s predictions) and, inside the same plan() calls, of each planner's perception
+and of its control law.
 
     python benchmarks/bench_planners.py [--steps 300] [--humans 20]
 
@@ -116,6 +117,25 @@ class _PerceptionOnly(FollowingPlanner):
     params = SFMPlanner.params
 
 
+def timed_plan(cls: type[FollowingPlanner], obs: list[Observation]) -> tuple[float, float, float]:
+    """Medians (ms) of plan(), and of its perceive() and control() parts timed inside the same calls."""
+    planner = cls()
+    planner.reset(context(), np.random.default_rng(0))
+    parts: dict[str, list[float]] = {"perceive": [], "control": []}
+    for part in parts:
+        inner = getattr(planner, part)
+
+        def timed(*a, _inner=inner, _out=parts[part]):  # type: ignore[no-untyped-def]
+            t0 = time.perf_counter()
+            r = _inner(*a)
+            _out.append(time.perf_counter() - t0)
+            return r
+
+        setattr(planner, part, timed)
+    total = median_ms(planner.plan, obs)
+    return total, 1e3 * statistics.median(parts["perceive"][10:]), 1e3 * statistics.median(parts["control"][10:])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=300)
@@ -136,17 +156,16 @@ def main() -> None:
         f"{'target ms':>10s} {'paper ms':>9s}"
     )
     for cls in (SFMPlanner, DWAPlanner, DWATrajPlanner):
-        planner = cls()
-        planner.reset(context(), np.random.default_rng(0))
-        total = median_ms(planner.plan, obs)
-        p2 = cls()
-        p2.reset(context(), np.random.default_rng(0))
-        perc = median_ms(p2.perceive, obs)
+        total, perc, ctrl = timed_plan(cls, obs)
         print(
-            f"{cls.name:10s} {total:10.3f} {perc:12.3f} {total - perc:11.3f} {TARGET_MS[cls.name]:10.2f} "
+            f"{cls.name:10s} {total:10.3f} {perc:12.3f} {ctrl:11.3f} {TARGET_MS[cls.name]:10.2f} "
             f"{PAPER_MS[cls.name]:9.1f}"
         )
-    print("\ncontrol = plan() - perceive (the planner's own law); paper numbers: i9-12900K, released code")
+    print(
+        "\nperceive / control: the shared modules / the planner's own law, each timed inside the same plan() "
+        "calls (medians of each);\nthe SFM target applies to its control law (the paper's SFM time excludes "
+        "DBSCAN), the DWA targets to plan(); paper numbers: i9-12900K, released code"
+    )
 
 
 if __name__ == "__main__":

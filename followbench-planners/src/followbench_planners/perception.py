@@ -82,33 +82,45 @@ def scan_points_world(scan: LidarScan, robot: RobotState) -> FloatArray:
     """Scan hit points (beams with a finite return below ``range_max_m``) in the world
     frame, (M, 2)."""
     ranges = np.asarray(scan.ranges, float)
-    hit = np.isfinite(ranges) & (ranges < scan.range_max_m) & (ranges > scan.range_min_m)
+    hit = ranges < scan.range_max_m  # False for NaN; inf is never below the range
+    hit &= ranges > scan.range_min_m
     r = ranges[hit]
-    a = np.asarray(scan.angles, float)[hit] + robot.theta
-    return np.column_stack((robot.x + r * np.cos(a), robot.y + r * np.sin(a)))
+    a = np.asarray(scan.angles, float)[hit]
+    a += robot.theta
+    out = np.empty((r.shape[0], 2))
+    np.multiply(r, np.cos(a), out=out[:, 0])
+    np.multiply(r, np.sin(a), out=out[:, 1])
+    out[:, 0] += robot.x
+    out[:, 1] += robot.y
+    return out
 
 
 def remove_people_points(
     points: FloatArray, target: Person | None, humans: People, margin_m: float, target_margin_m: float | None = None
 ) -> FloatArray:
     """Drop the points within ``radius + margin`` of the target and of each human (m)."""
-    if points.shape[0] == 0:
+    nh = len(humans)
+    if points.shape[0] == 0 or (target is None and nh == 0):
         return points
-    centres, radii = [], []
+    j = 0 if target is None else 1
+    n = nh + j
+    c = np.empty((2, n))  # centres, target first
+    r2 = np.empty(n)
     if target is not None:
-        centres.append(np.array([[target.x, target.y]]))
-        radii.append(np.array([target.radius + (margin_m if target_margin_m is None else target_margin_m)]))
-    if len(humans):
-        centres.append(np.asarray(humans.positions, float))
-        radii.append(np.asarray(humans.radii, float) + margin_m)
-    if not centres:
-        return points
-    c = np.concatenate(centres)
-    r = np.concatenate(radii)
-    dx = points[:, 0, None] - c[None, :, 0]
-    dy = points[:, 1, None] - c[None, :, 1]
-    keep = ((dx * dx + dy * dy) > (r * r)[None, :]).all(axis=1)
-    return points[keep]
+        c[0, 0], c[1, 0] = target.x, target.y
+        rt = target.radius + (margin_m if target_margin_m is None else target_margin_m)
+        r2[0] = rt * rt
+    if nh:
+        c[:, j:] = np.asarray(humans.positions, float).T
+        rh = np.asarray(humans.radii, float) + margin_m
+        np.multiply(rh, rh, out=r2[j:])
+    dx = points[:, 0, None] - c[0]
+    dx *= dx
+    dy = points[:, 1, None] - c[1]
+    dy *= dy
+    dx += dy  # squared distances (M, n), the same rounding as dx * dx + dy * dy
+    near = dx <= r2
+    return points[~near.any(axis=1)]
 
 
 def dbscan(points: FloatArray, eps: float, min_samples: int, backend: DbscanBackend = "kdtree") -> IntArray:
@@ -188,14 +200,14 @@ def _dbscan_dense(points: FloatArray, eps: float, min_samples: int) -> IntArray:
                 break
             lab = nxt
         low = np.where(m, lab[:n, None], n).min(axis=0)
-        if np.array_equal(low, lab[:n]):
+        if not (low != lab[:n]).any():
             break
         lab[:n] = low
     lab = lab[:n]
     root = lab == np.arange(n)  # only core points are roots
     # clusters numbered in order of their smallest core point (sklearn's numbering)
     num = np.empty(n + 1, np.int64)
-    np.cumsum(root, out=num[:n])
+    np.add.accumulate(root, dtype=np.int64, out=num[:n])
     num -= 1
     num[n] = -1
     return num[lab]
@@ -229,46 +241,53 @@ def min_area_rectangles(points: FloatArray, labels: IntArray, min_size_m: float 
 
     shapely's ``minimum_rotated_rectangle`` (GEOS ``MinimumAreaRectangle``: convex hull +
     rotating calipers in C), vectorised over the clusters. Each cluster is handed to GEOS
-    as a LineString through its points: about 4x cheaper to build than a MultiPoint (the
-    former main cost), with the same convex hull and so the same rectangle. A degenerate
-    cluster (collinear points: a wall seen edge-on) gives a segment or a point; it is
-    thickened to a rectangle ``min_size_m`` wide so that every obstacle is a polygon.
+    as a LineString through its points: about 4x cheaper to build than a MultiPoint, with
+    the same convex hull and so the same rectangle. A degenerate cluster (collinear
+    points: a wall seen edge-on, or any straight wall of an exact simulated scan) gives a
+    segment or a point; it is thickened to a rectangle ``min_size_m`` wide so that every
+    obstacle is a polygon. GEOS does ~20 us of the work on a 5-cluster scan; the numpy
+    around it is kept to a dozen calls.
     """
-    k = int(labels.max()) + 1 if labels.size else 0
+    if labels.size == 0:
+        return np.zeros((0, 4, 2))
+    k = int(labels.max()) + 1
     if k <= 0:
         return np.zeros((0, 4, 2))
     sel = labels >= 0
     lab = labels[sel]
-    order = np.argsort(lab, kind="stable")
-    lab = lab[order]
-    pts = points[sel][order]
-    if np.bincount(lab, minlength=k).min() >= 2:
+    pts = points[sel]
+    if lab.shape[0] > 1 and bool((lab[1:] < lab[:-1]).any()):  # DBSCAN numbers in scan order: mostly sorted
+        order = np.argsort(lab, kind="stable")
+        lab = lab[order]
+        pts = pts[order]
+    if int(np.bincount(lab, minlength=k).min()) >= 2:
         geoms = shapely.linestrings(pts, indices=lab)
     else:  # a one-point cluster is no LineString
         geoms = shapely.multipoints(pts, indices=lab)
     rects = shapely.minimum_rotated_rectangle(geoms)
     # one coordinate read for all: a rectangle has 5 (closed ring), a segment 2, a point 1
     xy, idx = shapely.get_coordinates(rects, return_index=True)
-    cnt = np.bincount(idx, minlength=k)
-    if bool((cnt == 5).all()):
+    if xy.shape[0] == 5 * k:
         out = xy.reshape(k, 5, 2)[:, :4].copy()
     else:
-        poly = shapely.get_type_id(rects) == 3
-        starts = np.zeros(k, np.int64)
-        np.cumsum(cnt[:-1], out=starts[1:])
+        cnt = np.bincount(idx, minlength=k)
+        end = np.cumsum(cnt)
+        start = end - cnt
+        poly = cnt == 5
         out = np.empty((k, 4, 2))
-        if poly.any():
-            out[poly] = xy[starts[poly, None] + np.arange(4)]
-        # segments / points: first and last vertex of each
+        out[poly] = xy[start[poly, None] + _ARANGE4]
+        # segments / points: first and last vertex of each (thin rectangles are counter-clockwise)
         thin = ~poly
-        out[thin] = _thin_rectangles(xy[starts[thin]], xy[starts[thin] + cnt[thin] - 1], min_size_m)
+        out[thin] = _thin_rectangles(xy[start[thin]], xy[end[thin] - 1], min_size_m)
     # counter-clockwise
-    e1 = out[:, 1] - out[:, 0]
-    e2 = out[:, 2] - out[:, 1]
-    cw = (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) < 0
+    e = out[:, 1:3] - out[:, 0:2]  # e[:, 0] = v1 - v0, e[:, 1] = v2 - v1
+    cw = e[:, 0, 0] * e[:, 1, 1] < e[:, 0, 1] * e[:, 1, 0]
     if cw.any():
         out[cw] = out[cw][:, ::-1]
     return out
+
+
+_ARANGE4 = np.arange(4)
 
 
 def _thin_rectangles(a: FloatArray, b: FloatArray, width: float) -> FloatArray:
@@ -276,6 +295,24 @@ def _thin_rectangles(a: FloatArray, b: FloatArray, width: float) -> FloatArray:
     ``width`` long (a point becomes a ``width`` square)."""
     d = b - a
     n = np.hypot(d[:, 0], d[:, 1])
+    short = n < width
+    if short.any() or not bool((n > 1e-12).all()):
+        return _thin_rectangles_general(a, b, d, n, width)
+    u = d / n[:, None]
+    half = 0.5 * width
+    nrm = np.empty_like(u)
+    nrm[:, 0] = u[:, 1] * -half
+    nrm[:, 1] = u[:, 0] * half
+    out = np.empty((a.shape[0], 4, 2))
+    np.subtract(a, nrm, out=out[:, 0])
+    np.subtract(b, nrm, out=out[:, 1])
+    np.add(b, nrm, out=out[:, 2])
+    np.add(a, nrm, out=out[:, 3])
+    return out
+
+
+def _thin_rectangles_general(a: FloatArray, b: FloatArray, d: FloatArray, n: FloatArray, width: float) -> FloatArray:
+    """:func:`_thin_rectangles` with short segments and points (lengthened to ``width``)."""
     u = d / np.maximum(n, 1e-12)[:, None]
     if not bool((n > 1e-12).all()):
         u = np.where(n[:, None] > 1e-12, u, np.array([1.0, 0.0]))
@@ -298,22 +335,88 @@ def _thin_rectangles(a: FloatArray, b: FloatArray, width: float) -> FloatArray:
 
 def polygon_distances(p: FloatArray, polygons: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Distance from point ``p`` (2,) to each polygon's boundary (K,) and the closest
-    boundary points (K, 2); the distance is 0 for a point inside (convex polygons)."""
-    if polygons.shape[0] == 0:
+    boundary points (K, 2); the distance is 0 for a point inside (convex polygons).
+
+    Written on contiguous x and y planes (K, E) with in-place operations: about 25 numpy
+    calls on tiny arrays, whose per-call overhead (~0.5 us each) is the whole cost."""
+    k, e = int(polygons.shape[0]), int(polygons.shape[1]) if polygons.ndim == 3 else 0
+    if k == 0:
         return np.zeros(0), np.zeros((0, 2))
-    a = polygons
-    b = np.roll(polygons, -1, axis=1)
-    ab = b - a
-    t = np.clip(((p - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
-    q = a + t[..., None] * ab  # (K, E, 2)
-    d = np.hypot(q[..., 0] - p[0], q[..., 1] - p[1])
-    e = d.argmin(axis=1)
-    rows = np.arange(polygons.shape[0])
-    closest = q[rows, e]
-    dist = d[rows, e]
-    cross = ab[..., 0] * (p[1] - a[..., 1]) - ab[..., 1] * (p[0] - a[..., 0])
-    inside = (cross >= 0).all(axis=1)
-    return np.where(inside, 0.0, dist), closest
+    if k * e <= _SCALAR_MAX_EDGES:
+        return _polygon_distances_scalar(float(p[0]), float(p[1]), polygons)
+    nxt = _NEXT_VERTEX.get(e)
+    if nxt is None:
+        nxt = _NEXT_VERTEX[e] = np.arange(1, e + 1) % e
+    px, py = float(p[0]), float(p[1])
+    c = polygons.transpose(2, 0, 1).copy()  # (2, K, E): contiguous x and y planes
+    ab = c[:, :, nxt]
+    ab -= c
+    ax, ay = c[0], c[1]
+    abx, aby = ab[0], ab[1]
+    apx = px - ax
+    apy = py - ay
+    den = abx * abx
+    den += aby * aby
+    np.maximum(den, 1e-12, out=den)
+    t = apx * abx
+    t += apy * aby
+    t /= den
+    np.maximum(t, 0.0, out=t)
+    np.minimum(t, 1.0, out=t)
+    q = ab * t
+    q += c  # closest point of each edge
+    d = np.hypot(q[0] - px, q[1] - py)
+    ei = d.argmin(axis=1)
+    rows = _arange(k)
+    closest = q[:, rows, ei].T
+    cross = abx * apy
+    cross -= aby * apx
+    dist = d[rows, ei]
+    dist[cross.min(axis=1) >= 0] = 0.0  # inside (counter-clockwise convex polygon)
+    return dist, closest
+
+
+#: Up to this many edges in all (a scan's handful of rectangles) plain float arithmetic is
+#: faster than ~25 numpy calls on tiny arrays: measured 10.5 vs 20.7 us for 5 rectangles
+#: (20 edges), break-even near 40 edges. The results agree to the last bit except where
+#: ``math.hypot`` and ``numpy.hypot`` round differently (1 ulp, ~0.4 % of distances).
+_SCALAR_MAX_EDGES = 32
+
+
+def _polygon_distances_scalar(px: float, py: float, polygons: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """:func:`polygon_distances` for a few polygons, edge by edge in Python floats."""
+    hypot = math.hypot
+    dist: list[float] = []
+    closest: list[tuple[float, float]] = []
+    for poly in polygons.tolist():
+        best, bx, by, inside = math.inf, 0.0, 0.0, True
+        for (x0, y0), (x1, y1) in zip(poly, poly[1:] + poly[:1]):  # edges 0->1, ..., (E-1)->0
+            abx, aby = x1 - x0, y1 - y0
+            apx, apy = px - x0, py - y0
+            den = abx * abx + aby * aby
+            t = (apx * abx + apy * aby) / (den if den > 1e-12 else 1e-12)
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            qx, qy = abx * t + x0, aby * t + y0
+            d = hypot(qx - px, qy - py)
+            if d < best:  # the first nearest edge, as argmin
+                best, bx, by = d, qx, qy
+            if abx * apy - aby * apx < 0:
+                inside = False
+        dist.append(0.0 if inside else best)
+        closest.append((bx, by))
+    return np.array(dist), np.array(closest)
+
+
+_NEXT_VERTEX: dict[int, IntArray] = {}
+_ARANGE: dict[int, IntArray] = {}
+
+
+def _arange(n: int) -> IntArray:
+    a = _ARANGE.get(n)
+    if a is None:
+        a = _ARANGE[n] = np.arange(n)
+        a.flags.writeable = False
+    return a
 
 
 class ObstacleExtractor:
@@ -357,12 +460,18 @@ class ObstacleExtractor:
             )
         labels = dbscan(pts, self.eps_m, self.min_samples, self.backend)
         polys = min_area_rectangles(pts, labels)
-        return Obstacles(
-            points=pts,
-            labels=readonly(labels, np.int64),
-            polygons=readonly(polys),
-            centres=readonly(polys.mean(axis=1) if polys.shape[0] else _EMPTY_PTS),
-        )
+        if polys.shape[0]:
+            # the vertex mean (bit-identical to polys.mean(axis=1)) without the reduction's overhead
+            centres = polys[:, 0] + polys[:, 1]
+            centres += polys[:, 2]
+            centres += polys[:, 3]
+            centres *= 0.25
+        else:
+            centres = _EMPTY_PTS
+        labels.flags.writeable = False  # fresh arrays: frozen in place, not copied
+        polys.flags.writeable = False
+        centres.flags.writeable = False
+        return Obstacles(points=pts, labels=labels, polygons=polys, centres=centres)
 
     def __call__(self, scan: LidarScan, robot: RobotState, target: Person | None, humans: People) -> Obstacles:
         return self.cluster(self.points(scan, robot, target, humans))

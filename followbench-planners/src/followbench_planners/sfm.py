@@ -74,29 +74,50 @@ def social_forces(
     ``humans`` (N, 2) centres; ``obs_points`` (K, 2) the obstacle point each repulsion
     comes from (closest boundary point or centre) at distances ``obs_dist`` (K,).
     """
-    dg = goal - p
-    dist_g = math.hypot(dg[0], dg[1])
-    u_des = dg * (v_max / dist_g) if dist_g > reach_dist else np.zeros(2)
-    f_a = eta_trk * (u_des - v)
+    px, py = float(p[0]), float(p[1])
+    gx, gy = float(goal[0]) - px, float(goal[1]) - py
+    dist_g = math.hypot(gx, gy)
+    if dist_g > reach_dist:
+        ux, uy = gx * (v_max / dist_g), gy * (v_max / dist_g)
+    else:
+        ux = uy = 0.0
+    f_a = np.array([eta_trk * (ux - float(v[0])), eta_trk * (uy - float(v[1]))])
+    # each force: the relative vectors (M, 2), one exp of the distances, one (M,) @ (M, 2)
+    # product; a dozen tiny-array numpy calls (~0.5-1 us each) in all
     if humans.shape[0]:
         rel = p - humans
-        d = np.sqrt((rel * rel).sum(axis=1))
-        mag = eta_ha * np.exp((eta_safe - d) / eta_hb) / np.maximum(d, 1e-9)
-        f_i = (mag[:, None] * rel).sum(axis=0)
+        d = np.hypot(rel[:, 0], rel[:, 1])
+        mag = np.exp((eta_safe - d) / eta_hb)
+        mag *= eta_ha
+        mag /= np.maximum(d, 1e-9)
+        f_i = mag @ rel
     else:
         f_i = np.zeros(2)
-    if obs_points.shape[0]:
-        near = obs_dist < eta_cut
-        rel = p - obs_points[near]
-        d = obs_dist[near]
-        if released_normalisation:
-            n = rel / max(float(np.linalg.norm(rel)), 1e-9)
-        else:
-            n = rel / np.maximum(np.sqrt((rel * rel).sum(axis=1)), 1e-9)[:, None]
-        f_r = (eta_sa * np.exp((eta_safe - d) / eta_sb))[:, None] * n
-        f_r = f_r.sum(axis=0) if f_r.shape[0] else np.zeros(2)
-    else:
-        f_r = np.zeros(2)
+    f_r = np.zeros(2)
+    if 0 < obs_points.shape[0] <= _SCALAR_MAX_OBSTACLES and not released_normalisation:
+        # a scan's handful of rectangles: plain floats beat ~10 numpy calls (measured 2.5 vs 7 us for 5)
+        fx = fy = 0.0
+        exp, hypot = math.exp, math.hypot
+        for (ox, oy), d in zip(obs_points.tolist(), obs_dist.tolist()):
+            if d < eta_cut:
+                rx, ry = px - ox, py - oy
+                m = eta_sa * exp((eta_safe - d) / eta_sb) / max(hypot(rx, ry), 1e-9)
+                fx += m * rx
+                fy += m * ry
+        f_r = np.array([fx, fy])
+    elif obs_points.shape[0]:
+        if float(obs_dist.max()) >= eta_cut:
+            near = obs_dist < eta_cut
+            obs_points, obs_dist = obs_points[near], obs_dist[near]
+        if obs_dist.shape[0]:
+            rel = p - obs_points
+            mag = np.exp((eta_safe - obs_dist) / eta_sb)
+            mag *= eta_sa
+            if released_normalisation:
+                mag /= max(float(np.linalg.norm(rel)), 1e-9)
+            else:
+                mag /= np.maximum(np.hypot(rel[:, 0], rel[:, 1]), 1e-9)
+            f_r = mag @ rel
     return f_a, f_i, f_r
 
 
@@ -227,24 +248,23 @@ class SFMPlanner(FollowingPlanner):
         p = self.p
         r = obs.robot
         pos = np.array([r.x, r.y])
-        vel = np.array([r.v * math.cos(r.theta), r.v * math.sin(r.theta)])
+        vx, vy = r.v * math.cos(r.theta), r.v * math.sin(r.theta)
         ob = per.obstacles
         if ob is not None and len(ob):
             if p["obstacle_distance"] == "surface":
-                od, opts = polygon_distances(pos, np.asarray(ob.polygons))
-                inside = od <= 0.0
-                if inside.any():  # inside a rectangle: push away from its centre
-                    opts = np.where(inside[:, None], np.asarray(ob.centres), opts)
+                od, opts = polygon_distances(pos, ob.polygons)
+                if float(od.min()) <= 0.0:  # inside a rectangle: push away from its centre
+                    opts = np.where((od <= 0.0)[:, None], ob.centres, opts)
             else:
-                opts = np.asarray(ob.centres)
-                od = np.hypot(opts[:, 0] - pos[0], opts[:, 1] - pos[1])
+                opts = ob.centres
+                od = np.hypot(opts[:, 0] - r.x, opts[:, 1] - r.y)
         else:
-            opts, od = np.zeros((0, 2)), np.zeros(0)
+            opts, od = _NO_POINTS, _NO_DIST
         humans = avoid_people(per)[0]  # with avoid_target the target is one of them
         goal = per.waypoint if per.waypoint is not None else per.goal.position
         f_a, f_i, f_r = social_forces(
             pos,
-            vel,
+            np.array([vx, vy]),
             goal,
             humans,
             opts,
@@ -260,16 +280,42 @@ class SFMPlanner(FollowingPlanner):
             reach_dist=p["reach_dist_m"],
             released_normalisation=p["released_normalisation"],
         )
-        u = vel + (p["eta_wa"] * f_a + p["eta_wr"] * (f_i + f_r)) * obs.dt_s
-        s = math.hypot(u[0], u[1])
+        dt, wa, wr = obs.dt_s, p["eta_wa"], p["eta_wr"]
+        ux = vx + (wa * float(f_a[0]) + wr * (float(f_i[0]) + float(f_r[0]))) * dt
+        uy = vy + (wa * float(f_a[1]) + wr * (float(f_i[1]) + float(f_r[1]))) * dt
+        s = math.hypot(ux, uy)
         if s > p["v_max"]:
-            u = u * (p["v_max"] / s)
+            ux, uy = ux * (p["v_max"] / s), uy * (p["v_max"] / s)
         w_max = min(p["heading_w_max_radps"], self.context.robot.w_max_radps)
         rev = p["reverse"] == "always" or (p["reverse"] == "give_way" and per.give_way)
-        v, w = omni_to_diff(r.theta, float(u[0]), float(u[1]), w_max, p["heading_time_constant_s"], reverse=rev)
+        v, w = omni_to_diff(r.theta, ux, uy, w_max, p["heading_time_constant_s"], reverse=rev)
         # planned path: 2 s straight-line extrapolation of u (as the released sfm.py)
-        k = np.arange(20)[:, None] * obs.dt_s
-        path = pos[None, :] + k * u[None, :]
+        k = _steps_s(dt)
+        path = np.empty((k.shape[0], 2))
+        path[:, 0] = r.x + k * ux
+        path[:, 1] = r.y + k * uy
         return ControlOutput(
-            v, w, path, {"f_a": float(np.hypot(*f_a)), "f_i": float(np.hypot(*f_i)), "f_r": float(np.hypot(*f_r))}
+            v,
+            w,
+            path,
+            {
+                "f_a": math.hypot(f_a[0], f_a[1]),
+                "f_i": math.hypot(f_i[0], f_i[1]),
+                "f_r": math.hypot(f_r[0], f_r[1]),
+            },
         )
+
+
+#: Up to this many obstacles the repulsion is summed in Python floats (see social_forces).
+_SCALAR_MAX_OBSTACLES = 8
+_NO_POINTS = np.zeros((0, 2))
+_NO_DIST = np.zeros(0)
+_STEPS_S: dict[float, FloatArray] = {}
+
+
+def _steps_s(dt: float) -> FloatArray:
+    """Times 0, dt, ..., 19 dt (s) of the 20-point planned path (cached per dt)."""
+    k = _STEPS_S.get(dt)
+    if k is None:
+        k = _STEPS_S[dt] = np.arange(20) * dt
+    return k

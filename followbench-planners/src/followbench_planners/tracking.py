@@ -27,8 +27,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from followbench.types import FloatArray, IntArray, Person, readonly
 
@@ -98,6 +100,48 @@ class TrackPrediction:
         return int(hit[0]) if hit.size else None
 
 
+class _CovarianceTable:
+    """The distinct covariances of one noise model and the cached updates and rollouts
+    between them (see the note in :class:`BatchedCVKF`)."""
+
+    _shared: dict[tuple[float, ...], _CovarianceTable] = {}
+
+    def __init__(self, p0: FloatArray) -> None:
+        self.covs: list[FloatArray] = [p0]
+        self.ids: dict[bytes, int] = {p0.tobytes(): 0}
+        self._stack: FloatArray | None = None
+        self.update: dict[tuple[int, int], tuple[FloatArray, FloatArray, FloatArray, int]] = {}
+        self.roll: dict[tuple[int, int], FloatArray] = {}
+        # F^k with its accumulated process noise, and their stacks for rollouts
+        self.prop: dict[int, tuple[FloatArray, FloatArray]] = {}
+        self.rollout: dict[int, tuple[FloatArray, FloatArray]] = {}
+
+    @classmethod
+    def shared(cls, params: KFParams, renew: bool = False) -> _CovarianceTable:
+        key = tuple(float(getattr(params, f)) for f in params.__dataclass_fields__ if f != "drop_after_s")
+        table = cls._shared.get(key)
+        if table is None or renew:
+            table = cls._shared[key] = cls(params.P0)
+            BatchedCVKF._warm_table(params, table)
+        return table
+
+    def cov_id(self, P: FloatArray) -> int:
+        key = P.tobytes()
+        cid = self.ids.get(key)
+        if cid is None:
+            cid = len(self.covs)
+            self.covs.append(P.copy())
+            self.ids[key] = cid
+            self._stack = None
+        return cid
+
+    def table(self) -> FloatArray:
+        """All covariances stacked, (C, 4, 4) (for gathers by id)."""
+        if self._stack is None or self._stack.shape[0] != len(self.covs):
+            self._stack = np.stack(self.covs)
+        return self._stack
+
+
 class BatchedCVKF:
     """Constant-velocity Kalman filters for many people at once, keyed by id.
 
@@ -112,10 +156,7 @@ class BatchedCVKF:
         self._R = p.R
         self._Q = p.Q
         self.reset()
-        # cached F^k and accumulated process noise, for gap-aware propagation / rollouts
-        self._prop_cache: dict[int, tuple[FloatArray, FloatArray]] = {}
-        self._rollout_cache: dict[int, tuple[FloatArray, FloatArray]] = {}
-        self._clear_covariance_cache()
+        self._ct = _CovarianceTable.shared(p)
 
     def reset(self) -> None:
         self.ids: IntArray = np.zeros(0, np.int64)
@@ -137,7 +178,8 @@ class BatchedCVKF:
 
     def _propagation(self, k: int) -> tuple[FloatArray, FloatArray]:
         """``(F^k, Q_k)`` with ``Q_k = sum_{i<k} F^i Q F^iT`` (``k`` filterpy predicts)."""
-        hit = self._prop_cache.get(k)
+        ct = self._ct
+        hit = ct.prop.get(k)
         if hit is None:
             F = self.params.F()
             Fk, Qk = np.eye(4), np.zeros((4, 4))
@@ -145,16 +187,17 @@ class BatchedCVKF:
                 Fk = F @ Fk
                 Qk = F @ Qk @ F.T + self._Q
             hit = (Fk, Qk)
-            self._prop_cache[k] = hit
+            ct.prop[k] = hit
         return hit
 
     def _rollout(self, horizon: int) -> tuple[FloatArray, FloatArray]:
         """Stacked ``F^k`` and ``Q_k`` for k = 1..horizon, shapes (H, 4, 4)."""
-        hit = self._rollout_cache.get(horizon)
+        ct = self._ct
+        hit = ct.rollout.get(horizon)
         if hit is None:
             pairs = [self._propagation(k) for k in range(1, horizon + 1)]
             hit = (np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs]))
-            self._rollout_cache[horizon] = hit
+            ct.rollout[horizon] = hit
         return hit
 
     # Covariance caching. With H = I and constant Q and R the covariance recursion does not
@@ -162,63 +205,75 @@ class BatchedCVKF:
     # only, and every track with the same history (e.g. born together, measured every
     # step) has the same P. Each track therefore carries the id of its P in a table of
     # distinct covariances; the update (Fk, gain K, S^-1, next id) is computed once per
-    # (id, gap) and reused by every track and every later step. The recursion converges
-    # (to a float fixed point or a short cycle, both deduplicated by value), so the table
-    # stays small; it is cleared if it ever grows past ``_COV_CACHE_MAX``.
+    # (id, gap) and reused by every track and every later step. The table is shared by all
+    # filters with the same noise model in the process (a pure function of it), so later
+    # episodes and planners start warm. The recursion converges (to a float fixed point,
+    # ~160 steps from P0 at the released noise, deduplicated by value), so the table stays
+    # small; a filter whose table grows past ``_COV_CACHE_MAX`` starts a fresh one.
 
     _COV_CACHE_MAX = 4096
 
-    def _clear_covariance_cache(self) -> None:
-        p0 = self.params.P0
-        self._covs: list[FloatArray] = [p0]
-        self._cov_ids: dict[bytes, int] = {p0.tobytes(): 0}
-        self._covtab: FloatArray = p0[None].copy()
-        self._cov_update: dict[tuple[int, int], tuple[FloatArray, FloatArray, FloatArray, int]] = {}
-        self._cov_rollout: dict[tuple[int, int], FloatArray] = {}
-        if hasattr(self, "P") and len(self.P):  # re-key the live tracks by value
+    def _renew_covariance_table(self) -> None:
+        """Start a fresh table (shared from now on) and re-key the live tracks by value."""
+        self._ct = _CovarianceTable.shared(self.params, renew=True)
+        if len(self.P):
             self._cid = np.array([self._cov_id(P) for P in self.P], np.int64)
 
+    @property
+    def _covs(self) -> list[FloatArray]:
+        return self._ct.covs
+
     def _cov_id(self, P: FloatArray) -> int:
-        key = P.tobytes()
-        cid = self._cov_ids.get(key)
-        if cid is None:
-            cid = len(self._covs)
-            self._covs.append(P.copy())
-            self._cov_ids[key] = cid
-            self._covtab = np.concatenate([self._covtab, P[None]])
-        return cid
+        return self._ct.cov_id(P)
 
     def _covariance_update(self, cid: int, k: int) -> tuple[FloatArray, FloatArray, FloatArray, int]:
         """``(F^k, K, S^-1, next id)`` of a track with covariance ``cid`` measured after
         ``k`` periods (filterpy's predict x k, then update with H = I; the Joseph form
         equals (I - K) P for the optimal gain, symmetrised)."""
-        hit = self._cov_update.get((cid, k))
+        ct = self._ct
+        hit = ct.update.get((cid, k))
         if hit is None:
-            if len(self._cov_update) > self._COV_CACHE_MAX:
-                self._clear_covariance_cache()
-                return self._covariance_update(cid, k) if cid < len(self._covs) else self._covariance_update(0, k)
             Fk, Qk = self._propagation(k)
-            P = Fk @ self._covs[cid] @ Fk.T + Qk
+            P = Fk @ ct.covs[cid] @ Fk.T + Qk
             SI = np.linalg.inv(P + self._R)
             K = P @ SI
             P = P - K @ P
             P = 0.5 * (P + P.T)
-            hit = (Fk, K, SI, self._cov_id(P))
-            self._cov_update[(cid, k)] = hit
+            hit = (Fk, K, SI, ct.cov_id(P))
+            ct.update[(cid, k)] = hit
         return hit
 
     def _covariance_rollout(self, cid: int, horizon: int) -> FloatArray:
         """Position covariances (H, 2, 2) of the rollout from covariance ``cid``."""
-        hit = self._cov_rollout.get((cid, horizon))
+        ct = self._ct
+        hit = ct.roll.get((cid, horizon))
         if hit is None:
-            P = self._covs[cid]
+            P = ct.covs[cid]
             kk = (self.params.dt_s * np.arange(1, horizon + 1))[:, None, None]
             _, Qs = self._rollout(horizon)
             # position block of F^k P F^kT + Q_k with F^k = [[I, k dt I], [0, I]]:
             # Ppp + k dt (Ppv + Pvp) + (k dt)^2 Pvv + Q_k
             hit = P[:2, :2] + kk * (P[:2, 2:] + P[2:, :2]) + (kk * kk) * P[2:, 2:] + Qs[:, :2, :2]
-            self._cov_rollout[(cid, horizon)] = hit
+            hit.flags.writeable = False
+            ct.roll[(cid, horizon)] = hit
         return hit
+
+    @staticmethod
+    def _warm_table(params: KFParams, table: _CovarianceTable) -> None:
+        kf = BatchedCVKF.__new__(BatchedCVKF)
+        kf.params, kf._R, kf._Q, kf._ct = params, params.R, params.Q, table
+        kf.warm()
+
+    def warm(self, steps: int = 400) -> None:
+        """Fill the table along the every-step history from ``P0`` (until it reaches its
+        fixed point, at most ``steps`` updates): what every continuously seen track walks
+        through. Called once per shared table."""
+        cid = 0
+        for _ in range(steps):
+            nxt = self._covariance_update(cid, 1)[3]
+            if nxt == cid:
+                break
+            cid = nxt
 
     def _rebuild_index(self) -> None:
         self._index = {int(i): n for n, i in enumerate(self.ids.tolist())}
@@ -231,6 +286,8 @@ class BatchedCVKF:
         ids are predicted over the elapsed steps, then updated (filterpy equations).
         Tracks unseen for more than ``drop_after_s`` are dropped afterwards."""
         p = self.params
+        if len(self._ct.update) > self._COV_CACHE_MAX:
+            self._renew_covariance_table()
         ids = np.asarray(ids, np.int64).reshape(-1)
         z = np.concatenate(
             [np.asarray(positions, float).reshape(-1, 2), np.asarray(velocities, float).reshape(-1, 2)], axis=1
@@ -239,7 +296,7 @@ class BatchedCVKF:
         rows: IntArray | slice
         if ids.shape[0] == n_old and n_old and bool((ids == self.ids).all()):
             rows = slice(None)  # the usual case: the same people as last time (views, no gathers)
-            known = np.ones(n_old, bool)
+            known = None
             zk = z
         else:
             get = self._index.get
@@ -277,9 +334,11 @@ class BatchedCVKF:
                 x += (K @ y[:, :, None])[:, :, 0]
                 self.nis[rows] = (y * (SI @ y[:, :, None])[:, :, 0]).sum(axis=1)
                 self._cid[rows] = nc
-                self.P[rows] = self._covtab[nc]
+                self.P[rows] = self._ct.table()[nc]
             self.x[rows] = x
             self.t_last[rows] = t_s
+        if known is None:
+            return  # every track was measured now: none is new, none is stale
         new = ~known
         if new.any():
             # an id seen twice in one call would create two tracks: keep the first
@@ -331,7 +390,7 @@ class BatchedCVKF:
         age = now - self.t_last[rows]
         x = self.x[rows]
         H = int(horizon_steps)
-        kdt = self.params.dt_s * np.arange(1, H + 1)
+        kdt = _step_times(self.params.dt_s, H)
         if not from_last_update and rows.size:
             P = self.P[rows]
             steps = np.rint(age / self.params.dt_s).astype(np.int64)
@@ -351,7 +410,7 @@ class BatchedCVKF:
             # covariance id only (cached per id and horizon)
             cids = self._cid[rows]
             if rows.size and bool((cids == cids[0]).all()):
-                covs = np.broadcast_to(self._covariance_rollout(int(cids[0]), H), (rows.size, H, 2, 2)).copy()
+                covs = np.repeat(self._covariance_rollout(int(cids[0]), H)[None], rows.size, axis=0)
             else:
                 covs = np.empty((rows.size, H, 2, 2))
                 for c in np.unique(cids).tolist():
@@ -379,10 +438,12 @@ class TargetTracker:
             KFParams(**{**{f: getattr(base, f) for f in base.__dataclass_fields__}, "drop_after_s": math.inf})
         )
         self.last_seen_s: float | None = None
+        self._pred: tuple[int, TrackPrediction] | None = None
 
     def reset(self) -> None:
         self.kf.reset()
         self.last_seen_s = None
+        self._pred = None
 
     @property
     def has_track(self) -> bool:
@@ -392,10 +453,27 @@ class TargetTracker:
         """Fuse the target's measurement (or nothing when it is not visible)."""
         if target is None:
             return
-        if len(self.kf) and int(self.kf.ids[0]) != target.id:
-            self.kf.reset()  # a different target id: start over
-        self.kf.update(t_s, np.array([target.id]), np.array([[target.x, target.y]]), np.array([[target.vx, target.vy]]))
+        kf = self.kf
+        z = np.array([[target.x, target.y, target.vx, target.vy]])
+        if len(kf) == 1 and int(kf.ids[0]) == target.id:
+            # one known track: :meth:`BatchedCVKF.update`'s usual-case arithmetic on the (1, 4)
+            # row (the same operations, so the same numbers) without its bookkeeping
+            steps = max(round((t_s - float(kf.t_last[0])) / kf.params.dt_s), 1)
+            Fk, K, SI, nc = kf._covariance_update(int(kf._cid[0]), steps)
+            x = kf.x @ Fk.T
+            y = z - x
+            x += y @ K.T
+            kf.nis[0] = (y * (y @ SI.T)).sum(axis=1)[0]
+            kf._cid[0] = nc
+            kf.P[0] = kf._covs[nc]
+            kf.x = x
+            kf.t_last[0] = t_s
+        else:
+            if len(kf):
+                kf.reset()  # a different target id: start over
+            kf.update(t_s, np.array([target.id]), z[:, :2], z[:, 2:])
         self.last_seen_s = t_s
+        self._pred = None
 
     @property
     def state(self) -> FloatArray | None:
@@ -407,7 +485,45 @@ class TargetTracker:
         return float(self.kf.nis[0]) if len(self.kf) else 0.0
 
     def predict(self, horizon_steps: int = 20) -> TrackPrediction | None:
-        """Prediction from the last sighting (released behaviour), or ``None``."""
+        """Prediction from the last sighting (released behaviour), or ``None``.
+
+        It changes only when the target is measured: while it is unseen the same
+        (read-only) prediction is returned."""
         if not len(self.kf):
             return None
-        return self.kf.predict(horizon_steps)
+        hit = self._pred
+        if hit is None or hit[0] != horizon_steps:
+            kf = self.kf
+            H = int(horizon_steps)
+            kdt = _step_times(kf.params.dt_s, H)
+            x = kf.x  # (1, 4): BatchedCVKF.predict's arithmetic on its one row
+            means = x[:, None, :2] + kdt[None, :, None] * x[:, None, 2:]
+            pred = TrackPrediction(
+                ids=_frozen(kf.ids.view()),
+                t0_s=float(kf.t_last[0]),
+                dt_s=kf.params.dt_s,
+                means=_frozen(means),
+                covs=kf._covariance_rollout(int(kf._cid[0]), H)[None],
+                velocities=_frozen(x[:, 2:].copy()),
+                nis=_frozen(kf.nis.copy()),
+                age_s=_ZERO_AGE,
+            )
+            hit = self._pred = (H, pred)
+        return hit[1]
+
+
+def _frozen(a: NDArray[Any]) -> NDArray[Any]:
+    a.flags.writeable = False
+    return a
+
+
+_ZERO_AGE = _frozen(np.zeros(1))
+_STEP_TIMES: dict[tuple[float, int], FloatArray] = {}
+
+
+def _step_times(dt_s: float, horizon: int) -> FloatArray:
+    """``dt * (1, ..., horizon)`` (s), cached."""
+    k = _STEP_TIMES.get((dt_s, horizon))
+    if k is None:
+        k = _STEP_TIMES[(dt_s, horizon)] = readonly(dt_s * np.arange(1, horizon + 1))
+    return k
