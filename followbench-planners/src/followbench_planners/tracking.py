@@ -410,7 +410,8 @@ class BatchedCVKF:
             # covariance id only (cached per id and horizon)
             cids = self._cid[rows]
             if rows.size and bool((cids == cids[0]).all()):
-                covs = np.repeat(self._covariance_rollout(int(cids[0]), H)[None], rows.size, axis=0)
+                covs = np.empty((rows.size, H, 2, 2))
+                covs[...] = self._covariance_rollout(int(cids[0]), H)  # broadcast copy
             else:
                 covs = np.empty((rows.size, H, 2, 2))
                 for c in np.unique(cids).tolist():
