@@ -47,52 +47,52 @@ MEASURED: dict[tuple[str, str, str], tuple[float, float, float]] = {
     ("sfm", "back", "l-turn-45"): (100, 100.00, 6.69),
     ("sfm", "back", "l-turn-60"): (100, 100.00, 6.78),
     ("sfm", "back", "back-and-forth"): (100, 92.80, 15.79),
-    ("sfm", "side", "two-triangle"): (100, 100.00, 63.18),
+    ("sfm", "side", "two-triangle"): (100, 100.00, 62.98),
     ("sfm", "side", "two-square"): (100, 100.00, 48.62),
-    ("sfm", "side", "u-turn"): (100, 100.00, 78.66),
+    ("sfm", "side", "u-turn"): (100, 100.00, 80.89),
     ("sfm", "side", "figure-eight"): (100, 100.00, 57.11),
     ("sfm", "side", "l-turn-30"): (100, 100.00, 76.16),
     ("sfm", "side", "l-turn-45"): (100, 100.00, 66.22),
-    ("sfm", "side", "l-turn-60"): (100, 100.00, 66.10),
+    ("sfm", "side", "l-turn-60"): (100, 100.00, 81.36),
     ("sfm", "side", "back-and-forth"): (100, 100.00, 32.96),
-    ("dwa", "back", "two-triangle"): (100, 100.00, 12.27),
-    ("dwa", "back", "two-square"): (100, 64.83, 3.57),
-    ("dwa", "back", "u-turn"): (100, 71.97, 7.96),
-    ("dwa", "back", "figure-eight"): (100, 84.82, 3.61),
-    ("dwa", "back", "l-turn-30"): (100, 80.13, 12.58),
-    ("dwa", "back", "l-turn-45"): (100, 100.00, 12.04),
-    ("dwa", "back", "l-turn-60"): (100, 100.00, 10.85),
-    ("dwa", "back", "back-and-forth"): (100, 54.85, 11.08),
-    ("dwa", "side", "two-triangle"): (100, 61.37, 4.83),
-    ("dwa", "side", "two-square"): (100, 72.61, 27.88),
-    ("dwa", "side", "u-turn"): (100, 51.91, 4.78),
-    ("dwa", "side", "figure-eight"): (100, 13.98, 2.65),
-    ("dwa", "side", "l-turn-30"): (100, 65.56, 15.89),
-    ("dwa", "side", "l-turn-45"): (100, 49.83, 5.02),
-    ("dwa", "side", "l-turn-60"): (100, 44.07, 5.08),
-    ("dwa", "side", "back-and-forth"): (100, 64.54, 8.86),
+    ("dwa", "back", "two-triangle"): (100, 100.00, 94.97),
+    ("dwa", "back", "two-square"): (100, 100.00, 100.00),
+    ("dwa", "back", "u-turn"): (100, 100.00, 96.82),
+    ("dwa", "back", "figure-eight"): (100, 100.00, 100.00),
+    ("dwa", "back", "l-turn-30"): (100, 100.00, 65.56),
+    ("dwa", "back", "l-turn-45"): (100, 100.00, 93.98),
+    ("dwa", "back", "l-turn-60"): (100, 100.00, 96.61),
+    ("dwa", "back", "back-and-forth"): (100, 100.00, 75.90),
+    ("dwa", "side", "two-triangle"): (100, 100.00, 84.91),
+    ("dwa", "side", "two-square"): (100, 100.00, 65.15),
+    ("dwa", "side", "u-turn"): (100, 100.00, 67.20),
+    ("dwa", "side", "figure-eight"): (100, 100.00, 60.96),
+    ("dwa", "side", "l-turn-30"): (100, 100.00, 67.88),
+    ("dwa", "side", "l-turn-45"): (100, 100.00, 61.20),
+    ("dwa", "side", "l-turn-60"): (100, 100.00, 58.64),
+    ("dwa", "side", "back-and-forth"): (100, 100.00, 39.06),
     ("dwa-traj", "back", "two-triangle"): (100, 100.00, 35.21),
-    ("dwa-traj", "back", "two-square"): (100, 100.00, 26.09),
+    ("dwa-traj", "back", "two-square"): (100, 100.00, 26.42),
     ("dwa-traj", "back", "u-turn"): (100, 100.00, 33.76),
     ("dwa-traj", "back", "figure-eight"): (100, 100.00, 1.20),
-    ("dwa-traj", "back", "l-turn-30"): (100, 100.00, 34.11),
-    ("dwa-traj", "back", "l-turn-45"): (100, 100.00, 39.13),
+    ("dwa-traj", "back", "l-turn-30"): (100, 100.00, 34.77),
+    ("dwa-traj", "back", "l-turn-45"): (100, 100.00, 40.80),
     ("dwa-traj", "back", "l-turn-60"): (100, 100.00, 35.93),
-    ("dwa-traj", "back", "back-and-forth"): (0, 100.00, 29.52),
-    ("dwa-traj", "side", "two-triangle"): (100, 98.59, 43.06),
-    ("dwa-traj", "side", "two-square"): (100, 98.87, 22.85),
-    ("dwa-traj", "side", "u-turn"): (100, 100.00, 75.48),
-    ("dwa-traj", "side", "figure-eight"): (0, 100.00, 17.71),
-    ("dwa-traj", "side", "l-turn-30"): (0, 100.00, 61.22),
-    ("dwa-traj", "side", "l-turn-45"): (100, 100.00, 73.91),
-    ("dwa-traj", "side", "l-turn-60"): (100, 100.00, 70.51),
-    ("dwa-traj", "side", "back-and-forth"): (100, 100.00, 15.51),
+    ("dwa-traj", "back", "back-and-forth"): (100, 100.00, 31.86),
+    ("dwa-traj", "side", "two-triangle"): (100, 97.79, 40.64),
+    ("dwa-traj", "side", "two-square"): (100, 100.00, 14.59),
+    ("dwa-traj", "side", "u-turn"): (100, 100.00, 52.55),
+    ("dwa-traj", "side", "figure-eight"): (100, 100.00, 37.35),
+    ("dwa-traj", "side", "l-turn-30"): (100, 100.00, 44.37),
+    ("dwa-traj", "side", "l-turn-45"): (100, 100.00, 69.90),
+    ("dwa-traj", "side", "l-turn-60"): (100, 100.00, 58.64),
+    ("dwa-traj", "side", "back-and-forth"): (100, 91.69, 18.28),
 }
 TVR_TOL = 2.0  # percentage points
 TINT_TOL = 5.0
-#: Visibility floor of the planners that track the pose closely (the one-step DWA falls behind on turns,
-#: see docs/planners.md); its own floor is its measured value minus TVR_TOL.
-TVR_FLOOR = {"sfm": 99.0, "dwa-traj": 98.0}
+#: Visibility floor of every planner (the cases below it, where the robot loses the target while it gives way
+#: or swings round to the far side, have their measured value minus TVR_TOL as floor; see docs/planners.md).
+TVR_FLOOR = {"sfm": 99.0, "dwa": 98.0, "dwa-traj": 98.0}
 
 
 def _metrics(planner: str, scenario: str, follow: str, **params: object) -> dict[str, float]:
@@ -111,8 +111,7 @@ def _cases() -> list[object]:
             marks.append(
                 pytest.mark.xfail(
                     strict=True,
-                    reason="still collides with the target: the target curves toward the robot or closes head-on, "
-                    "and DWA w/ Traj. gives way only with give_way_reverse=true (see docs/planners.md)",
+                    reason="still collides with the target (see docs/planners.md)",
                 )
             )
         out.append(pytest.param(*key, marks=marks, id="-".join(key)))
@@ -151,19 +150,33 @@ def test_released_behaviour_drives_into_the_target(planner: str, scenario: str, 
         ("sfm", "back-and-forth", "back", {"reverse": "never"}),
         ("sfm", "l-turn-30", "side", {"give_way_horizon_s": 0.0}),
         ("dwa", "back-and-forth", "back", {"give_way_reverse": False, "target_braking_check": False}),
-        ("dwa", "two-triangle", "side", {"give_way_reverse": False, "target_braking_check": False}),
+        (
+            "dwa",
+            "two-triangle",
+            "side",
+            {"give_way_reverse": False, "target_braking_check": False, "goal_motion": "static"},
+        ),
+        ("dwa-traj", "back-and-forth", "back", {"give_way_reverse": False, "target_motion": "predicted"}),
+        ("dwa-traj", "figure-eight", "side", {"give_way_reverse": False, "target_motion": "predicted"}),
+        ("dwa-traj", "l-turn-30", "side", {"give_way_reverse": False, "target_motion": "predicted"}),
     ],
 )
 def test_without_give_way_the_target_is_hit(planner: str, scenario: str, follow: str, params: dict) -> None:
     """The pre-give-way behaviour stays reachable (and still collides): the released heading controller
-    (reverse=never), the DWA without its give-way terms, or no give way at all (give_way_horizon_s=0)."""
+    (reverse=never), the DWA without its give-way terms, no give way at all (give_way_horizon_s=0), or
+    DWA w/ Traj. as before its give-way default (give_way_reverse=false, straight-line target prediction)."""
     m = _metrics(planner, scenario, follow, **params)
     assert m["collisions_target"] == 1.0 and m["asr"] == 0.0, m
 
 
-def test_dwa_traj_give_way_reverse_fixes_back_and_forth() -> None:
-    m = _metrics("dwa-traj", "back-and-forth", "back", give_way_reverse=True)
-    assert m["collisions_target"] == 0.0 and m["asr"] == 100.0, m
+@pytest.mark.parametrize(
+    ("scenario", "follow", "tvr_max"), [("figure-eight", "side", 20.0), ("two-square", "back", 70.0)]
+)
+def test_dwa_static_goal_falls_behind(scenario: str, follow: str, tvr_max: float) -> None:
+    """The one-step DWA aiming at the goal point with the distance-only arrival speed (goal_motion=static, the
+    behaviour before the pursuit fix) orbits the goal and falls out of the 5 m range on the turns."""
+    m = _metrics("dwa", scenario, follow, goal_motion="static")
+    assert m["tvr"] < tvr_max, m
 
 
 def _quick_crowd_layout() -> list[tuple[str, dict[str, object]]]:

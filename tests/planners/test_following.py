@@ -86,3 +86,22 @@ def test_target_detour_round_and_sidestep() -> None:
     det.reset()
     wp = det.waypoint(robot, goal, np.array([1.5, 0.0]), np.array([-1.5, 0.0]), 0.945)
     assert wp is not None and abs(wp[0] - 0.0) < 1e-9 and abs(wp[1] - 1.245) < 1e-9
+
+
+@pytest.mark.parametrize("turn_rate", [True, False])
+def test_target_detour_turn_rate_sees_a_target_curving_in(turn_rate: bool) -> None:
+    """A target walking east and turning left at 1 rad/s curves into a robot 1.5 m to its north-east:
+    the straight-line closest approach misses it, the constant-turn-rate prediction does not."""
+    from followbench_planners.following import TargetDetour
+
+    det = TargetDetour(give_way_horizon_s=1.5, turn_rate=turn_rate)
+    robot, goal = np.array([1.2, 1.5]), np.array([1.2, 1.5])
+    speed, om, dt = 1.5, 1.0, 0.1
+    for k in range(2):  # two steps of the turn: heading 0 -> 0.1 rad
+        h = om * dt * k
+        det.waypoint(robot, goal, np.zeros(2), speed * np.array([math.cos(h), math.sin(h)]), 0.945)
+    assert det.omega == pytest.approx(om if turn_rate else 0.0)
+    assert det.closing is turn_rate
+    # a reversal (heading flips by pi in one step) is no turn
+    det.waypoint(robot, goal, np.zeros(2), -speed * np.array([math.cos(h), math.sin(h)]), 0.945)
+    assert det.omega == 0.0

@@ -123,9 +123,13 @@ def test_dwa_rotates_in_place_deterministically_when_boxed_in() -> None:
     assert cmds[0].v == pytest.approx(0.8)  # as slow as the window allows
     assert cmds[0].w == pytest.approx(math.pi * 0.1)  # turning toward the goal (left), window limit
     assert cmds[0].debug is not None and cmds[0].debug.info["feasible"] == 0.0
-    # the released behaviour is kept with its stop-anywhere window: then v = 0 is admissible
-    rel = _plan(DWAPlanner(window_includes_zero=True), [observation(robot, target, scan=scan)])
+    # the released behaviour is kept with its stop-anywhere window: then v = 0 is admissible (and, aiming at
+    # the goal point with the distance-only arrival speed, chosen; the pursuit cost projects the arrival speed
+    # on the heading and takes a slow admissible one)
+    rel = _plan(DWAPlanner(window_includes_zero=True, goal_motion="static"), [observation(robot, target, scan=scan)])
     assert rel.v == pytest.approx(0.0, abs=0.02)
+    rel = _plan(DWAPlanner(window_includes_zero=True), [observation(robot, target, scan=scan)])
+    assert rel.debug is not None and rel.debug.info["feasible"] > 0.0 and 0.0 <= rel.v < 0.8
 
 
 def test_dwa_traj_tracks_a_curved_predicted_path() -> None:

@@ -121,6 +121,13 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         help="s; with avoid_target, give way (back away / sidestep, reversing allowed) when the target's "
         "straight-line path passes within the detour radius of the robot this soon (ours); 0 = off",
     ),
+    ParamSpec(
+        name="give_way_turn_rate",
+        type="bool",
+        default=True,
+        help="the give-way check also predicts the target along a constant-turn-rate arc (its heading change "
+        "over the last step, at most 1.5 rad/s): a target curving toward the robot (ours); false = straight line",
+    ),
 )
 
 CLUSTER_PARAMS: tuple[ParamSpec, ...] = (
@@ -288,7 +295,9 @@ class FollowingPlanner:
         else:
             self.extractor = None
         self._search_cache: tuple[float, FollowGoal] | None = None
-        self.detour = TargetDetour(give_way_horizon_s=p["give_way_horizon_s"])
+        self.detour = TargetDetour(
+            give_way_horizon_s=p["give_way_horizon_s"], turn_rate=p["give_way_turn_rate"], step_s=context.dt_s
+        )
         self.on_reset()
 
     def on_reset(self) -> None:

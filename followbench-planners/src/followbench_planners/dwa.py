@@ -26,6 +26,13 @@ Obstacles are the scan points (the target's and humans' points removed) plus the
 humans as disks of their radius (the released code used the raw points plus the human
 centres, which with the 0.6 m inflation is the same clearance around a 0.3 m human).
 
+Moving goal (``goal_motion=pursue``, ours; ``static`` = before this fix): the heading and arrival
+costs aim at the desired velocity ``u = v_target + min(v_max, sqrt(2 a_dec d)) unit(goal - state)``
+(the paper's bearing to the goal when the goal stands still), and the arrival speed is ``u``
+projected on the current heading, so that a goal beside or behind the robot slows it down to turn
+instead of orbiting it at full speed (:meth:`DWAPlanner._pursuit`); reversing costs its speed
+twice. While giving way to the target the static costs apply (escape at speed).
+
 Differences from the released code, all selectable: the released window was clamped to
 always contain 0 (``window_includes_zero=true``): a stop from any speed was "admissible",
 which the 2 m/s^2 robot cannot execute; the released collision test only looked at the
@@ -315,6 +322,25 @@ class DWAPlanner(FollowingPlanner):
             "at the goal (ours; the one-step DWA otherwise overshoots and circles)",
         ),
         ParamSpec(
+            name="goal_motion",
+            type="str",
+            default="pursue",
+            choices=("pursue", "static"),
+            help="pursue: the heading and arrival costs aim at the desired velocity u = v_goal + "
+            "min(v_max, sqrt(2 a_dec d_goal)) unit(goal - state), v_goal = the target's velocity while it is "
+            "followed, and the arrival speed is u projected on the heading (ours: a moving goal, no orbiting); "
+            "static: heading to the goal point, arrival speed along the distance alone (before this fix)",
+        ),
+        ParamSpec(
+            name="pursuit_time_constant_s",
+            type="float",
+            default=1.5,
+            low=0.01,
+            high=10.0,
+            help="s; goal_motion=pursue: near the goal the approach speed is d_goal / this (linear) instead of "
+            "sqrt(2 a_dec d_goal), whose infinite gain at the goal makes the one-step heading cost weave (ours)",
+        ),
+        ParamSpec(
             name="window_includes_zero",
             type="bool",
             default=False,
@@ -349,6 +375,46 @@ class DWAPlanner(FollowingPlanner):
         self._radius = rs.circumradius_m
         self._res_v = self.p["resolution_scale"] * rs.v_max_mps
         self._res_w = self.p["resolution_scale"] * rs.w_max_radps
+
+    def _pursuit(
+        self,
+        per: Perception,
+        end: FloatArray,
+        dx: FloatArray,
+        dy: FloatArray,
+        dist: FloatArray,
+        k: FloatArray,
+        v: FloatArray | None,
+    ) -> tuple[FloatArray, FloatArray]:
+        """Heading cost and arrival speed toward a moving goal (``goal_motion=pursue``).
+
+        The desired velocity at each end state is ``u = v_goal + k unit(goal - state)``
+        (``k`` the arrival speed of the distance, ``v_goal`` the target's velocity while it
+        is followed, else 0), capped at v_max; the heading cost is the angle between the
+        heading and ``u`` (the bearing to the goal when ``v_goal = 0``, as the paper), the
+        arrival speed is ``u`` projected on the heading (>= 0): a goal beside or behind the
+        robot slows it down to turn instead of orbiting. Reversing samples (``v`` < 0, while
+        giving way) are measured by their direction of travel."""
+        assert self.context is not None
+        vmax = self.context.robot.v_max_mps
+        k = np.minimum(k, dist / self.p["pursuit_time_constant_s"])
+        inv = np.where(dist > 1e-9, k / np.maximum(dist, 1e-9), 0.0)
+        ux, uy = dx * inv, dy * inv
+        if per.mode == "follow" and per.target_velocity is not None:
+            ux = ux + float(per.target_velocity[0])
+            uy = uy + float(per.target_velocity[1])
+        n = np.hypot(ux, uy)
+        scale = np.where(n > vmax, vmax / np.maximum(n, 1e-12), 1.0)
+        ux, uy, n = ux * scale, uy * scale, n * scale
+        th = end[:, 2] + (np.where(v < 0.0, np.pi, 0.0) if v is not None else 0.0)
+        a = np.arctan2(uy, ux) - th
+        head = np.abs((a + np.pi) % (2 * np.pi) - np.pi)
+        head = np.where(n > 1e-6, head, 0.0)
+        # projection on the current heading (the same for every w: a misaligned end state earns no speed)
+        r = per.robot
+        th0 = r.theta + (np.where(v < 0.0, np.pi, 0.0) if v is not None else 0.0)
+        v_ref = np.maximum(ux * np.cos(th0) + uy * np.sin(th0), 0.0)
+        return head, v_ref
 
     def control(self, obs: Observation, per: Perception) -> ControlOutput:
         assert per.goal is not None and self.context is not None
@@ -395,17 +461,26 @@ class DWAPlanner(FollowingPlanner):
         end = traj[idx, -1]
         wp = waypoint(per)
         rev = p["give_way_reverse"] and per.give_way
-        c_head = heading_error(end, wp, V[idx] if rev else None)
+        pursue = p["goal_motion"] == "pursue" and not per.give_way
         # released: 1 / max(clearance at the last state, 1e-6)
         c_obs = 1.0 / np.maximum(clear[idx, -1], 1e-6)
+        # distance still to go: via the detour point, if any
+        via = math.hypot(per.goal.x - wp[0], per.goal.y - wp[1])
+        dx, dy = wp[0] - end[:, 0], wp[1] - end[:, 1]
+        dist = np.hypot(dx, dy)
+        k = np.minimum(rs.v_max_mps, np.sqrt(2.0 * dec * (dist + via)))
+        speed = np.abs(V[idx]) if rev else V[idx]
+        if pursue:
+            c_head, v_ref = self._pursuit(per, end, dx, dy, dist, k, V[idx] if rev else None)
+        else:
+            c_head = heading_error(end, wp, V[idx] if rev else None)
+            v_ref = k
         if p["velocity_cost"] == "max":
             c_vel = rs.v_max_mps - V[idx]
         else:
-            # distance still to go: via the detour point, if any
-            via = math.hypot(per.goal.x - wp[0], per.goal.y - wp[1])
-            d_goal = np.hypot(wp[0] - end[:, 0], wp[1] - end[:, 1]) + via
-            speed = np.abs(V[idx]) if rev else V[idx]
-            c_vel = np.abs(speed - np.minimum(rs.v_max_mps, np.sqrt(2.0 * dec * d_goal)))
+            c_vel = np.abs(speed - v_ref)
+            if pursue and not rev:  # forward preference: reversing costs its speed twice (released v_max - v)
+                c_vel = c_vel + np.maximum(-speed, 0.0)
         total = p["w_heading"] * minmax(c_head) + p["w_obstacle"] * minmax(c_obs) + p["w_velocity"] * minmax(c_vel)
         best = int(idx[int(np.argmin(total))])
         v, w = float(V[best]), float(W[best])

@@ -23,6 +23,11 @@ excluded; its 1/1e-6 obstacle cost (1e6) then dominated the min-max normalisatio
 squashed the obstacle cost of every other sample to ~0. Here colliding rollouts are
 infeasible (``exclude_colliding=false`` restores the released scoring); with no feasible
 rollout the robot rotates in place toward the goal.
+
+Avoiding the target (ours, docs/planners.md): the target disk moves over the rollouts at its
+velocity and its measured turn rate (``target_motion=turning``; ``predicted`` = the straight CVKF
+rollout), and while its predicted path closes on the robot the rollouts track the escape point,
+reversing ones scored by their direction of travel (``give_way_reverse``, default true).
 """
 
 from __future__ import annotations
@@ -143,10 +148,11 @@ class DWATrajPlanner(FollowingPlanner):
         ParamSpec(
             name="target_motion",
             type="str",
-            default="predicted",
-            choices=("predicted", "static"),
-            help="with avoid_target: the target disk moves along its CVKF prediction over the rollout, or stays "
-            "where it is now (as humans do)",
+            default="turning",
+            choices=("turning", "predicted", "static"),
+            help="with avoid_target: the target disk moves over the rollout at its velocity and its measured turn "
+            "rate (turning, ours: a target curving toward the robot), along its CVKF prediction (predicted, a "
+            "straight line), or stays where it is now (static, as humans are held)",
         ),
         ParamSpec(
             name="deadlock_recovery",
@@ -157,10 +163,10 @@ class DWATrajPlanner(FollowingPlanner):
         ParamSpec(
             name="give_way_reverse",
             type="bool",
-            default=False,
-            help="while the target's straight-line path closes on the robot, track the escape point (aside and "
-            "back along its path) instead of the following path, and score reversing rollouts by their direction "
-            "of travel (theta + pi, |v|) (ours; off: fixes back-and-forth back, but 7/8 side episodes then collide)",
+            default=True,
+            help="while the target's predicted path closes on the robot, track the escape point (aside and back "
+            "along its path) instead of the following path, and score reversing rollouts by their direction of "
+            "travel (theta + pi, |v|) (ours); false = always track the following path, by the nose",
         ),
     )
 
@@ -206,7 +212,7 @@ class DWATrajPlanner(FollowingPlanner):
         V, W = sample_window(win, self._res_v, self._res_w)
         traj = rollouts(r.x, r.y, r.theta, V, W, dt, steps)  # (S, steps + 1, 3)
         margin = self._radius + p["obstacle_inflation_m"]
-        moving = per.avoid_target and p["target_motion"] == "predicted" and per.target_prediction is not None
+        moving = per.avoid_target and p["target_motion"] != "static" and per.target_prediction is not None
         centres, radii = obstacle_set(per, p["target_margin_m"] - p["obstacle_inflation_m"])
         if moving:  # the target (last row) becomes a moving disk along its CVKF prediction, below
             centres, radii = centres[:-1], radii[:-1]
@@ -216,7 +222,12 @@ class DWATrajPlanner(FollowingPlanner):
             clear = np.full(traj.shape[:2], np.inf)
         if moving:
             assert per.target_position is not None and per.target_prediction is not None
-            tp = per.target_prediction.means[0, :steps]
+            if p["target_motion"] == "turning":
+                assert per.target_velocity is not None
+                times = np.arange(1, steps + 1) * dt
+                tp = self.detour.predict(per.target_position, per.target_velocity, times)
+            else:
+                tp = per.target_prediction.means[0, :steps]
             tp = np.concatenate([per.target_position[None, :], tp, np.repeat(tp[-1:], steps - tp.shape[0], axis=0)])
             dt_ = np.hypot(traj[:, :, 0] - tp[None, :, 0], traj[:, :, 1] - tp[None, :, 1])
             clear = np.minimum(clear, dt_ - per.target_radius - self._radius - p["target_margin_m"])

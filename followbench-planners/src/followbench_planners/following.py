@@ -226,7 +226,15 @@ class TargetDetour:
     **Give way** (``give_way_horizon_s`` > 0): while sidestepping, the via point also moves
     back along the target's path by ``speed * give_way_horizon_s`` (aside and away), and
     :attr:`give_way` is set, so that the control laws may reverse; :attr:`closing` is set when
-    the target's straight-line path passes within ``radius`` of the robot within that horizon.
+    the target's predicted path passes within ``radius`` of the robot within that horizon.
+
+    **Turn rate** (``turn_rate``, default true): the prediction (:meth:`predict`) walks on at the
+    target's speed and at its turn rate :attr:`omega`, the change of its velocity heading over the
+    last step (``step_s``, the 0.1 s control period) while it walks at >= ``min_speed_mps``; a
+    change faster than ``max_turn_rate_radps`` (a reversal through near-standstill) counts as 0.
+    The straight-line closest approach is checked first, so the turn only adds alarms: a target that
+    curves toward the robot (L-turns, figure-eight in side following). ``turn_rate=False`` is the
+    straight line alone.
     """
 
     def __init__(
@@ -235,11 +243,20 @@ class TargetDetour:
         horizon_s: float = 2.0,
         min_speed_mps: float = 0.1,
         give_way_horizon_s: float = 0.0,
+        turn_rate: bool = True,
+        step_s: float = 0.1,
+        max_turn_rate_radps: float = 1.5,
     ) -> None:
         self.pass_margin_m = float(pass_margin_m)
         self.horizon_s = float(horizon_s)
         self.min_speed_mps = float(min_speed_mps)
         self.give_way_horizon_s = float(give_way_horizon_s)
+        self.turn_rate = bool(turn_rate)
+        self.step_s = float(step_s)
+        self.max_turn_rate_radps = float(max_turn_rate_radps)
+        self._heading: float | None = None
+        #: The target's turn rate (rad/s) estimated from its last two velocity headings (0 with ``turn_rate=False``).
+        self.omega: float = 0.0
         self.kind: str | None = None
         self.side: float = 1.0
         #: Set by :meth:`waypoint`: the target's predicted path passes within ``radius`` of the robot
@@ -251,6 +268,35 @@ class TargetDetour:
     def reset(self) -> None:
         self.kind = None
         self.give_way = self.closing = False
+        self._heading = None
+        self.omega = 0.0
+
+    def _update_turn_rate(self, velocity: FloatArray) -> None:
+        vx, vy = float(velocity[0]), float(velocity[1])
+        if math.hypot(vx, vy) < self.min_speed_mps:
+            self._heading = None
+            self.omega = 0.0
+            return
+        h = math.atan2(vy, vx)
+        if self.turn_rate and self._heading is not None:
+            om = wrap_angle(h - self._heading) / self.step_s
+            # faster than a walker turns: a reversal through near-standstill, not a curve
+            self.omega = om if abs(om) <= self.max_turn_rate_radps else 0.0
+        self._heading = h
+
+    def predict(self, target: FloatArray, velocity: FloatArray, times: FloatArray) -> FloatArray:
+        """Positions (K, 2) of the target at ``times`` (K,) s ahead, walking on at ``velocity`` and turning at
+        :attr:`omega` (a straight line when it is 0)."""
+        t = np.asarray(times, float)
+        vx, vy = float(velocity[0]), float(velocity[1])
+        om = self.omega
+        if om == 0.0:
+            return np.column_stack((target[0] + vx * t, target[1] + vy * t))
+        sp = math.hypot(vx, vy)
+        h0 = math.atan2(vy, vx)
+        px = (np.sin(h0 + om * t) - math.sin(h0)) * (sp / om)
+        py = (math.cos(h0) - np.cos(h0 + om * t)) * (sp / om)
+        return np.column_stack((target[0] + px, target[1] + py))
 
     def approaching(self, robot: FloatArray, target: FloatArray, velocity: FloatArray, radius: float) -> bool:
         """Whether the target, walking on at ``velocity``, comes within ``radius`` of the (standing) robot
@@ -263,7 +309,15 @@ class TargetDetour:
             return False
         t = min(max(float(rel @ velocity) / vv, 0.0), self.give_way_horizon_s)
         e = rel - t * np.asarray(velocity, float)
-        return t > 0.0 and float(e @ e) < radius * radius
+        if t > 0.0 and float(e @ e) < radius * radius:
+            return True
+        if self.omega == 0.0:
+            return False
+        # constant turn rate: the target curving toward the robot
+        n = max(1, math.ceil(self.give_way_horizon_s / self.step_s - 1e-9))
+        path = self.predict(np.zeros(2), velocity, np.arange(1, n + 1) * self.step_s)
+        d2 = ((rel[None, :] - path) ** 2).sum(axis=1)
+        return bool(d2.min() < radius * radius)
 
     def _keep(self, kind: str, lateral: float) -> float:
         if self.kind != kind:
@@ -285,6 +339,7 @@ class TargetDetour:
             e = -rel - t * d
             blocked = t < 1.0 and float(e @ e) < radius * radius
         speed = math.hypot(float(velocity[0]), float(velocity[1]))
+        self._update_turn_rate(np.asarray(velocity, float))
         self.closing = self.approaching(robot, target, np.asarray(velocity, float), radius)
         self.give_way = self.closing
         if speed >= self.min_speed_mps:
