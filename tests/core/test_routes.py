@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from followbench.errors import WorldSpecError
-from followbench.sim.routes import Routes, astar, build_grid, resample
+from followbench.sim import routes
+from followbench.sim.routes import Grid, Routes, astar, build_grid, resample
 from followbench.types import AgentSpec, CircleObstacle, PolygonObstacle, RobotState, WorldSpec
 
 
@@ -182,3 +187,153 @@ def test_many_agents_vectorised() -> None:
     p = np.array([a.start for a in agents])
     v = r.preferred_velocities(p, 0.0)
     assert v.shape == (20, 2) and np.allclose(np.linalg.norm(v, axis=1), 1.5)
+
+
+# --------------------------------------------------------------------------- search vs a reference
+
+_STEPS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+
+
+def _grid(inflated: np.ndarray) -> Grid:
+    inflated = np.ascontiguousarray(inflated, dtype=bool)
+    return Grid(origin=(0.0, 0.0), resolution=0.1, shape=inflated.shape, occupied=inflated, inflated=inflated)
+
+
+def _ref_dijkstra(blocked: np.ndarray, s: tuple[int, int], g: tuple[int, int]) -> float:
+    """Textbook Dijkstra on (row, col) cells: 8 moves, a diagonal one only when both
+    orthogonal neighbours are free; inf when unreachable."""
+    ny, nx = blocked.shape
+    free = lambda r, c: 0 <= r < ny and 0 <= c < nx and not blocked[r, c]  # noqa: E731
+    dist = {s: 0.0}
+    heap = [(0.0, s)]
+    done = set()
+    while heap:
+        d, (r, c) = heapq.heappop(heap)
+        if (r, c) in done:
+            continue
+        if (r, c) == g:
+            return d
+        done.add((r, c))
+        for dr, dc in _STEPS:
+            if not free(r + dr, c + dc) or (dr and dc and not (free(r + dr, c) and free(r, c + dc))):
+                continue
+            nd = d + (math.sqrt(2.0) if dr and dc else 1.0)
+            if nd < dist.get((r + dr, c + dc), math.inf):
+                dist[(r + dr, c + dc)] = nd
+                heapq.heappush(heap, (nd, (r + dr, c + dc)))
+    return math.inf
+
+
+def _check_path(grid: Grid, path: list[int], s: tuple[int, int], g: tuple[int, int]) -> float:
+    """Asserts a legal route from s to g (free cells, 8-neighbour steps, no corner cut); its cost."""
+    nx = grid.shape[1]
+    cells = [divmod(p, nx) for p in path]
+    assert cells[0] == tuple(s) and cells[-1] == tuple(g)
+    cost = 0.0
+    for (r, c), (r2, c2) in itertools.pairwise(cells):
+        dr, dc = r2 - r, c2 - c
+        assert max(abs(dr), abs(dc)) == 1
+        assert not grid.inflated[r2, c2]
+        if dr and dc:
+            assert not grid.inflated[r + dr, c] and not grid.inflated[r, c + dc], "corner cut"
+        cost += math.sqrt(2.0) if dr and dc else 1.0
+    assert all(not grid.inflated[r, c] for r, c in cells)
+    return cost
+
+
+def _with_budget(grid: Grid, s: tuple[int, int], g: tuple[int, int], budget: int) -> list[int] | None:
+    got = routes._astar_search(grid, s, g, budget)
+    return routes._dijkstra_search(grid, s, g) if got is routes._OVER_BUDGET else got
+
+
+@st.composite
+def _grid_and_ends(draw):
+    ny = draw(st.integers(2, 24))
+    nx = draw(st.integers(2, 24))
+    density = draw(st.sampled_from([0.0, 0.1, 0.25, 0.4]))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    blocked = rng.random((ny, nx)) < density
+    if draw(st.booleans()):  # a wall with a gap somewhere, the case A* is slow on
+        r = int(rng.integers(ny))
+        blocked[r, :] = True
+        blocked[r, int(rng.integers(nx))] = rng.random() < 0.3
+    free = np.argwhere(~blocked)
+    if len(free) == 0:
+        blocked[0, 0] = False
+        free = np.argwhere(~blocked)
+    i, j = draw(st.integers(0, len(free) - 1)), draw(st.integers(0, len(free) - 1))
+    return blocked, tuple(int(v) for v in free[i]), tuple(int(v) for v in free[j])
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_grid_and_ends())
+def test_search_is_optimal_legal_and_deterministic(case) -> None:
+    blocked, s, g = case
+    ref = _ref_dijkstra(blocked, s, g)
+    grid = _grid(blocked)
+    searches = {
+        "route": lambda gr: routes._route_search(gr, s, g),
+        "astar": lambda gr: routes._astar_search(gr, s, g),
+        "dijkstra": lambda gr: routes._dijkstra_search(gr, s, g),
+        # a budget of one expansion: the A* phase gives up, scipy's Dijkstra finishes
+        "fallback": lambda gr: _with_budget(gr, s, g, 1),
+    }
+    for name, search in searches.items():
+        path = search(grid)
+        if math.isinf(ref):
+            assert path is None, name
+            continue
+        assert path is not None, name
+        assert _check_path(grid, path, s, g) == pytest.approx(ref, rel=1e-9, abs=1e-12), name
+        assert search(_grid(blocked.copy())) == path, f"{name}: not deterministic"
+
+
+def _wall_grid() -> Grid:
+    world = WorldSpec(
+        bounds=(0.0, 0.0, 40.0, 40.0),
+        obstacles=(PolygonObstacle(vertices=((5.0, 19.8), (35.0, 19.8), (35.0, 20.2), (5.0, 20.2))),),
+        robot_start=RobotState(x=1, y=1, theta=0),
+        target=AgentSpec(id=0, start=(1, 1), waypoints=((2, 2),)),
+        humans=(),
+    )
+    return build_grid(world)
+
+
+def test_hard_query_falls_back_to_dijkstra_with_the_same_cost(monkeypatch: pytest.MonkeyPatch) -> None:
+    grid = _wall_grid()
+    s, g = (100, 200), (300, 200)
+    calls = []
+    inner = routes._dijkstra_search
+    monkeypatch.setattr(routes, "_dijkstra_search", lambda *a: calls.append(a) or inner(*a))
+    path = routes._route_search(grid, s, g)
+    assert calls, "the wall case should exceed the A* budget"
+    astar_only = routes._astar_search(grid, s, g)  # no budget
+    assert _check_path(grid, path, s, g) == pytest.approx(_check_path(grid, astar_only, s, g), rel=1e-12)
+    assert routes._route_search(_wall_grid(), s, g) == path  # deterministic, also on a new grid
+
+
+def test_easy_query_stays_in_astar(monkeypatch: pytest.MonkeyPatch) -> None:
+    grid = _wall_grid()
+    monkeypatch.setattr(routes, "_dijkstra_search", lambda *a: pytest.fail("no fallback expected"))
+    path = routes._route_search(grid, (100, 50), (120, 300))
+    assert path is not None and grid._graph is None  # no graph built
+
+
+def test_unreachable_goal_is_none_without_search(monkeypatch: pytest.MonkeyPatch) -> None:
+    blocked = np.zeros((30, 30), dtype=bool)
+    blocked[:, 15] = True
+    grid = _grid(blocked)
+    monkeypatch.setattr(routes, "_astar_search", lambda *a: pytest.fail("no search expected"))
+    assert routes._route_search(grid, (3, 3), (3, 25)) is None
+
+
+def test_route_cache_returns_the_same_route() -> None:
+    grid = _wall_grid()
+    routes._ROUTE_CACHE.clear()
+    first = astar(grid, (20.0, 10.0), (20.0, 30.0))
+    assert len(routes._ROUTE_CACHE) == 1
+    again = astar(grid, (20.0, 10.0), (20.0, 30.0))
+    assert np.array_equal(first, again) and len(routes._ROUTE_CACHE) == 1
+    routes._ROUTE_CACHE.clear()
+    assert np.array_equal(astar(grid, (20.0, 10.0), (20.0, 30.0)), first)

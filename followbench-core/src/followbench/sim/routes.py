@@ -5,8 +5,11 @@
   overlaps the cell's interior) and inflates them by ``world.route_inflation_m`` with a
   disk (Euclidean distance transform): a cell is inflated when its centre lies within
   that distance of an occupied cell's centre.
-* :func:`astar` is a textbook A* (octile heuristic, consistent, so optimal) over 8
-  neighbours; a diagonal step needs both orthogonal cells free (no corner cutting).
+* :func:`astar` finds a shortest 8-connected route; a diagonal step needs both orthogonal
+  cells free (no corner cutting). A textbook A* (octile heuristic, consistent, so optimal)
+  in pure Python settles most queries; one that needs more than a small expansion budget
+  (a detour around a long wall) is finished by scipy's compiled Dijkstra on the same
+  moves (:func:`_route_search`). Results are cached per (grid content, start, goal).
 * :class:`Routes` turns each agent's waypoints into ~1 m sub-goals along its A* route and
   gives the preferred velocities each step, vectorised over agents.
 """
@@ -21,6 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 from scipy import ndimage
 
 from followbench.errors import WorldSpecError
@@ -48,6 +52,7 @@ class Grid:
     _moves: list[tuple[bytes, int, float]] | None = field(repr=False, compare=False, default=None)
     _table: tuple[bytes, list[tuple[tuple[int, float], ...]]] | None = field(repr=False, compare=False, default=None)
     _key: bytes | None = field(repr=False, compare=False, default=None)
+    _graph: object | None = field(repr=False, compare=False, default=None)
 
     def world_to_cell(self, xy: FloatArray) -> IntArray:
         """Cells ``(row, col)`` containing world points ``xy`` (2,) or (K, 2); may lie outside."""
@@ -116,6 +121,22 @@ class Grid:
             object.__setattr__(self, "_table", (code.tobytes(), table))
         assert self._table is not None
         return self._table
+
+    def route_graph(self) -> object:
+        """The A* moves as a scipy CSR graph over flat cell indices, for
+        :func:`scipy.sparse.csgraph.dijkstra`: 8 entries per cell (in ``_GRAPH_ORDER``),
+        an allowed move weighted by its cost, a forbidden one ``inf`` (never relaxed).
+        Computed once per grid (a few ms for 400 x 400; the index arrays once per shape)."""
+        if self._graph is None:
+            from scipy.sparse import csr_matrix
+
+            ny, nx = self.shape
+            indices, indptr = _graph_structure(ny, nx)
+            code = np.frombuffer(self.move_table()[0], dtype=np.uint8)
+            data = _GRAPH_COSTS[code].ravel()
+            graph = csr_matrix((data, indices, indptr), shape=(ny * nx, ny * nx))
+            object.__setattr__(self, "_graph", graph)
+        return self._graph
 
     def content_key(self) -> bytes:
         """A digest of what A* depends on (shape and inflated cells), for the route cache."""
@@ -233,44 +254,98 @@ def _allowed_moves(free: BoolArray) -> list[bytes]:
 _ROUTE_CACHE: dict[tuple[bytes, int, int], tuple[int, ...] | None] = {}
 _ROUTE_CACHE_SIZE = 4096
 
+#: The A* phase of :func:`_route_search` expands at most (free cells) / this many cells
+#: before it hands the query to scipy's Dijkstra. Measured on the 400 x 400 wall case
+#: (benchmarks/bench_simulator.py, 2-core VM): A* needs 46,600 expansions there (about
+#: 1.5 us each, 70 ms in all; the octile heuristic does not see the wall); scipy's Dijkstra
+#: settles all 154,000 free cells in 24-28 ms (0.17 us a cell). With 1/64 the A* phase costs
+#: at most about a sixth of a Dijkstra (5 ms here), so no query costs more than about 1.2
+#: Dijkstras, while the queries A* settles within the budget (nearly all in the scenario
+#: worlds: under 1 ms median) never build the graph. Also measured, not kept: 1/32 (3-5 ms
+#: slower here, no gain on the scenario queries); Dijkstra alone for every query (about
+#: 10x slower on the scenario worlds' queries, 2.8 s vs 0.45 s in all); A* inside scipy
+#: (Dijkstra on reduced costs w + h(v) - h(u) with ``limit``): 11 ms with the exact limit,
+#: but the reweighting costs 5-12 ms per goal and the limit is not known in advance.
+_ASTAR_BUDGET_DIVISOR = 64
+#: ... but always allow this many expansions (small grids: A* is cheaper than the graph).
+_ASTAR_BUDGET_MIN = 2000
+
 
 def _astar_cells(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> list[int] | None:
-    """A* over flat cell indices; returns the cells from start to goal, or None (cached)."""
+    """Shortest route over flat cell indices; returns the cells from start to goal, or None (cached)."""
     nx = grid.shape[1]
     key = (grid.content_key(), start[0] * nx + start[1], goal[0] * nx + goal[1])
     if key in _ROUTE_CACHE:
         got = _ROUTE_CACHE[key]
         return None if got is None else list(got)
-    path = _astar_search(grid, start, goal)
+    path = _route_search(grid, start, goal)
     if len(_ROUTE_CACHE) >= _ROUTE_CACHE_SIZE:
         del _ROUTE_CACHE[next(iter(_ROUTE_CACHE))]
     _ROUTE_CACHE[key] = None if path is None else tuple(path)
     return path
 
 
-def _astar_search(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> list[int] | None:
-    """A* over flat cell indices; returns the cells from start to goal, or None."""
+def _route_search(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> list[int] | None:
+    """A shortest route (cells from start to goal, flat indices) or None, uncached.
+
+    Both cells must be free. Three stages, all exact (the same optimal cost):
+
+    1. different connected components (:meth:`Grid.component_labels`, the A* moves'
+       connectivity) -> None at once, without searching the whole component;
+    2. A* in pure Python with an expansion budget (``_ASTAR_BUDGET_*``): settles the easy
+       queries (open space, small obstacles) in well under a Dijkstra;
+    3. otherwise (a detour around a long wall: the octile heuristic is poor there and A*
+       expands a large part of the grid), scipy's compiled Dijkstra on
+       :meth:`Grid.route_graph` (built once per grid) from ``start``.
+
+    Deterministic: the budget is counted in expansions and both searches break ties in a
+    fixed order; stages 2 and 3 may choose different paths of equal cost.
+    """
+    labels = grid.component_labels()
+    if labels[start] != labels[goal]:
+        return None
+    budget = max(_ASTAR_BUDGET_MIN, int(np.count_nonzero(labels)) // _ASTAR_BUDGET_DIVISOR)
+    path = _astar_search(grid, start, goal, budget)
+    if path is _OVER_BUDGET:
+        return _dijkstra_search(grid, start, goal)
+    return path
+
+
+#: Returned by :func:`_astar_search` when it ran out of its expansion budget.
+_OVER_BUDGET: list[int] = []
+
+
+def _astar_search(
+    grid: Grid, start: tuple[int, int], goal: tuple[int, int], budget: int | None = None
+) -> list[int] | None:
+    """A* over flat cell indices; returns the cells from start to goal, or None, or
+    ``_OVER_BUDGET`` once it has expanded ``budget`` cells (None: no budget)."""
     ny, nx = grid.shape
     s = start[0] * nx + start[1]
     g = goal[0] * nx + goal[1]
     if s == g:
         return [s]
     code, table = grid.move_table()
-    # octile heuristic (in cells) for every cell, computed once with numpy
-    rr, cc = np.divmod(np.arange(ny * nx), nx)
-    dr, dc = np.abs(rr - goal[0]), np.abs(cc - goal[1])
-    hl = (dr + dc + (_SQRT2 - 2.0) * np.minimum(dr, dc)).tolist()
+    # Octile heuristic (in cells) of every cell, times the heap's scale: computed with numpy
+    # (rows x columns broadcast) and read through a memoryview (Python floats on access):
+    # no O(cells) list to build, which was most of the time of a short query.
+    scale = float(1 << 24)
+    dr = np.abs(np.arange(ny, dtype=float) - goal[0])[:, None]
+    dc = np.abs(np.arange(nx, dtype=float) - goal[1])[None, :]
+    hs = memoryview((dr + dc + (_SQRT2 - 2.0) * np.minimum(dr, dc)).ravel() * scale)
     g_score = [math.inf] * (ny * nx)
     parent = [-1] * (ny * nx)
     closed = bytearray(ny * nx)
     g_score[s] = 0.0
-    # Heap entries are ints: quantised key (f - 1e-7 g, in 2^-24 cells) above the cell index,
-    # so ties on f go to the deeper node (fewer expansions) and comparisons stay cheap.
+    # Heap entries are ints: the quantised key ((f - 1e-7 g) in 2^-24 cells, written
+    # g (1 - 1e-7) scale + h scale) above the cell index, so ties on f go to the deeper
+    # node (fewer expansions) and comparisons stay cheap.
     shift = max(18, (ny * nx).bit_length())
     low = (1 << shift) - 1
-    scale = float(1 << 24)
-    heap: list[int] = [(int(hl[s] * scale) << shift) | s]
+    gk = (1.0 - 1e-7) * scale
+    heap: list[int] = [(int(hs[s]) << shift) | s]
     push, pop = heapq.heappush, heapq.heappop
+    left = ny * nx if budget is None else budget
     while heap:
         node = pop(heap) & low
         if closed[node]:
@@ -280,6 +355,9 @@ def _astar_search(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> 
             while parent[path[-1]] >= 0:
                 path.append(parent[path[-1]])
             return path[::-1]
+        if not left:
+            return _OVER_BUDGET
+        left -= 1
         closed[node] = 1
         gn = g_score[node]
         for off, cost in table[code[node]]:  # the allowed moves, in _MOVES order
@@ -288,8 +366,59 @@ def _astar_search(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> 
             if ng < g_score[nb]:
                 g_score[nb] = ng
                 parent[nb] = node
-                push(heap, (int((ng + hl[nb] - 1e-7 * ng) * scale) << shift) | nb)
+                push(heap, (int(ng * gk + hs[nb]) << shift) | nb)
     return None
+
+
+#: Move order of :meth:`Grid.route_graph`'s rows: ascending flat offset.
+_GRAPH_ORDER = sorted(range(8), key=lambda k: (_MOVES[k][0], _MOVES[k][1]))
+#: (256, 8): for each move-table byte, the cost of each move in ``_GRAPH_ORDER``, or inf.
+_GRAPH_COSTS = np.array(
+    [[_MOVES[k][2] if v >> k & 1 else math.inf for k in _GRAPH_ORDER] for v in range(256)], dtype=float
+)
+_GRAPH_STRUCTURES: dict[tuple[int, int], tuple[npt.NDArray[np.int32], npt.NDArray[np.int32]]] = {}
+
+
+def _graph_structure(ny: int, nx: int) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.int32]]:
+    """CSR ``indices`` and ``indptr`` (int32) of the 8-neighbour graph of an (ny, nx) grid:
+    row ``i`` holds ``i + offset`` for the offsets in ``_GRAPH_ORDER`` (clipped into the
+    grid; those entries are forbidden moves with cost inf). Cached per shape."""
+    got = _GRAPH_STRUCTURES.get((ny, nx))
+    if got is None:
+        n = ny * nx
+        offs = np.array([_MOVES[k][0] * nx + _MOVES[k][1] for k in _GRAPH_ORDER], dtype=np.int32)
+        idx = np.arange(n, dtype=np.int32)[:, None] + offs[None, :]
+        # only the first and last row (and one cell more) reach outside [0, n)
+        m = min(nx + 1, n)
+        np.clip(idx[:m], 0, n - 1, out=idx[:m])
+        np.clip(idx[-m:], 0, n - 1, out=idx[-m:])
+        indices = idx.ravel()
+        indptr = np.arange(0, 8 * n + 1, 8, dtype=np.int32)
+        indices.setflags(write=False)  # shared by every grid of this shape
+        indptr.setflags(write=False)
+        if len(_GRAPH_STRUCTURES) >= 4:
+            del _GRAPH_STRUCTURES[next(iter(_GRAPH_STRUCTURES))]
+        got = _GRAPH_STRUCTURES[(ny, nx)] = (indices, indptr)
+    return got
+
+
+def _dijkstra_search(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> list[int] | None:
+    """Shortest route by scipy's Dijkstra (Cython) from ``start`` over :meth:`Grid.route_graph`."""
+    from scipy.sparse.csgraph import dijkstra
+
+    nx = grid.shape[1]
+    s = start[0] * nx + start[1]
+    g = goal[0] * nx + goal[1]
+    if s == g:
+        return [s]
+    # a finite limit: forbidden (inf) moves are never pushed
+    dist, pred = dijkstra(grid.route_graph(), indices=s, return_predecessors=True, limit=1e300)
+    if not math.isfinite(dist[g]):
+        return None
+    path = [g]
+    while path[-1] != s:
+        path.append(int(pred[path[-1]]))
+    return path[::-1]
 
 
 def astar(grid: Grid, start_xy: Sequence[float] | FloatArray, goal_xy: Sequence[float] | FloatArray) -> FloatArray:
