@@ -162,10 +162,18 @@ def crowd_step_ms(steps: int, world: WorldSpec | None = None, follow: bool = Fal
     return float(np.median(ts[20:]) * 1e3)
 
 
-def astar_worst_ms(repeats: int = 3) -> tuple[float, float, int]:
+def astar_worst_ms(repeats: int = 15) -> dict[str, float]:
     """A* on a 400 x 400 grid (40 x 40 m at 0.1 m) from one side of a 30 m wall to the
-    other: best of ``repeats`` uncached searches (ms), then a repeated (cached) query (ms),
-    and the route length in points."""
+    other (the target: median < 50 ms uncached). Medians (ms) over ``repeats`` of:
+
+    * ``first``: the first query on a new grid: route cache cleared and every per-grid
+      precomputation built inside the timing (move table, component labels, the scipy
+      graph of the Dijkstra fallback and its per-shape index arrays); not ``build_grid``;
+    * ``uncached``: route cache cleared, per-grid precomputations kept;
+    * ``cached``: the same query again (route cache);
+
+    ``process_first``: the very first query of this process, once (it also imports
+    scipy.sparse.csgraph); ``points``: the route length in points."""
     from followbench.sim import routes
 
     world = WorldSpec(
@@ -175,20 +183,44 @@ def astar_worst_ms(repeats: int = 3) -> tuple[float, float, int]:
         target=AgentSpec(id=0, start=(1.0, 1.0), waypoints=((20.0, 39.0),)),
         humans=(),
     )
-    grid = routes.build_grid(world)
-    cache = getattr(routes, "_ROUTE_CACHE", None)
-    best = np.inf
-    path = np.zeros((0, 2))
-    for _ in range(repeats):
-        if cache is not None:
-            cache.clear()
-        t0 = time.perf_counter()
-        path = routes.astar(grid, (20.0, 10.0), (20.0, 30.0))
-        best = min(best, time.perf_counter() - t0)
+    built = routes.build_grid(world)
+
+    def new_grid() -> routes.Grid:
+        return routes.Grid(
+            origin=built.origin,
+            resolution=built.resolution,
+            shape=built.shape,
+            occupied=built.occupied,
+            inflated=built.inflated,
+        )
+
+    def clear() -> None:
+        getattr(routes, "_ROUTE_CACHE", {}).clear()
+        getattr(routes, "_GRAPH_STRUCTURES", {}).clear()
+
+    a, b = (20.0, 10.0), (20.0, 30.0)
+    clear()
     t0 = time.perf_counter()
-    routes.astar(grid, (20.0, 10.0), (20.0, 30.0))
-    again = time.perf_counter() - t0
-    return float(best * 1e3), float(again * 1e3), int(path.shape[0])
+    path = routes.astar(new_grid(), a, b)
+    process_first = time.perf_counter() - t0
+    grid = new_grid()
+    routes.astar(grid, a, b)
+    times: dict[str, list[float]] = {"first": [], "uncached": [], "cached": []}
+    for _ in range(repeats):  # interleaved, so that load on the machine hits all three alike
+        clear()
+        g = new_grid()
+        t0 = time.perf_counter()
+        routes.astar(g, a, b)
+        times["first"].append(time.perf_counter() - t0)
+        getattr(routes, "_ROUTE_CACHE", {}).clear()
+        t0 = time.perf_counter()
+        path = routes.astar(grid, a, b)
+        times["uncached"].append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        routes.astar(grid, a, b)
+        times["cached"].append(time.perf_counter() - t0)
+    out = {k: float(np.median(v) * 1e3) for k, v in times.items()}
+    return {**out, "process_first": process_first * 1e3, "points": float(path.shape[0])}
 
 
 def irsim_ms(python: str, n_humans: int, steps: int) -> float | None:
@@ -254,10 +286,12 @@ def main() -> None:
     print("step cost vs humans (ORCA):")
     for h in (10, 30, 50, 100):
         print(f"  {h:4d} humans: {step_ms(h, n):.4f} ms")
-    a_ms, a_again, a_len = astar_worst_ms()
+    a = astar_worst_ms()
     print(
-        f"A* worst case (400 x 400 grid, around a 30 m wall, {a_len} points): {a_ms:.1f} ms; "
-        f"same query again (route cache): {a_again:.2f} ms"
+        f"A* worst case (400 x 400 grid, around a 30 m wall, {a['points']:.0f} points; target < 50 ms "
+        f"uncached): first query on a new grid (per-grid precomputation included) {a['first']:.1f} ms, "
+        f"uncached query {a['uncached']:.1f} ms; same query again (route cache): {a['cached']:.2f} ms; "
+        f"first query of the process (imports scipy.sparse.csgraph) {a['process_first']:.1f} ms"
     )
     if not args.no_irsim:
         theirs = irsim_ms(args.irsim_python, 30, max(100, n // 2))

@@ -132,3 +132,32 @@ def test_render_png(tmp_path) -> None:  # type: ignore[no-untyped-def]
         title="t",
     )
     assert out.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("model", ["cv", "orca"])
+def test_shared_sensing_terms_match_standalone_calls(model: str) -> None:
+    """The simulator computes the people's disk terms once per step and shares them with the
+    collision broad phase, the LiDAR and the visibility: every step's scan, visible fractions
+    and collisions equal the standalone calls (which compute their own terms), bit for bit."""
+    from followbench.sim.collision import robot_collisions
+    from followbench.sim.lidar import Lidar
+    from followbench.sim.visibility import visible_fractions
+
+    w = world(model)
+    sim, out = run(w, 3, 60)
+    sw = sim.static_world
+    lidar = Lidar(w.lidar)
+    sim2 = ReferenceSimulator()
+    res = sim2.reset(w, 3)
+    for k in range(60):
+        res = sim2.step(1.0, 0.2 * math.sin(0.1 * k))
+        st, rb = res.state, res.state.robot
+        pos = np.vstack(([st.target.x, st.target.y], st.humans.positions))
+        radii = np.concatenate(([st.target.radius], st.humans.radii))
+        ids = np.concatenate(([st.target.id], st.humans.ids))
+        assert np.array_equal(res.observation.scan.ranges, lidar.scan((rb.x, rb.y, rb.theta), sw, pos, radii).ranges)
+        frac = visible_fractions((rb.x, rb.y), rb.theta, pos, radii, sw, w.visibility)
+        assert frac[0] == st.target_visible_fraction
+        assert np.array_equal(frac[1:] >= w.visibility.min_visible_fraction, st.humans_visible)
+        assert robot_collisions(rb.x, rb.y, rb.theta, w.robot, sw, pos, radii, ids) == st.collisions
+        assert np.array_equal(res.observation.scan.ranges, out[k + 1].observation.scan.ranges)

@@ -30,10 +30,17 @@ def robot_collisions(
     people_xy: FloatArray,
     people_r: FloatArray,
     people_ids: IntArray,
+    *,
+    people_d2: FloatArray | None = None,
+    reach_sq: FloatArray | None = None,
 ) -> tuple[Collision, ...]:
     """Everything the footprint at pose (x, y, theta) touches, as :class:`Collision`
     records: obstacles first (by obstacle index), then the target (agent 0, index -1),
-    then the humans (agent i -> index i - 1), with the person's id."""
+    then the humans (agent i -> index i - 1), with the person's id.
+
+    ``people_d2`` (the squared centre distances from (x, y), ``dx * dx + dy * dy``) and
+    ``reach_sq`` (``(circumradius + people_r) ** 2``) may be passed by a caller that has
+    them (the simulator); they are computed here otherwise."""
     L, W = robot.length_m, robot.width_m
     reach = robot.circumradius_m
     out: list[Collision] = []
@@ -41,7 +48,7 @@ def robot_collisions(
     if sw.n_obstacles:
         bb = sw.obstacle_bboxes  # broad phase: obstacles whose box meets the robot's bounding square
         near = (bb[:, 0] <= x + reach) & (bb[:, 2] >= x - reach) & (bb[:, 1] <= y + reach) & (bb[:, 3] >= y - reach)
-        if near.any():
+        if np.count_nonzero(near):
             hit = np.zeros(sw.n_obstacles, dtype=bool)
             if sw.segments.shape[0]:
                 seg_near = near[sw.segment_owner]
@@ -53,10 +60,12 @@ def robot_collisions(
                 hit[sw.circle_owner[ch]] = True
             out.extend(Collision(kind="obstacle", index=int(k)) for k in np.flatnonzero(hit))
     if people_r.shape[0]:
-        dx = people_xy[:, 0] - x
-        dy = people_xy[:, 1] - y
-        near = dx * dx + dy * dy <= (reach + people_r) ** 2  # broad phase
-        if near.any():
+        if people_d2 is None:
+            dx = people_xy[:, 0] - x
+            dy = people_xy[:, 1] - y
+            people_d2 = dx * dx + dy * dy
+        near = people_d2 <= ((reach + people_r) ** 2 if reach_sq is None else reach_sq)  # broad phase
+        if np.count_nonzero(near):
             idx = np.flatnonzero(near)
             disks = np.column_stack((people_xy[idx], people_r[idx]))
             for i in idx[geo.rect_disks_intersect(x, y, theta, L, W, disks)]:

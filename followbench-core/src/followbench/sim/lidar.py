@@ -28,10 +28,32 @@ import numpy as np
 from followbench.sim.world import StaticWorld
 from followbench.types import FloatArray, LidarScan, LidarSpec
 
-__all__ = ["Lidar", "covered_arcs_circles", "covered_arcs_segments"]
+__all__ = ["Lidar", "covered_arcs_circles", "covered_arcs_segments", "disk_terms"]
 
 _TWO_PI = 2.0 * math.pi
 _EPS_BEAM = 1e-9  # beams within this many beam spacings of an arc's edge are tested
+
+
+#: Rows of :func:`disk_terms`' (8, N) array.
+DT_FX, DT_FY, DT_D2, DT_D, DT_RATIO, DT_HALF, DT_PHI, DT_R = range(8)
+
+
+def disk_terms(x: float, y: float, xy: FloatArray, r: FloatArray) -> FloatArray:
+    """Per-disk quantities seen from (x, y) that the LiDAR and the visibility both use
+    (the simulator computes them once per step), as the rows of one (8, N) array (so a
+    subset is one gather): ``fx = cx - x``, ``fy = cy - y``, ``d2 = fx^2 + fy^2``, ``d =
+    sqrt(d2)``, ``ratio = r / d`` (``d`` floored at 1e-300), the half-width ``asin(min(ratio,
+    1))``, the bearing ``atan2(fy, fx)`` and ``r``. ``xy`` (N, 2) centres, ``r`` (N,) radii."""
+    t = np.empty((8, r.shape[0]))
+    fx = np.subtract(xy[:, 0], x, out=t[DT_FX])
+    fy = np.subtract(xy[:, 1], y, out=t[DT_FY])
+    d2 = np.add(fx * fx, fy * fy, out=t[DT_D2])
+    d = np.sqrt(d2, out=t[DT_D])
+    ratio = np.divide(r, np.maximum(d, 1e-300), out=t[DT_RATIO])
+    np.arcsin(np.minimum(ratio, 1.0), out=t[DT_HALF])
+    np.arctan2(fy, fx, out=t[DT_PHI])
+    t[DT_R] = r
+    return t
 
 
 def covered_arcs_circles(x: float, y: float, circles: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -72,6 +94,7 @@ class Lidar:
         self._full = abs(spec.fov_rad - _TWO_PI) < 1e-12
         self._base = np.asarray(self.angles, dtype=np.float64).copy()
         self._no_hit = np.full(self._beams, np.inf)  # copied for each cast (cheaper than np.full)
+        self._range = np.arange(0)
 
     # ---------------------------------------------------------------- pairs
 
@@ -88,7 +111,7 @@ class Lidar:
         lo = np.ceil(u * inv - _EPS_BEAM)
         hi = np.floor((u + width) * inv + _EPS_BEAM)
         n = start.shape[0]
-        idx = np.arange(n)
+        idx = self._arange(n)
         if not self._full:
             # beams lie on [0, fov): keep [lo, min(hi, B-1)] and the arc one turn earlier
             # (which wraps past 2 pi back onto the first beams), [max(lo', 0), hi'].
@@ -107,86 +130,121 @@ class Lidar:
         total = int(ends[-1]) if ends.shape[0] else 0
         split = int(ends[n_first_int - 1]) if n_first_int else 0
         obj = idx.repeat(counts)
-        k = np.arange(total) + (lo.astype(np.int64) - ends + counts).repeat(counts)
+        k = self._arange(total) + (lo.astype(np.int64) - ends + counts).repeat(counts)
         if self._full:
             k %= self._beams
         return k, obj, split
+
+    def _arange(self, n: int) -> np.ndarray:
+        """``np.arange(n)`` (int64) as a read-only view of a cached range (grown on demand)."""
+        r = self._range
+        if r.shape[0] < n:
+            r = self._range = np.arange(max(n, 2 * r.shape[0]))
+            r.setflags(write=False)
+        return r[:n]
 
     # ---------------------------------------------------------------- casting
 
     def ranges(self, x: float, y: float, theta: float, segments: FloatArray, circles: FloatArray) -> FloatArray:
         """Exact noise-free hit distance per beam (m), ``inf`` where nothing is hit
         within ``range_max_m``; a writable array of shape (beams,)."""
-        seg_cols = (segments[:, 0, 0], segments[:, 0, 1], segments[:, 1, 0], segments[:, 1, 1])
-        return self._cast(x, y, theta, seg_cols, circles[:, 0], circles[:, 1], circles[:, 2])
+        seg4 = np.ascontiguousarray(
+            np.stack((segments[:, 0, 0], segments[:, 0, 1], segments[:, 1, 0], segments[:, 1, 1])).reshape(4, -1)
+        )
+        return self._cast(x, y, theta, seg4, disk_terms(x, y, circles[:, :2], circles[:, 2]), clip=False)
 
     def _cast(
         self,
         x: float,
         y: float,
         theta: float,
-        seg_cols: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
-        cxs: FloatArray,
-        cys: FloatArray,
-        crs: FloatArray,
+        seg4: FloatArray,
+        terms: FloatArray,
+        *,
+        clip: bool,
     ) -> FloatArray:
-        """:meth:`ranges` with the segments as their end-point columns (ax, ay, bx, by)
-        and the disks as centre x, centre y and radius columns."""
-        rmax = self.spec.range_max_m
+        """Hit distance per beam: segments as a (4, M) array of end-point rows (ax, ay,
+        bx, by), disks as their :func:`disk_terms` from (x, y). With
+        ``clip`` the result is clipped to ``[range_min_m, range_max_m]`` (no hit:
+        ``range_max_m``), else ``inf`` marks no hit and negative distances are 0.
+
+        One array holds every object's arc (disks first) and one the per-object factors
+        of the hit formulas, so the hit distances of all (beam, object) pairs come from
+        two gathers and one product: for a disk ``q = f . d`` (then ``t = q - sqrt(q^2 +
+        r^2 - |f|^2)``), for a segment ``q = ey cb + (-ex) sb = cross(d, e)`` (then ``t =
+        cross(a - p, e) / q``), the same values as writing each formula out."""
+        spec = self.spec
+        rmax = spec.range_max_m
         out = self._no_hit.copy()
-        nc, ns = crs.shape[0], seg_cols[0].shape[0]
-        if nc + ns == 0:
-            return out
+        nc, ns = terms.shape[1], seg4.shape[1]
+        n = nc + ns
+        if n == 0:
+            return self._clip(out) if clip else out
         ang = self._base + theta
-        cb, sb = np.cos(ang), np.sin(ang)
-        starts, widths = [], []
+        cs = np.empty((2, self._beams))
+        np.cos(ang, out=cs[0])
+        np.sin(ang, out=cs[1])
+        start = np.empty(n)
+        width = np.empty(n)
+        cull = np.empty(n, dtype=bool)
+        fac = np.empty((2, n))  # per object: (fx, fy) of a disk, (ey, -ex) of a segment
+        aux = np.empty(n)  # per object: r^2 - |f|^2 of a disk, cross(a - p, e) of a segment
         if nc:
-            fx = cxs - x
-            fy = cys - y
-            r = crs
-            d2 = fx * fx + fy * fy
-            d = np.sqrt(d2)
-            ratio = r / np.maximum(d, 1e-300)
-            hw = np.arcsin(np.minimum(ratio, 1.0))
-            hw[ratio >= 1.0] = math.pi  # the sensor is inside the disk: every beam
-            hw[d - r > rmax] = -4.0  # culled: out of range
-            starts.append(np.arctan2(fy, fx) - hw)
-            widths.append(hw + hw)
-            c_a = r * r - d2
+            d2, d, ratio, hw = terms[DT_D2], terms[DT_D], terms[DT_RATIO], terms[DT_HALF]
+            phi, crs = terms[DT_PHI], terms[DT_R]
+            inside = ratio >= 1.0  # the sensor is inside the disk: every beam
+            if np.count_nonzero(inside):
+                hw = np.where(inside, math.pi, hw)
+            np.subtract(phi, hw, out=start[:nc])
+            np.add(hw, hw, out=width[:nc])
+            np.greater(d - crs, rmax, out=cull[:nc])  # culled: out of range
+            fac[:, :nc] = terms[:2]
+            np.subtract(crs * crs, d2, out=aux[:nc])
         if ns:
-            ax = seg_cols[0] - x
-            ay = seg_cols[1] - y
-            bx = seg_cols[2] - x
-            by = seg_cols[3] - y
-            ex = bx - ax
-            ey = by - ay
-            num = ax * ey - ay * ex  # cross(a - p, e): |num| / |e| is the line's distance
+            ax = seg4[0] - x
+            ay = seg4[1] - y
+            bx = seg4[2] - x
+            by = seg4[3] - y
+            ey = np.subtract(by, ay, out=fac[0, nc:])
+            nex = np.subtract(ax, bx, out=fac[1, nc:])  # -(bx - ax), exactly
+            num = np.add(ax * ey, ay * nex, out=aux[nc:])  # cross(a - p, e): |num| / |e| is the line's distance
             a1 = np.arctan2(ay, ax)
             delta = (np.arctan2(by, bx) - a1 + math.pi) % _TWO_PI - math.pi
-            width = np.abs(delta)
+            w_s = np.abs(delta, out=width[nc:])
             # culled: the whole line is beyond range, or the segment points at the sensor
-            width[(np.abs(num) > rmax * np.hypot(ex, ey)) | (width < 1e-12)] = -8.0
-            starts.append(a1 + np.minimum(delta, 0.0))
-            widths.append(width)
-        start = np.concatenate(starts) if len(starts) > 1 else starts[0]
-        width = np.concatenate(widths) if len(widths) > 1 else widths[0]
+            np.logical_or(np.abs(num) > rmax * np.hypot(nex, ey), w_s < 1e-12, out=cull[nc:])
+            np.add(a1, np.minimum(delta, 0.0), out=start[nc:])
+        width[cull] = -8.0
         k, j, split = self._beam_pairs(start, width, theta, nc)
         # hit distances of all (beam, object) pairs, then the nearest per beam (min is exact,
         # so one minimum.at over both kinds gives the same result as one per kind)
-        parts = []
-        if nc and split:
-            kc, jc = k[:split], j[:split]
-            q = fx[jc] * cb[kc] + fy[jc] * sb[kc]  # distance to the foot of the centre
-            parts.append(q - np.sqrt(np.maximum(q * q + c_a[jc], 0.0)))
-        if ns and split < k.shape[0]:
-            ks, js = k[split:], j[split:] - nc
-            q = ey[js] * cb[ks] - ex[js] * sb[ks]  # cross(d, e), non-zero inside the arc
-            parts.append(num[js] / q)
-        if parts:
-            np.minimum.at(out, k, np.concatenate(parts) if len(parts) > 1 else parts[0])
+        total = k.shape[0]
+        if total:
+            prod = fac.take(j, axis=1) * cs.take(k, axis=1)  # take: much cheaper than [:, j] here
+            q = prod[0] + prod[1]
+            a = aux[j]
+            hits = np.empty(total)
+            if split:
+                qd = q[:split]
+                np.subtract(qd, np.sqrt(np.maximum(qd * qd + a[:split], 0.0)), out=hits[:split])
+            if split < total:
+                np.divide(a[split:], q[split:], out=hits[split:])
+            np.minimum.at(out, k, hits)
+        if clip:  # the same values as marking > range_max as no hit, raising negatives to 0 and clipping
+            np.minimum(out, rmax, out=out)
+            np.maximum(out, spec.range_min_m, out=out)
+            return out
         out[out > rmax] = np.inf
         np.maximum(out, 0.0, out=out)
         return out
+
+    def _clip(self, r: FloatArray) -> FloatArray:
+        """Noise-free ranges clipped in place to ``[range_min_m, range_max_m]``: the same
+        values as marking ``> range_max_m`` as no hit (inf), raising negatives to 0 and
+        clipping (range_min_m >= 0)."""
+        np.minimum(r, self.spec.range_max_m, out=r)
+        np.maximum(r, self.spec.range_min_m, out=r)
+        return r
 
     def scan(
         self,
@@ -195,31 +253,36 @@ class Lidar:
         people_xy: FloatArray,
         people_r: FloatArray,
         rng: np.random.Generator | None = None,
+        *,
+        people_terms: FloatArray | None = None,
     ) -> LidarScan:
         """Scan from ``pose`` = (x, y, theta) against the static world and the people's
         disks (``people_xy`` (N, 2), ``people_r`` (N,)). ``rng`` (the sensor stream) is
-        needed only when the spec has noise or dropout."""
+        needed only when the spec has noise or dropout. ``people_terms``: the people's
+        :func:`disk_terms` from (x, y), if the caller has them (the simulator shares them
+        with the visibility computation); they are computed here otherwise."""
         x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
         circles = static_world.circles
-        people_xy = np.asarray(people_xy, dtype=np.float64).reshape(-1, 2)
-        if circles.shape[0] and len(people_r):
-            circles = np.concatenate((circles, np.column_stack((people_xy, people_r))))
-        if circles.shape[0] or not len(people_r):
-            cxs, cys, crs = circles[:, 0], circles[:, 1], circles[:, 2]
+        if people_terms is None:
+            people_xy = np.asarray(people_xy, dtype=np.float64).reshape(-1, 2)
+            people_terms = disk_terms(x, y, people_xy, np.asarray(people_r, dtype=np.float64).reshape(-1))
+        if circles.shape[0]:
+            # circle obstacles first, then the people (the terms are elementwise, so the terms
+            # of the concatenated disks are the concatenated terms)
+            terms = np.concatenate((disk_terms(x, y, circles[:, :2], circles[:, 2]), people_terms), axis=1)
         else:
-            cxs, cys, crs = people_xy[:, 0], people_xy[:, 1], np.asarray(people_r, dtype=np.float64)
-        cols = static_world.cache.get("lidar")
-        if cols is None:
+            terms = people_terms
+        seg4 = static_world.cache.get("lidar4")
+        if seg4 is None:
             segs = static_world.segments
-            cols = static_world.cache["lidar"] = tuple(
-                np.ascontiguousarray(c) for c in (segs[:, 0, 0], segs[:, 0, 1], segs[:, 1, 0], segs[:, 1, 1])
-            )
-        r = self._cast(x, y, theta, cols, cxs, cys, crs)
+            seg4 = np.ascontiguousarray(np.stack((segs[:, 0, 0], segs[:, 0, 1], segs[:, 1, 0], segs[:, 1, 1])))
+            seg4 = static_world.cache["lidar4"] = seg4.reshape(4, -1)
         spec = self.spec
         rmax = spec.range_max_m
         if spec.noise_std_m > 0.0 or spec.dropout > 0.0:
             if rng is None:
                 raise ValueError("Lidar.scan: an rng is needed for noise or dropout")
+            r = self._cast(x, y, theta, seg4, terms, clip=False)
             hit = np.isfinite(r)
             if spec.noise_std_m > 0.0:
                 noise = rng.normal(0.0, spec.noise_std_m, self._beams)
@@ -227,8 +290,10 @@ class Lidar:
             if spec.dropout > 0.0:
                 drop = rng.random(self._beams) < spec.dropout
                 r = np.where(drop, np.inf, r)
-        # clip to [range_min, range_max] in place: r is a fresh array here (same values as np.clip)
-        np.maximum(r, spec.range_min_m, out=r)
-        np.minimum(r, rmax, out=r)
+            # clip to [range_min, range_max] in place: r is a fresh array here (same values as np.clip)
+            np.maximum(r, spec.range_min_m, out=r)
+            np.minimum(r, rmax, out=r)
+        else:
+            r = self._cast(x, y, theta, seg4, terms, clip=True)
         r.setflags(write=False)
         return LidarScan(angles=self.angles, ranges=r, range_max_m=rmax, range_min_m=spec.range_min_m)

@@ -25,7 +25,7 @@ import numpy as np
 from followbench.protocols import CrowdModel
 from followbench.seeding import streams
 from followbench.sim.collision import robot_collisions
-from followbench.sim.lidar import Lidar
+from followbench.sim.lidar import DT_D2, Lidar, disk_terms
 from followbench.sim.robot import clip_command, integrate
 from followbench.sim.visibility import visible_fractions
 from followbench.sim.world import StaticWorld, compile_world, validate_world
@@ -136,6 +136,8 @@ class ReferenceSimulator:
         self._pos = readonly([a.start for a in agents])
         self._vel = readonly(np.zeros((len(agents), 2)))
         self._robot_r = float(world.robot.circumradius_m)
+        self._reach_sq = readonly((self._robot_r + self._radii) ** 2)  # collision broad phase
+        self._humans_ids, self._humans_r = self._ids[1:], self._radii[1:]
         self._target_id, self._target_r = int(agents[0].id), float(self._radii[0])
         rs = world.robot_start
         self._robot = RobotState(x=float(rs.x), y=float(rs.y), theta=float(rs.theta), v=float(rs.v), w=float(rs.w))
@@ -177,24 +179,41 @@ class ReferenceSimulator:
         # (3) collisions at the new state
         if self._with_robot:
             rb = self._robot
-            cols = robot_collisions(rb.x, rb.y, rb.theta, world.robot, self._sw, pos, self._radii, self._ids)  # type: ignore[arg-type]
+            # the people seen from the robot's new pose: shared by the collision broad phase
+            # (squared distances), the LiDAR and the visibility (the values each would compute)
+            terms = disk_terms(rb.x, rb.y, pos, self._radii)
+            cols = robot_collisions(
+                rb.x,
+                rb.y,
+                rb.theta,
+                world.robot,
+                self._sw,  # type: ignore[arg-type]
+                pos,
+                self._radii,
+                self._ids,
+                people_d2=terms[DT_D2],
+                reach_sq=self._reach_sq,
+            )
         else:
             cols = ()
+            terms = None
         # (4) sensing after everyone moved
-        self._last = self._observe(collisions=cols, clipped=clipped)
+        self._last = self._observe(collisions=cols, clipped=clipped, terms=terms)
         return self._last
 
     # ---------------------------------------------------------------- sensing
 
-    def _observe(self, *, collisions: tuple[Any, ...], clipped: bool) -> StepResult:
+    def _observe(self, *, collisions: tuple[Any, ...], clipped: bool, terms: FloatArray | None = None) -> StepResult:
         world = self.world
         sw = self.static_world
         rb = self._robot
         pos, vel, radii, ids = self._pos, self._vel, self._radii, self._ids
         n = radii.shape[0]
         if self._with_robot:
-            scan = self._lidar.scan((rb.x, rb.y, rb.theta), sw, pos, radii, self._sensor_rng)
-            frac = visible_fractions((rb.x, rb.y), rb.theta, pos, radii, sw, world.visibility)
+            if terms is None:
+                terms = disk_terms(rb.x, rb.y, pos, radii)
+            scan = self._lidar.scan((rb.x, rb.y, rb.theta), sw, pos, radii, self._sensor_rng, people_terms=terms)
+            frac = visible_fractions((rb.x, rb.y), rb.theta, pos, radii, sw, world.visibility, people_terms=terms)
             visible = frac >= world.visibility.min_visible_fraction
         else:
             scan = self._empty_scan
@@ -233,7 +252,7 @@ class ReferenceSimulator:
             t_s=t_s,
             robot=rb,
             target=target,
-            humans=People(ids=ids[1:], positions=pos[1:], velocities=vel[1:], radii=radii[1:]),
+            humans=People(ids=self._humans_ids, positions=pos[1:], velocities=vel[1:], radii=self._humans_r),
             target_visible=target_visible,
             target_visible_fraction=float(frac[0]),
             humans_visible=humans_vis,

@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from followbench.sim.lidar import DT_D, DT_HALF, DT_PHI, DT_R, DT_RATIO, disk_terms
 from followbench.sim.world import StaticWorld
 from followbench.types import FloatArray, IntArray, VisibilitySpec
 
@@ -61,7 +62,9 @@ def union_length(lo: FloatArray, hi: FloatArray, floor: FloatArray) -> FloatArra
 
 def _segment_cache(static_world: StaticWorld, rng_m: float) -> tuple[FloatArray, ...]:
     """Pose-independent edge data, computed once per compiled world (and range) and kept
-    in its ``cache``: starts a (2, M), e = b - a (2, M), range * |e| (M,), facing (M,)."""
+    in its ``cache``: starts a (2, M), range * |e| (M,), facing (M,) with ``e = b - a``,
+    and a (5, M) work array whose rows 2, 3 hold ``e`` (rows 0, 1, 4 are overwritten by
+    each call with ``a - s`` and ``cross(a - s, e)``)."""
     cache = static_world.cache
     key = ("visibility", rng_m)
     got = cache.get(key)
@@ -69,7 +72,9 @@ def _segment_cache(static_world: StaticWorld, rng_m: float) -> tuple[FloatArray,
         segs = static_world.segments
         a0 = np.ascontiguousarray(segs[:, 0, :].T)
         e = np.ascontiguousarray((segs[:, 1, :] - segs[:, 0, :]).T)
-        got = (a0, e, rng_m * np.hypot(e[0], e[1]), static_world.segment_facing)
+        work = np.zeros((5, segs.shape[0]))
+        work[2:4] = e
+        got = (a0, rng_m * np.hypot(e[0], e[1]), static_world.segment_facing, work)
         cache[key] = got
     return got  # type: ignore[no-any-return]
 
@@ -81,40 +86,48 @@ def visible_fractions(
     people_r: FloatArray,
     static_world: StaticWorld,
     spec: VisibilitySpec,
+    *,
+    people_terms: FloatArray | None = None,
 ) -> FloatArray:
     """Visible fraction of each person's angular extent seen from the sensor, shape (N,),
     values in [0, 1]; see the module docstring for the exact definition. ``sensor_xy``
     (m) and ``sensor_theta`` (rad) are the sensor pose in the world frame; ``people_xy``
-    (N, 2) and ``people_r`` (N,) the people's centres and radii (m).
+    (N, 2) and ``people_r`` (N,) the people's centres and radii (m). ``people_terms``:
+    the people's :func:`~followbench.sim.lidar.disk_terms` from the sensor, if the caller
+    has them (the simulator shares them with the LiDAR).
 
     Work: the arcs of all (occluder, person) pairs are intersected on one (J, T) array
     (a few cheap operations); only the pairs whose arcs overlap get the ray test, and the
     union of each person's occluded intervals is taken over those pairs only (one sort
-    by (person, lower end) and a running maximum that restarts at each person)."""
+    by (person, lower end) and a running maximum that restarts at each person). 2D
+    quantities are kept as (2, K) arrays, so that a gather (``take``: much cheaper than
+    ``a[:, idx]``), a product or a choice handles both coordinates in one call (each value
+    is computed by the same formula)."""
     sx, sy = float(sensor_xy[0]), float(sensor_xy[1])
     n = people_r.shape[0]
     out = np.zeros(n)
     if n == 0:
         return out
     rng_m = spec.range_m
-    fx = people_xy[:, 0] - sx
-    fy = people_xy[:, 1] - sy
-    d = np.sqrt(fx * fx + fy * fy)
-    in_range = d - people_r <= rng_m
+    if people_terms is None:
+        people_terms = disk_terms(sx, sy, np.asarray(people_xy, dtype=np.float64).reshape(-1, 2), people_r)
+    d = people_terms[DT_D]
+    cand_t = d - people_r <= rng_m  # in range
     inside = d <= people_r
-    # the sensor sits inside the disk: it fills the view, whatever the FOV or occluders
-    out[in_range & inside] = 1.0
-    tgt = (in_range & ~inside).nonzero()[0]
+    if np.count_nonzero(inside):
+        # the sensor sits inside the disk: it fills the view, whatever the FOV or occluders
+        out[cand_t & inside] = 1.0
+        cand_t &= ~inside
+    tgt = cand_t.nonzero()[0]
     nt = tgt.shape[0]
     if nt == 0:
         return out
     full_fov = spec.fov_rad >= _TWO_PI - 1e-12
 
     # ---- disk occluders: people in range (the targets, first), then circle obstacles in range
-    if nt == n:
-        ox, oy, orad, od = fx, fy, people_r, d
-    else:
-        ox, oy, orad, od = fx[tgt], fy[tgt], people_r[tgt], d[tgt]
+    # rows fx, fy, d2, d, r / d (= sin of the half-extent: d > r here), its asin, bearing, r
+    tt = people_terms if nt == n else people_terms.take(tgt, axis=1)
+    oxy, od, s_a, ohalf, opsi, orad = tt[0:2], tt[DT_D], tt[DT_RATIO], tt[DT_HALF], tt[DT_PHI], tt[DT_R]
     circ = static_world.circles
     if circ.shape[0]:
         gx = circ[:, 0] - sx
@@ -122,18 +135,23 @@ def visible_fractions(
         gd = np.hypot(gx, gy)
         keep = (gd - circ[:, 2] <= rng_m) & (gd > circ[:, 2])
         if np.count_nonzero(keep):
-            ox = np.concatenate((ox, gx[keep]))
-            oy = np.concatenate((oy, gy[keep]))
-            orad = np.concatenate((orad, circ[keep, 2]))
-            od = np.concatenate((od, gd[keep]))
-    nd = ox.shape[0]
-    opsi = np.arctan2(oy, ox)
-    s_a = np.minimum(orad / od, 1.0)  # sin of the half-extent
+            gr = circ[keep, 2]
+            g_xy = np.stack((gx[keep], gy[keep]))
+            g_d = gd[keep]
+            g_s = np.minimum(gr / g_d, 1.0)
+            oxy = np.concatenate((oxy, g_xy), axis=1)
+            od = np.concatenate((od, g_d))
+            s_a = np.concatenate((s_a, g_s))
+            ohalf = np.concatenate((ohalf, np.arcsin(g_s)))
+            opsi = np.concatenate((opsi, np.arctan2(g_xy[1], g_xy[0])))
+            orad = np.concatenate((orad, gr))
+    nd = od.shape[0]
     c_a = np.sqrt(1.0 - s_a * s_a)
-    ohalf = np.arcsin(s_a)
     # unit vector of each disk's lower tangent ray (its centre direction turned by -half)
-    lx = (ox * c_a + oy * s_a) / od
-    ly = (oy * c_a - ox * s_a) / od
+    ox, oy = oxy
+    lxy = np.empty((2, nd))
+    np.divide(ox * c_a + oy * s_a, od, out=lxy[0])
+    np.divide(oy * c_a - ox * s_a, od, out=lxy[1])
     oa = orad * orad - od * od  # first hit along unit u: q - sqrt(q^2 + oa), q = f . u
     phi, hw = opsi[:nt], ohalf[:nt]
     neg_hw = -hw
@@ -141,65 +159,66 @@ def visible_fractions(
     # ---- segment occluders: front-facing polygon edges whose line is within range
     n_seg = 0
     if static_world.segments.shape[0]:
-        a0, e_all, rlen, facing = _segment_cache(static_world, rng_m)
-        a0x, a0y = a0
-        sex, sey = e_all
-        ax = a0x - sx
-        ay = a0y - sy
-        num = ax * sey - ay * sex  # cross(a - s, e)
+        a0, rlen, facing, work = _segment_cache(static_world, rng_m)
+        ax = np.subtract(a0[0], sx, out=work[0])
+        ay = np.subtract(a0[1], sy, out=work[1])
+        num = np.subtract(ax * work[3], ay * work[2], out=work[4])  # cross(a - s, e)
         # back faces of a closed polygon never occlude more than its front faces do
-        keep = (np.abs(num) <= rlen) & (num * facing > 0.0)
-        if np.count_nonzero(keep):
-            ax, ay, ex, ey, num = ax[keep], ay[keep], sex[keep], sey[keep], num[keep]
-            bx, by = ax + ex, ay + ey
+        keep = ((np.abs(num) <= rlen) & (num * facing > 0.0)).nonzero()[0]
+        if keep.shape[0]:
+            kept = work.take(keep, axis=1)  # rows: a - s (x, y), e (x, y), cross(a - s, e)
+            axy, exy, num = kept[0:2], kept[2:4], kept[4]
+            ax, ay = axy
+            bxy = axy + exy
             a1 = np.arctan2(ay, ax)
-            delta = _wrap_diff(np.arctan2(by, bx) - a1)
+            delta = _wrap_diff(np.arctan2(bxy[1], bxy[0]) - a1)
             half = 0.5 * np.abs(delta)
-            lower_a = delta >= 0.0  # the endpoint at the arc's lower end
-            px = np.where(lower_a, ax, bx)
-            py = np.where(lower_a, ay, by)
-            pd = np.hypot(px, py)
-            n_seg = ax.shape[0]
+            # the endpoint at the arc's lower end
+            pxy = np.where(delta >= 0.0, axy, bxy)
+            n_seg = keep.shape[0]
             psi = np.concatenate((opsi, a1 + 0.5 * delta))
             halves = np.concatenate((ohalf, half))
-            olx = np.concatenate((lx, px / pd))
-            oly = np.concatenate((ly, py / pd))
+            olxy = np.concatenate((lxy, pxy / np.hypot(pxy[0], pxy[1])), axis=1)
     if n_seg == 0:
-        psi, halves, olx, oly = opsi, ohalf, lx, ly
+        psi, halves, olxy = opsi, ohalf, lxy
 
     # ---- (occluder, person) arcs: which pairs overlap at all (J, T)
     rel = _wrap_diff(psi[:, None] - phi)
-    rm = rel - halves[:, None]
+    hcol = halves[:, None]
+    rm = rel - hcol
     lo = np.maximum(rm, neg_hw)
-    hi = np.minimum(rel + halves[:, None], hw)
+    hi = np.minimum(rel + hcol, hw)
     cand = hi > lo
     cand[:nt].reshape(-1)[:: nt + 1] = False  # a person never occludes itself (cand[:nt] is contiguous: a view)
-    flat = cand.ravel().nonzero()[0]
+    flat = cand.reshape(-1).nonzero()[0]
     oj, ti = np.divmod(flat, nt)
-    lo_p = lo.ravel()[flat]
-    hi_p = hi.ravel()[flat]
+    lo_p = lo.reshape(-1)[flat]
+    hi_p = hi.reshape(-1)[flat]
     # the ray through the overlap's lower end: the target's lower tangent or the occluder's
-    use_t = rm.ravel()[flat] <= neg_hw[ti]
-    ux = np.where(use_t, lx[ti], olx[oj])
-    uy = np.where(use_t, ly[ti], oly[oj])
-    qt = ox[ti] * ux + oy[ti] * uy
+    use_t = rm.reshape(-1)[flat] <= neg_hw[ti]
+    uxy = np.where(use_t, lxy.take(ti, axis=1), olxy.take(oj, axis=1))
+    pq = oxy.take(ti, axis=1) * uxy
+    qt = pq[0] + pq[1]
     t_tgt = qt - np.sqrt(np.maximum(qt * qt + oa[ti], 0.0))
     k_d = int(np.count_nonzero(cand[:nd]))  # pairs are occluder-major: disks first, then edges
     if k_d == oj.shape[0]:
         jd = oj
-        q = ox[jd] * ux + oy[jd] * uy
+        pq = oxy.take(jd, axis=1) * uxy
+        q = pq[0] + pq[1]
         front = q - np.sqrt(np.maximum(q * q + oa[jd], 0.0)) < t_tgt
     else:
         jd = oj[:k_d]
-        uxd, uyd = ux[:k_d], uy[:k_d]
-        q = ox[jd] * uxd + oy[jd] * uyd
-        front_d = q - np.sqrt(np.maximum(q * q + oa[jd], 0.0)) < t_tgt[:k_d]
+        pq = oxy.take(jd, axis=1) * uxy[:, :k_d]
+        q = pq[0] + pq[1]
+        front = np.empty(oj.shape[0], dtype=bool)
+        np.less(q - np.sqrt(np.maximum(q * q + oa[jd], 0.0)), t_tgt[:k_d], out=front[:k_d])
         js = oj[k_d:] - nd
-        uxs, uys = ux[k_d:], uy[k_d:]
-        denom = uxs * ey[js] - uys * ex[js]
+        uxs, uys = uxy[:, k_d:]
+        exs, eys = exy.take(js, axis=1)
+        denom = uxs * eys - uys * exs
         ok = denom != 0.0
         t_seg = num[js] / np.where(ok, denom, 1.0)  # where denom == 0 (ok false) the value is not used
-        front = np.concatenate((front_d, ok & (t_seg >= 0.0) & (t_seg < t_tgt[k_d:])))
+        np.logical_and(ok & (t_seg >= 0.0), t_seg < t_tgt[k_d:], out=front[k_d:])
     g, lo_e, hi_e = ti[front], lo_p[front], hi_p[front]
 
     # ---- field of view: the blocked arc (and its copy one turn down), in i's frame

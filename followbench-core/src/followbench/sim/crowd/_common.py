@@ -64,16 +64,20 @@ def apply_limits(v_old: FloatArray, v_new: FloatArray, vmax: FloatArray, amax: F
     ``v_old``, ``v_new`` (N, 2) m/s; ``vmax`` (N,) m/s; ``amax`` (N,) m/s^2 (``inf`` allowed).
     """
     dv = v_new - v_old
-    dx, dy = dv[:, 0], dv[:, 1]
+    dx, dy = dv.T
     n = np.sqrt(dx * dx + dy * dy)
     lim = amax * dt_s
     over = n > lim
     # the scales are 1 where nothing is clipped, and x * 1.0 == x: skip the products then
-    v = v_old + dv * np.divide(lim, n, out=np.ones(n.shape), where=over)[:, None] if over.any() else v_old + dv
-    vx, vy = v[:, 0], v[:, 1]
+    # (np.count_nonzero: cheaper than ndarray.any on these small arrays)
+    if np.count_nonzero(over):
+        v = v_old + dv * np.divide(lim, n, out=np.ones(n.shape), where=over)[:, None]
+    else:
+        v = v_old + dv
+    vx, vy = v.T
     s = np.sqrt(vx * vx + vy * vy)
     over = s > vmax
-    if over.any():
+    if np.count_nonzero(over):
         return v * np.divide(vmax, s, out=np.ones(s.shape), where=over)[:, None]  # type: ignore[no-any-return]
     return v
 

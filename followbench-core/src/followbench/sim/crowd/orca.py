@@ -931,6 +931,10 @@ class _Rvo2Engine:
         self._set_pref = sim.set_agent_pref_velocity
         self._get_vel = sim.get_agent_velocity
         self._to_tuple = pyrvo.Vector2.to_tuple
+        self._vmax: list[float] = cfg.vmax.tolist()
+        self._inv_dt = 1.0 / cfg.dt_s
+        self._robot_r = math.nan  # the robot radius the cached robot terms are for (nan: none yet)
+        self._robot_c: tuple[FloatArray, FloatArray, FloatArray, FloatArray] = ()  # type: ignore[assignment]
 
     def velocities(
         self, pos: FloatArray, vel: FloatArray, pref: FloatArray, robot: FloatArray, reacts: BoolArray
@@ -947,29 +951,75 @@ class _Rvo2Engine:
             out = self._add_robot(pos, vel, pref, robot, reacts, out)
         return out
 
+    def _robot_terms(self, r: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Per-agent constants of the robot line for robot radius ``r`` (the same each
+        step of an episode): combined radius, its square, times 1/tau, times 1/dt."""
+        if r != self._robot_r:
+            cfg = self.cfg
+            comb = cfg.orca_radius_robot + r
+            self._robot_c = (comb, comb * comb, comb * cfg.inv_tau, comb * (1.0 / cfg.dt_s))
+            self._robot_r = r
+        return self._robot_c
+
     def _add_robot(
         self, pos: FloatArray, vel: FloatArray, pref: FloatArray, robot: FloatArray, reacts: BoolArray, out: FloatArray
     ) -> FloatArray:
-        ridx, rpt, rdir = _robot_lines(self.cfg, pos, vel, robot, reacts)
-        if ridx.size == 0:
+        """RVO2's velocities ``out`` with the robot line added where they violate it.
+
+        The robot line of each agent is :func:`_robot_lines`' (the same expressions, so the
+        same values), but evaluated for all agents and masked afterwards (no gathers), with
+        the per-episode constants cached (:meth:`_robot_terms`), and without ``errstate``
+        unless a divisor is zero. The non-finite fix of :func:`_robot_lines` runs only when
+        some violation gap is non-finite (any non-finite direction or offset makes the gap
+        non-finite)."""
+        cfg = self.cfg
+        rx, ry, rvx, rvy, rr_ = robot.tolist()
+        terms = self._robot_terms(rr_)
+        p = complex(rx, ry) - _as_complex(pos)
+        pr, pi = p.real, p.imag
+        d_sq = pr * pr + pi * pi
+        sel = reacts & (d_sq < cfg.neighbor_dist_sq)
+        if not np.count_nonzero(sel):
             return out
-        res = _as_complex(out)[ridx]
-        gap = (rdir.conjugate() * (rpt - res)).imag  # > 0: RVO2's velocity violates the robot line
-        sel = (gap > 0.0).nonzero()[0]
-        if sel.shape[0] == 0:
+        v = _as_complex(vel)
+        vr = v - complex(rvx, rvy)
+        w = vr - cfg.inv_tau * p
+        wl = np.abs(w)
+        n = d_sq.shape[0]
+        if np.count_nonzero(d_sq * wl) == n:
+            direction, u = self._robot_line_terms(p, d_sq, vr, w, wl, terms, self._inv_dt)
+        else:  # a zero divisor (robot centre on an agent's, or w = 0): as _robot_lines, quietly
+            with np.errstate(divide="ignore", invalid="ignore"):
+                direction, u = self._robot_line_terms(p, d_sq, vr, w, wl, terms, self._inv_dt)
+        res = _as_complex(out)
+        pt = v + u
+        gap = (direction.conjugate() * (pt - res)).imag  # > 0: RVO2's velocity violates the robot line
+        if np.count_nonzero(np.isfinite(gap)) != n:
+            bad = ~(np.isfinite(direction) & np.isfinite(u))
+            direction, u = np.where(bad, 1.0 + 0j, direction), np.where(bad, 0j, u)
+            pt = v + u
+            with np.errstate(invalid="ignore"):
+                gap = (direction.conjugate() * (pt - res)).imag
+        sel &= gap > 0.0
+        sel_idx = sel.nonzero()[0]
+        if sel_idx.shape[0] == 0:
             return out
         sim = self.sim
         get_line = sim.get_agent_orca_line
-        idx = ridx[sel].tolist()
-        rlines = np.column_stack((rpt.real[sel], rpt.imag[sel], rdir.real[sel], rdir.imag[sel])).tolist()
-        gaps = gap[sel].tolist()
-        vmax = self.cfg.vmax[ridx[sel]].tolist()
-        prefs = pref[ridx[sel]].tolist()
+        vmax = self._vmax
         out = out.copy()
-        for i, rline, g, vm, (ox, oy) in zip(idx, rlines, gaps, vmax, prefs, strict=True):
+        for i, rp, rd, g, (ox, oy) in zip(
+            sel_idx.tolist(),
+            pt[sel_idx].tolist(),
+            direction[sel_idx].tolist(),
+            gap[sel_idx].tolist(),
+            pref[sel_idx].tolist(),
+            strict=True,
+        ):
+            vm = vmax[i]
             k = sim.get_agent_num_orca_lines(i)
             lines = [(lpx, lpy, ldx, ldy) for (ldx, ldy), (lpx, lpy) in map(get_line, repeat(i, k), range(k))]
-            lines.append(tuple(rline))
+            lines.append((rp.real, rp.imag, rd.real, rd.imag))
             new = None
             if g > _SURE_VIOLATION:
                 # RVO2's velocity violates the robot line clearly, so the float64 LP2 over
@@ -982,3 +1032,45 @@ class _Rvo2Engine:
                 new = solve_orca_lp_scalar(lines, n_obs, vm, (ox, oy))
             out[i] = new
         return out
+
+    @staticmethod
+    def _robot_line_terms(
+        p: np.ndarray,
+        d_sq: FloatArray,
+        vr: np.ndarray,
+        w: np.ndarray,
+        wl: FloatArray,
+        terms: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+        inv_dt: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Direction and offset ``u`` of every agent's robot line: the expressions of
+        :func:`_robot_lines` (complex), all agents at once; ``terms`` from :meth:`_robot_terms`.
+
+        The leg direction is ``p * (+-leg + i comb) / |p|^2``: the same value as
+        ``_robot_lines``' ``where(left, p * lc, -(p * conj(lc)))`` (negating a factor
+        negates the rounded product exactly); where ``leg`` is 0 the signs of zeros could
+        differ, but then the agent is in collision and the collision branch replaces both
+        direction and offset."""
+        comb, comb_sq, comb_it, comb_dt = terms
+        dotp = (w.conjugate() * p).real
+        cut = (dotp < 0.0) & (dotp * dotp > comb_sq * wl * wl)
+        leg = np.sqrt(np.maximum(d_sq - comb_sq, 0.0))
+        left = (p.conjugate() * w).imag > 0.0
+        lc = np.empty(leg.shape, dtype=complex)
+        lc.real = np.where(left, leg, -leg)
+        lc.imag = comb
+        direction = p * lc / d_sq
+        u = (vr.conjugate() * direction).real * direction - vr
+        if np.count_nonzero(cut):
+            uw = w / wl
+            direction = np.where(cut, -1j * uw, direction)
+            u = np.where(cut, (comb_it - wl) * uw, u)
+        coll = d_sq <= comb_sq
+        if np.count_nonzero(coll):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                w2 = vr - inv_dt * p
+                wl2 = np.abs(w2)
+                uw2 = w2 / wl2
+                direction = np.where(coll, -1j * uw2, direction)
+                u = np.where(coll, (comb_dt - wl2) * uw2, u)
+        return direction, u
