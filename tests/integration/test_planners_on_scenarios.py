@@ -11,19 +11,15 @@ avoid the person they follow (``avoid_target``, docs/planners.md). Cases that st
 collide with the target are strict ``xfail``: fixing one makes its test fail, so the
 table gets updated.
 
-A smoke test runs every planner for a few steps on the ``quick`` suite's crowd and
-layout scenarios.
+The whole ``quick`` suite (crowds and layouts too) is run by tests/integration/test_quick_suite.py.
 """
 
 from __future__ import annotations
 
-from importlib import resources
-
 import pytest
-import yaml
 
 from followbench.metrics import compute_metrics
-from followbench.runner import RunOptions, make_planner, make_world, run_episode
+from followbench.runner import make_planner, make_world, run_episode
 
 SCENARIOS = (
     "two-triangle",
@@ -177,30 +173,3 @@ def test_dwa_static_goal_falls_behind(scenario: str, follow: str, tvr_max: float
     behaviour before the pursuit fix) orbits the goal and falls out of the 5 m range on the turns."""
     m = _metrics("dwa", scenario, follow, goal_motion="static")
     assert m["tvr"] < tvr_max, m
-
-
-def _quick_crowd_layout() -> list[tuple[str, dict[str, object]]]:
-    text = (resources.files("followbench_scenarios") / "suites" / "quick.yaml").read_text()
-    out = []
-    for item in yaml.safe_load(text)["scenarios"]:
-        name, params = (item, {}) if isinstance(item, str) else (item["scenario"], dict(item.get("params", {})))
-        if name not in SCENARIOS:
-            out.append((name, params))
-    return out
-
-
-QUICK = _quick_crowd_layout()
-
-
-def test_quick_suite_has_crowd_and_layout_scenarios() -> None:
-    assert len(QUICK) == 8
-
-
-@pytest.mark.parametrize("planner", PLANNERS)
-@pytest.mark.parametrize(("scenario", "params"), QUICK, ids=[s for s, _ in QUICK])
-def test_quick_suite_smoke(planner: str, scenario: str, params: dict[str, object]) -> None:
-    for follow in ("back", "side"):
-        world = make_world(scenario, {**params, "follow": follow}, 0).obj
-        log = run_episode(make_planner(planner, {}).obj, world, 0, options=RunOptions(max_steps=40))
-        assert log.header["termination"] in ("completed", "collision"), log.header["error"]
-        assert log.header["steps_run"] >= 1
