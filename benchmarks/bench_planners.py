@@ -8,7 +8,7 @@ prediction alone (people removed, DBSCAN + rectangles, target and 20 human CVKF
 updates and 2 s predictions) and, inside the same plan() calls, of each planner's perception
 and of its control law.
 
-    python benchmarks/bench_planners.py [--steps 300] [--humans 20]
+    python benchmarks/bench_planners.py [--steps 300] [--humans 20] [--rounds 5]
 
 Paper (i9-12900K, released code): SFM 0.1 ms, DWA 3.3 ms, DWA w/ Traj. 11.5 ms.
 Targets (2-core CI machine): SFM <= 0.05 ms, DWA <= 0.5 ms, DWA w/ Traj. <= 1.5 ms,
@@ -100,13 +100,27 @@ def context() -> PlannerContext:
     return PlannerContext(robot=RobotSpec(), lidar=LidarSpec(), visibility=VisibilitySpec(), follow=FollowConfig())
 
 
-def median_ms(fn, obs: list[Observation]) -> float:  # type: ignore[no-untyped-def]
+WARMUP = 10  # first calls of each round (fresh planner) not counted
+
+
+def call_times(fn, obs: list[Observation]) -> list[float]:  # type: ignore[no-untyped-def]
+    """Seconds of each ``fn(o)`` over the episode, after the warm-up calls."""
     ts = []
     for o in obs:
         t0 = time.perf_counter()
         fn(o)
         ts.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(ts[10:])
+    return ts[WARMUP:]
+
+
+def summary(rounds: list[list[float]]) -> tuple[float, float, float]:
+    """(median of all calls, lowest and highest round median), ms."""
+    meds = [statistics.median(r) for r in rounds]
+    return 1e3 * statistics.median([t for r in rounds for t in r]), 1e3 * min(meds), 1e3 * max(meds)
+
+
+def fmt(s: tuple[float, float, float]) -> str:
+    return f"{s[0]:6.3f} [{s[1]:.3f}-{s[2]:.3f}]"
 
 
 class _PerceptionOnly(FollowingPlanner):
@@ -117,8 +131,8 @@ class _PerceptionOnly(FollowingPlanner):
     params = SFMPlanner.params
 
 
-def timed_plan(cls: type[FollowingPlanner], obs: list[Observation]) -> tuple[float, float, float]:
-    """Medians (ms) of plan(), and of its perceive() and control() parts timed inside the same calls."""
+def timed_plan(cls: type[FollowingPlanner], obs: list[Observation]) -> tuple[list[float], ...]:
+    """Per-call times of plan(), and of its perceive() and control() parts timed inside the same calls."""
     planner = cls()
     planner.reset(context(), np.random.default_rng(0))
     parts: dict[str, list[float]] = {"perceive": [], "control": []}
@@ -132,14 +146,15 @@ def timed_plan(cls: type[FollowingPlanner], obs: list[Observation]) -> tuple[flo
             return r
 
         setattr(planner, part, timed)
-    total = median_ms(planner.plan, obs)
-    return total, 1e3 * statistics.median(parts["perceive"][10:]), 1e3 * statistics.median(parts["control"][10:])
+    total = call_times(planner.plan, obs)
+    return total, parts["perceive"][WARMUP:], parts["control"][WARMUP:]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--humans", type=int, default=20)
+    ap.add_argument("--rounds", type=int, default=5, help="fresh planners per figure (default 5)")
     args = ap.parse_args()
     obs = episode(args.steps, args.humans)
     print(
@@ -147,24 +162,30 @@ def main() -> None:
         f"{int(np.mean([np.sum(o.scan.ranges < 5.0) for o in obs]))} scan returns on average"
     )
 
-    per = _PerceptionOnly()
-    per.reset(context(), np.random.default_rng(0))
-    per_ms = median_ms(per.perceive, obs)
-    print(f"{'shared perception + prediction':34s} {per_ms:7.3f} ms   (target <= {TARGET_MS['perception']} ms)")
+    rounds: list[list[float]] = []
+    for _ in range(args.rounds):
+        per = _PerceptionOnly()
+        per.reset(context(), np.random.default_rng(0))
+        rounds.append(call_times(per.perceive, obs))
     print(
-        f"\n{'planner':10s} {'plan() ms':>10s} {'perceive ms':>12s} {'control ms':>11s} "
+        f"{'shared perception + prediction':31s} {fmt(summary(rounds))} ms   (target <= {TARGET_MS['perception']} ms)"
+    )
+    print(
+        f"\n{'planner':9s} {'plan() ms':>20s} {'perceive ms':>20s} {'control ms':>20s} "
         f"{'target ms':>10s} {'paper ms':>9s}"
     )
     for cls in (SFMPlanner, DWAPlanner, DWATrajPlanner):
-        total, perc, ctrl = timed_plan(cls, obs)
+        runs = [timed_plan(cls, obs) for _ in range(args.rounds)]
+        total, perc, ctrl = (summary([r[k] for r in runs]) for k in range(3))
         print(
-            f"{cls.name:10s} {total:10.3f} {perc:12.3f} {ctrl:11.3f} {TARGET_MS[cls.name]:10.2f} "
+            f"{cls.name:9s} {fmt(total):>20s} {fmt(perc):>20s} {fmt(ctrl):>20s} {TARGET_MS[cls.name]:10.2f} "
             f"{PAPER_MS[cls.name]:9.1f}"
         )
     print(
-        "\nperceive / control: the shared modules / the planner's own law, each timed inside the same plan() "
-        "calls (medians of each);\nthe SFM target applies to its control law (the paper's SFM time excludes "
-        "DBSCAN), the DWA targets to plan(); paper numbers: i9-12900K, released code"
+        "\nmedian of every call over all rounds [lowest - highest round median]; perceive / control: the shared "
+        "modules / the planner's own law,\ntimed inside the same plan() calls; the SFM target applies to its "
+        "control law (the paper's SFM time excludes DBSCAN),\nthe DWA targets to plan(); paper numbers: i9-12900K, "
+        "released code"
     )
 
 
