@@ -40,7 +40,6 @@ from followbench_planners.base import (
     ControlOutput,
     FollowingPlanner,
     Perception,
-    avoid_people,
     omni_to_diff,
 )
 from followbench_planners.perception import polygon_distances
@@ -260,7 +259,9 @@ class SFMPlanner(FollowingPlanner):
                 od = np.hypot(opts[:, 0] - r.x, opts[:, 1] - r.y)
         else:
             opts, od = _NO_POINTS, _NO_DIST
-        humans = avoid_people(per)[0]  # with avoid_target the target is one of them
+        humans = per.humans.positions  # avoid_people(per)'s centres, without its radii
+        if per.avoid_target and per.target_position is not None:
+            humans = np.concatenate((humans, per.target_position[None, :]))  # the target is one of them
         goal = per.waypoint if per.waypoint is not None else per.goal.position
         f_a, f_i, f_r = social_forces(
             pos,
