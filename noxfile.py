@@ -93,7 +93,12 @@ def lint(session: nox.Session) -> None:
 def typecheck(session: nox.Session) -> None:
     _install(session, *ALL_DISTS)
     session.install("mypy==2.4.1")  # pinned: new releases add checks
-    session.run("mypy", "followbench-core/src/followbench")
+    session.run(
+        "mypy",
+        "followbench-core/src/followbench",
+        "followbench-planners/src/followbench_planners",
+        "followbench-scenarios/src/followbench_scenarios",
+    )
 
 
 @nox.session

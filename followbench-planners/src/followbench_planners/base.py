@@ -334,11 +334,12 @@ class FollowingPlanner:
             fallback = math.atan2(tgt.y - robot.y, tgt.x - robot.x)
             h_now = self.heading.update(tvel, fallback)
             heading = h_now
-            goal: FollowGoal | None = self.selector.goal(tpos, h_now, rpos, points=pts, humans=obs.humans)
+            follow_goal = self.selector.goal(tpos, h_now, rpos, points=pts, humans=obs.humans)
+            goal: FollowGoal | None = follow_goal
             mode = "follow"
             self._search_cache = None
             avoid = bool(self.p["avoid_target"])
-            waypoint = goal.position
+            waypoint = follow_goal.position
             give_way = closing = False
             if avoid:
                 rho = self.context.robot.circumradius_m + tgt.radius + self.p["target_margin_m"]

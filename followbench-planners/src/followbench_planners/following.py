@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+import numpy.typing as npt
 
 from followbench.types import FloatArray, FollowConfig, People, wrap_angle
 
@@ -284,7 +285,7 @@ class TargetDetour:
             self.omega = om if abs(om) <= self.max_turn_rate_radps else 0.0
         self._heading = h
 
-    def predict(self, target: FloatArray, velocity: FloatArray, times: FloatArray) -> FloatArray:
+    def predict(self, target: FloatArray, velocity: FloatArray, times: npt.ArrayLike) -> FloatArray:
         """Positions (K, 2) of the target at ``times`` (K,) s ahead, walking on at ``velocity`` and turning at
         :attr:`omega` (a straight line when it is 0)."""
         t = np.asarray(times, float)
@@ -315,7 +316,7 @@ class TargetDetour:
             return False
         # constant turn rate: the target curving toward the robot
         n = max(1, math.ceil(self.give_way_horizon_s / self.step_s - 1e-9))
-        path = self.predict(np.zeros(2), velocity, np.arange(1, n + 1) * self.step_s)
+        path = self.predict(np.zeros(2), velocity, np.arange(1, n + 1, dtype=np.float64) * self.step_s)
         d2 = ((rel[None, :] - path) ** 2).sum(axis=1)
         return bool(d2.min() < radius * radius)
 

@@ -318,5 +318,5 @@ def _steps_s(dt: float) -> FloatArray:
     """Times 0, dt, ..., 19 dt (s) of the 20-point planned path (cached per dt)."""
     k = _STEPS_S.get(dt)
     if k is None:
-        k = _STEPS_S[dt] = np.arange(20) * dt
+        k = _STEPS_S[dt] = np.arange(20, dtype=np.float64) * dt
     return k

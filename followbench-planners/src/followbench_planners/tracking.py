@@ -235,12 +235,13 @@ class BatchedCVKF:
         if hit is None:
             Fk, Qk = self._propagation(k)
             P = Fk @ ct.covs[cid] @ Fk.T + Qk
-            SI = np.linalg.inv(P + self._R)
+            SI = np.asarray(np.linalg.inv(P + self._R), dtype=np.float64)
             K = P @ SI
             P = P - K @ P
             P = 0.5 * (P + P.T)
-            hit = (Fk, K, SI, ct.cov_id(P))
-            ct.update[(cid, k)] = hit
+            new: tuple[FloatArray, FloatArray, FloatArray, int] = (Fk, K, SI, ct.cov_id(P))
+            ct.update[(cid, k)] = new
+            return new
         return hit
 
     def _covariance_rollout(self, cid: int, horizon: int) -> FloatArray:
@@ -328,13 +329,13 @@ class BatchedCVKF:
                 Fk = np.stack([u[0] for u in ups])[g]
                 K = np.stack([u[1] for u in ups])[g]
                 SI = np.stack([u[2] for u in ups])[g]
-                nc = np.array([u[3] for u in ups], np.int64)[g]
+                ncs = np.array([u[3] for u in ups], np.int64)[g]
                 x = (Fk @ x[:, :, None])[:, :, 0]
                 y = zk - x
                 x += (K @ y[:, :, None])[:, :, 0]
                 self.nis[rows] = (y * (SI @ y[:, :, None])[:, :, 0]).sum(axis=1)
-                self._cid[rows] = nc
-                self.P[rows] = self._ct.table()[nc]
+                self._cid[rows] = ncs
+                self.P[rows] = self._ct.table()[ncs]
             self.x[rows] = x
             self.t_last[rows] = t_s
         if known is None:
