@@ -111,8 +111,26 @@ def slow(session: nox.Session) -> None:
 
 @nox.session
 def bench(session: nox.Session) -> None:
-    """Benchmarks: simulator, crowd, planners, sweeps. Prints ours beside the reference."""
+    """Benchmarks: simulator, crowd, planners, sweeps. Prints ours beside the reference.
+
+    The reference simulator, IR-SIM 2.12.0 (the one the paper extends), gets a virtualenv of
+    its own under the session's tmp folder (it brings its own pins; created once, reused),
+    and bench_simulator.py times it on the same world in the same run."""
     _install(session, *ALL_DISTS, "examples/followbench-myplanner")
     session.install("pyrvo", "pytest-benchmark")
+    irsim = _irsim_python(session)
     for script in ("bench_simulator.py", "bench_crowd.py", "bench_planners.py", "bench_sweep.py"):
-        session.run("python", f"benchmarks/{script}", *session.posargs)
+        extra = ("--irsim-python", irsim) if script == "bench_simulator.py" else ()
+        session.run("python", f"benchmarks/{script}", *extra, *session.posargs)
+
+
+def _irsim_python(session: nox.Session) -> str:
+    """The interpreter of the IR-SIM reference virtualenv (created on first use)."""
+    from pathlib import Path
+
+    venv = Path(session.create_tmp()) / "irsim-venv"
+    python = venv / "bin" / "python"
+    if not python.exists():
+        session.run("python", "-m", "venv", str(venv))
+        session.run(str(python), "-m", "pip", "install", "-q", "ir-sim==2.12.0", "pyrvo", external=True)
+    return str(python)
