@@ -167,6 +167,9 @@ class BatchedCVKF:
         #: per track: the id of its covariance in ``_covs`` (see :meth:`_covariance_update`)
         self._cid: IntArray = np.zeros(0, np.int64)
         self._index: dict[int, int] = {}
+        #: every track has the same covariance id and the same last update time (the usual
+        #: state: the same people measured every step): updates skip the per-track checks
+        self._uniform = False
 
     def __len__(self) -> int:
         return int(self.ids.shape[0])
@@ -307,11 +310,19 @@ class BatchedCVKF:
             zk = z[known]
         n_rows = n_old if isinstance(rows, slice) else int(rows.size)
         if n_rows:
-            steps = np.maximum(np.rint((t_s - self.t_last[rows]) / p.dt_s).astype(np.int64), 1)
-            cids = self._cid[rows]
             x = self.x[rows]
-            c0, k0 = int(cids[0]), int(steps[0])
-            if bool((cids == c0).all()) and bool((steps == k0).all()):
+            if known is None and self._uniform:
+                # one history for all, known without looking (the same steps as below: np.rint
+                # and round both round half to even)
+                steps = None
+                c0, k0 = int(self._cid[0]), max(round((t_s - float(self.t_last[0])) / p.dt_s), 1)
+                uniform = True
+            else:
+                steps = np.maximum(np.rint((t_s - self.t_last[rows]) / p.dt_s).astype(np.int64), 1)
+                cids = self._cid[rows]
+                c0, k0 = int(cids[0]), int(steps[0])
+                uniform = bool((cids == c0).all()) and bool((steps == k0).all())
+            if uniform:
                 # one covariance history for all (the usual case): plain 2-D products
                 Fk, K, SI, nc = self._covariance_update(c0, k0)
                 x = x @ Fk.T
@@ -321,6 +332,7 @@ class BatchedCVKF:
                 self._cid[rows] = nc
                 self.P[rows] = self._covs[nc]
             else:
+                assert steps is not None
                 key = cids * (int(steps.max()) + 1) + steps
                 inv = np.unique(key, return_inverse=True)[1]
                 first = np.unique(inv.reshape(-1), return_index=True)[1]
@@ -339,7 +351,10 @@ class BatchedCVKF:
             self.x[rows] = x
             self.t_last[rows] = t_s
         if known is None:
-            return  # every track was measured now: none is new, none is stale
+            # every track was measured now: none is new, none is stale
+            self._uniform = uniform if n_rows else False
+            return
+        self._uniform = False
         new = ~known
         if new.any():
             # an id seen twice in one call would create two tracks: keep the first
@@ -379,6 +394,13 @@ class BatchedCVKF:
         track's last measurement; otherwise at ``t_s`` (the current time), i.e. an unseen
         track is first extrapolated over the time since it was last measured.
         ``ids`` selects tracks (unknown ids are skipped)."""
+        n = len(self)
+        if from_last_update and self._uniform and n:
+            if ids is None:
+                return self._predict_uniform(int(horizon_steps), t_s)
+            ids = np.asarray(ids).reshape(-1)
+            if ids.shape[0] == n and bool((ids == self.ids).all()):
+                return self._predict_uniform(int(horizon_steps), t_s)
         if ids is None:
             rows = np.arange(len(self))
         else:
@@ -427,6 +449,26 @@ class BatchedCVKF:
             velocities=x[:, 2:].copy(),
             nis=self.nis[rows].copy(),
             age_s=age,
+        )
+
+    def _predict_uniform(self, H: int, t_s: float | None) -> TrackPrediction:
+        """:meth:`predict` of every track, from the last update, when all share one
+        covariance and one update time (``_uniform``): the same arithmetic on whole arrays
+        (views instead of gathers) and one rollout covariance for all."""
+        now = float(self.t_last.max()) if t_s is None else float(t_s)
+        x = self.x
+        kdt = _step_times(self.params.dt_s, H)
+        covs = np.empty((x.shape[0], H, 2, 2))
+        covs[...] = self._covariance_rollout(int(self._cid[0]), H)  # broadcast copy
+        return TrackPrediction(
+            ids=readonly(self.ids, np.int64),
+            t0_s=now,
+            dt_s=self.params.dt_s,
+            means=x[:, None, :2] + kdt[None, :, None] * x[:, None, 2:],
+            covs=covs,
+            velocities=x[:, 2:].copy(),
+            nis=self.nis.copy(),
+            age_s=now - self.t_last,
         )
 
 
