@@ -56,6 +56,7 @@ def tests(session: nox.Session, package: str) -> None:
 def integration(session: nox.Session) -> None:
     """Everything plus the example plugins, installed the way a user installs them."""
     _install(session, *ALL_DISTS, "examples/followbench-myplanner", "examples/followbench-scenarios-example")
+    session.install(*CONSTRAINTS, "gymnasium>=1.0")  # followbench-core[rl]: the Gymnasium environment's tests
     session.run("python", "-c", GUARD, ",".join((*ALL_DISTS, "followbench-myplanner", "followbench-scenarios-example")))
     session.run("fb", "list", "plugins", "--json", silent=True)
     session.run(

@@ -334,6 +334,7 @@ _OPTIONAL = {
     "imageio_ffmpeg": "MP4 replays (followbench-core[render])",
     "ray": "Ray executor (followbench-core[ray])",
     "pyarrow": "Parquet export (followbench-core[parquet])",
+    "gymnasium": "Gymnasium environment followbench/Follow-v0 (followbench-core[rl])",
     "pyrvo": "RVO2 reference ORCA engine",
     "filterpy": "Kalman filters (followbench-planners)",
     "sklearn": "DBSCAN (followbench-planners)",
