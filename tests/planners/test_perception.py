@@ -8,7 +8,14 @@ import shapely
 from sklearn.cluster import DBSCAN
 
 from followbench.types import Person, RobotState
-from followbench_planners.perception import ObstacleExtractor, dbscan, min_area_rectangles, polygon_distances
+from followbench_planners import perception
+from followbench_planners.perception import (
+    ObstacleExtractor,
+    dbscan,
+    min_area_rectangles,
+    polygon_distances,
+    rectangle_distances,
+)
 
 from .helpers import people, scan_of_segments
 
@@ -75,4 +82,50 @@ def test_polygon_distance() -> None:
     d, q = polygon_distances(np.array([3.0, 0.5]), sq)
     assert d[0] == pytest.approx(2.0) and q[0] == pytest.approx([1.0, 0.5])
     d, _ = polygon_distances(np.array([0.5, 0.5]), sq)
+    assert d[0] == 0.0
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e-16, 3e-15])
+def test_collinear_points_never_give_a_collapsed_rectangle(offset: float) -> None:
+    """Points on a slanted line (exactly, or off it by rounding): GEOS may answer with a segment
+    or a polygon of zero width; either way the obstacle is a rectangle 5 cm wide (min_size_m)."""
+    x = np.linspace(-2.2, 2.1, 17)
+    pts = np.column_stack((x, 0.3 * x + 1.0 + offset * np.sin(7 * x)))
+    rects = min_area_rectangles(pts, np.zeros(17, np.int64))
+    e1, e2 = rects[0, 1] - rects[0, 0], rects[0, 2] - rects[0, 1]
+    lengths = sorted([float(np.hypot(*e1)), float(np.hypot(*e2))])
+    assert lengths[0] == pytest.approx(0.05, abs=1e-9)
+    assert lengths[1] == pytest.approx(float(np.hypot(4.3, 0.3 * 4.3)), rel=1e-9)
+    assert shapely.Polygon(rects[0]).exterior.is_ccw
+
+
+def test_rectangle_distances_equal_polygon_distances_on_rectangles() -> None:
+    rng = np.random.default_rng(3)
+    for trial in range(400):
+        pts = rng.normal(size=(int(rng.integers(8, 60)), 2)) * 3
+        rects = min_area_rectangles(pts, dbscan(pts, 1.0, 2))
+        if not len(rects):
+            continue
+        p = rects[0].mean(axis=0) if trial % 5 == 0 else rng.normal(size=2) * 4
+        d_ref, q_ref = polygon_distances(p, rects)
+        for limit in (10**6, -1):  # the plain-float path and the numpy path
+            old = perception._SCALAR_MAX_RECTS
+            perception._SCALAR_MAX_RECTS = limit
+            try:
+                d, q = rectangle_distances(p, rects)
+            finally:
+                perception._SCALAR_MAX_RECTS = old
+            np.testing.assert_allclose(d, d_ref, rtol=0, atol=1e-12)
+            out = d_ref > 0
+            np.testing.assert_allclose(q[out], q_ref[out], rtol=0, atol=1e-9)
+            assert np.array_equal(q[~out], np.broadcast_to(p, q[~out].shape))  # inside: the point itself
+
+
+def test_rectangle_distance_by_hand() -> None:
+    r = np.array([[[1.0, -1.0], [3.0, -1.0], [3.0, 1.0], [1.0, 1.0]]])  # 2 x 2 square, x in [1, 3]
+    d, q = rectangle_distances(np.array([0.0, 0.0]), r)
+    assert d[0] == pytest.approx(1.0) and q[0] == pytest.approx([1.0, 0.0])
+    d, q = rectangle_distances(np.array([4.0, 2.0]), r)  # off a corner
+    assert d[0] == pytest.approx(np.sqrt(2.0)) and q[0] == pytest.approx([3.0, 1.0])
+    d, _ = rectangle_distances(np.array([2.0, 0.5]), r)
     assert d[0] == 0.0

@@ -37,6 +37,7 @@ __all__ = [
     "dbscan",
     "min_area_rectangles",
     "polygon_distances",
+    "rectangle_distances",
     "remove_people_points",
     "scan_points_world",
 ]
@@ -282,9 +283,29 @@ def min_area_rectangles(points: FloatArray, labels: IntArray, min_size_m: float 
     # counter-clockwise
     e = out[:, 1:3] - out[:, 0:2]  # e[:, 0] = v1 - v0, e[:, 1] = v2 - v1
     cw = e[:, 0, 0] * e[:, 1, 1] < e[:, 0, 1] * e[:, 1, 0]
+    # collapsed: GEOS can return a polygon of (near) zero width for collinear points
+    sq = e * e
+    flat = np.minimum(sq[:, 0, 0] + sq[:, 0, 1], sq[:, 1, 0] + sq[:, 1, 1]) < _FLAT_SQ
+    if flat.any():
+        out[flat] = _unflatten(out[flat], min_size_m)
+        cw &= ~flat
     if cw.any():
         out[cw] = out[cw][:, ::-1]
     return out
+
+
+#: A rectangle with an edge shorter than 1e-9 m (squared here) is a collapsed segment.
+_FLAT_SQ = 1e-18
+
+
+def _unflatten(rects: FloatArray, width: float) -> FloatArray:
+    """Zero-area rectangles (R, 4, 2) as the thin rectangles of their longer edge (v0->v1 or v1->v2)."""
+    e01 = rects[:, 1] - rects[:, 0]
+    e12 = rects[:, 2] - rects[:, 1]
+    long01 = np.hypot(e01[:, 0], e01[:, 1]) >= np.hypot(e12[:, 0], e12[:, 1])
+    a = np.where(long01[:, None], rects[:, 0], rects[:, 1])
+    b = np.where(long01[:, None], rects[:, 1], rects[:, 2])
+    return _thin_rectangles(a, b, width)
 
 
 _ARANGE4 = np.arange(4)
@@ -374,6 +395,55 @@ def polygon_distances(p: FloatArray, polygons: FloatArray) -> tuple[FloatArray, 
     dist = d[rows, ei]
     dist[cross.min(axis=1) >= 0] = 0.0  # inside (counter-clockwise convex polygon)
     return dist, closest
+
+
+def rectangle_distances(p: FloatArray, rects: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """:func:`polygon_distances` for rectangles (K, 4, 2), such as :func:`min_area_rectangles`
+    makes: distance from ``p`` (2,) to each rectangle (0 inside) and the closest point of
+    each (K, 2); for a point inside, the closest point is ``p`` itself (polygon_distances
+    gives the nearest boundary point there).
+
+    In the rectangle's frame (corner 0, edges 0->1 and 0->3) the closest point is the
+    clamped coordinates: one evaluation per rectangle instead of four edges. It agrees with
+    polygon_distances to ~1e-16 m (the rectangles' edges are orthogonal to rounding).
+    Plain floats: measured 5 vs 11 us for 5 rectangles and 12 vs 29 us for 12 against the
+    edge loop; numpy beyond ``_SCALAR_MAX_RECTS``."""
+    k = int(rects.shape[0])
+    if k == 0:
+        return np.zeros(0), np.zeros((0, 2))
+    px, py = float(p[0]), float(p[1])
+    if k > _SCALAR_MAX_RECTS:
+        o, u, v = rects[:, 0], rects[:, 1] - rects[:, 0], rects[:, 3] - rects[:, 0]
+        d = np.array([px, py]) - o
+        s = (d * u).sum(axis=1) / np.maximum((u * u).sum(axis=1), 1e-300)
+        t = (d * v).sum(axis=1) / np.maximum((v * v).sum(axis=1), 1e-300)
+        inside = (s >= 0.0) & (s <= 1.0) & (t >= 0.0) & (t <= 1.0)
+        s, t = np.clip(s, 0.0, 1.0), np.clip(t, 0.0, 1.0)
+        q = o + s[:, None] * u + t[:, None] * v
+        return np.where(inside, 0.0, np.hypot(q[:, 0] - px, q[:, 1] - py)), np.where(inside[:, None], (px, py), q)
+    hypot = math.hypot
+    dist: list[float] = []
+    closest: list[tuple[float, float]] = []
+    for (x0, y0), (x1, y1), _, (x3, y3) in rects.tolist():
+        ux, uy, vx, vy = x1 - x0, y1 - y0, x3 - x0, y3 - y0
+        dx, dy = px - x0, py - y0
+        s = (dx * ux + dy * uy) / ((ux * ux + uy * uy) or 1e-300)
+        t = (dx * vx + dy * vy) / ((vx * vx + vy * vy) or 1e-300)
+        inside = 0.0 <= s <= 1.0 and 0.0 <= t <= 1.0
+        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        qx, qy = x0 + s * ux + t * vx, y0 + s * uy + t * vy
+        if inside:
+            dist.append(0.0)
+            closest.append((px, py))
+        else:
+            dist.append(hypot(qx - px, qy - py))
+            closest.append((qx, qy))
+    return np.array(dist), np.array(closest)
+
+
+#: Up to this many rectangles :func:`rectangle_distances` runs in Python floats.
+_SCALAR_MAX_RECTS = 24
 
 
 #: Up to this many edges in all (a scan's handful of rectangles) plain float arithmetic is

@@ -42,7 +42,7 @@ from followbench_planners.base import (
     Perception,
     omni_to_diff,
 )
-from followbench_planners.perception import polygon_distances
+from followbench_planners.perception import rectangle_distances
 
 __all__ = ["SFMPlanner", "social_forces"]
 
@@ -251,7 +251,7 @@ class SFMPlanner(FollowingPlanner):
         ob = per.obstacles
         if ob is not None and len(ob):
             if p["obstacle_distance"] == "surface":
-                od, opts = polygon_distances(pos, ob.polygons)
+                od, opts = rectangle_distances(pos, ob.polygons)  # the extractor's obstacles are rectangles
                 if float(od.min()) <= 0.0:  # inside a rectangle: push away from its centre
                     opts = np.where((od <= 0.0)[:, None], ob.centres, opts)
             else:
