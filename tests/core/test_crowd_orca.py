@@ -311,3 +311,35 @@ def test_scalar_and_vector_lp_agree(seed: int, k: int, n_obst: int) -> None:
         pref[None],
     )
     np.testing.assert_allclose(v[0], [sx, sy], atol=1e-9)
+
+
+def test_rvo2_engine_sets_only_changed_velocities() -> None:
+    """The rvo2 engine sets again only the velocities that differ (bit for bit) from what
+    RVO2 kept after its last step; the results equal an engine that sets every velocity at
+    every step (limits and the robot line make the two differ on many agents)."""
+    from followbench.sim.crowd.orca import _Rvo2Engine
+
+    rng = np.random.default_rng(3)
+    n = 24
+    agents = [
+        AgentSpec(id=i, start=(float(x), float(y)), waypoints=()) for i, (x, y) in enumerate(rng.uniform(-6, 6, (n, 2)))
+    ]
+    a, b = OrcaCrowd(), OrcaCrowd()
+    segs = _segments(SQUARE * 0.5)
+    for m in (a, b):
+        m.reset(agents, segs, NO_CIRCLES, {}, DT, np.random.default_rng(0))
+    eng_b = b._engine
+    assert isinstance(eng_b, _Rvo2Engine)
+    pos = np.array([ag.start for ag in agents])
+    vel = np.zeros((n, 2))
+    goal = -pos
+    reacts = np.ones(n, dtype=bool)
+    for k in range(80):
+        pref = _pref(pos, goal)
+        robot = np.array([0.2 * k - 8.0, 0.3, 2.0, 0.0, 0.45])
+        eng_b._last_bits = None  # b: set every velocity
+        va = a.step(pos, vel, pref, robot, reacts)
+        vb = b.step(pos, vel, pref, robot, reacts)
+        assert va.tobytes() == vb.tobytes()
+        vel = va
+        pos = pos + vel * DT

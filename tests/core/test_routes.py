@@ -337,3 +337,34 @@ def test_route_cache_returns_the_same_route() -> None:
     assert np.array_equal(first, again) and len(routes._ROUTE_CACHE) == 1
     routes._ROUTE_CACHE.clear()
     assert np.array_equal(astar(grid, (20.0, 10.0), (20.0, 30.0)), first)
+
+
+def test_preferred_velocity_formula_stop_slowdown_and_halt() -> None:
+    """Bit-level check of the per-step formula: ``(goal - p) / |goal - p| * speed`` with the
+    slow-down ``v_pref * min(1, d / 1 m)`` of a stopping agent on its last leg (also when
+    another stopping agent is already halted at its goal, and only then), 0 for a halted agent
+    and for one within 1e-9 m of its sub-goal."""
+    g = build_grid(_world())
+    walker = AgentSpec(id=0, start=(2.0, 5.0), waypoints=((10.0, 5.0),), plan_path=False, v_pref_mps=1.2)
+    parked = AgentSpec(id=1, start=(2.0, 2.0), waypoints=((3.0, 2.0),), plan_path=False)
+    far = AgentSpec(id=2, start=(2.0, 8.0), waypoints=((15.0, 8.0),), plan_path=False, after_last="reverse")
+    r = Routes([walker, parked, far], g, np.random.default_rng(0))
+    r.preferred_velocities(np.array([[2.0, 5.0], [3.0, 2.0], [2.0, 8.0]]), 0.0)  # parked reaches its goal
+    assert r.done[1]
+    for p, want_slow in (((9.3, 5.1), True), ((6.0, 5.2), False)):
+        pos = np.array([p, [3.0, 2.0], [4.0, 8.3]])
+        v = r.preferred_velocities(pos, 1.0)
+        assert np.array_equal(v[1], [0.0, 0.0])  # halted
+        d = np.array([10.0, 5.0]) - pos[0]
+        dist = np.hypot(d[0], d[1])
+        speed = 1.2 * min(1.0, dist / 1.0) if want_slow else 1.2
+        assert v[0].tobytes() == np.array([d[0] / dist * speed, d[1] / dist * speed]).tobytes()
+        d2 = np.array([15.0, 8.0]) - pos[2]
+        dist2 = np.hypot(d2[0], d2[1])
+        assert v[2].tobytes() == np.array([d2[0] / dist2 * far.v_pref_mps, d2[1] / dist2 * far.v_pref_mps]).tobytes()
+    # exactly on an intermediate point of a reverse route is "reached"; a stopping agent
+    # standing within 1e-9 m of a goal it has not reached yet gets exactly 0
+    lone = AgentSpec(id=0, start=(2.0, 5.0), waypoints=((10.0, 5.0),), plan_path=False, goal_threshold_m=0.0)
+    r2 = Routes([lone], g, np.random.default_rng(0))
+    v = r2.preferred_velocities(np.array([[10.0 - 1e-12, 5.0]]), 0.0)
+    assert np.array_equal(v, np.zeros((1, 2)))

@@ -65,3 +65,40 @@ def test_corner_touching_disks_and_people() -> None:
     assert robot_collisions(-3.0 + 0.5 + 0.35 - 1e-12, 0.0, 0.0, ROBOT, SW, *NOBODY) == (
         Collision(kind="obstacle", index=1),
     )
+
+
+def test_scalar_narrow_phase_matches_vectorised_geometry() -> None:
+    """The obstacle part runs a cell broad phase and the scalar SAT / even-odd test; on random
+    poses around convex, concave and circle obstacles (robot inside polygons included) it
+    reports exactly what the vectorised geometry functions give."""
+    from followbench.sim import geometry as geo
+
+    rng = np.random.default_rng(7)
+    obstacles: list[PolygonObstacle | CircleObstacle] = [
+        PolygonObstacle(vertices=((1.0, 1.0), (4.0, 1.0), (4.0, 1.6), (1.6, 1.6), (1.6, 4.0), (1.0, 4.0)), name="L"),
+        PolygonObstacle(vertices=((6.0, 6.0), (8.5, 6.5), (7.0, 8.0)), name="tri"),
+        CircleObstacle(center=(3.0, 7.0), radius=0.7),
+        PolygonObstacle(vertices=((5.0, 1.0), (8.0, 1.0), (8.0, 3.0), (5.0, 3.0)), name="box"),
+    ]
+    sw = compile_world(
+        WorldSpec(
+            bounds=(0, 0, 10, 10),
+            obstacles=tuple(obstacles),
+            robot_start=RobotState(x=9.5, y=9.5, theta=0),
+            target=AgentSpec(id=0, start=(0.5, 9.5), waypoints=()),
+            humans=(),
+        )
+    )
+    L, W = ROBOT.length_m, ROBOT.width_m
+    hits = 0
+    for _ in range(4000):
+        x, y, th = float(rng.uniform(0, 10)), float(rng.uniform(0, 10)), float(rng.uniform(-math.pi, math.pi))
+        poly = geo.rect_polygons_intersect(x, y, th, L, W, sw.segments, sw.segment_owner, sw.n_obstacles)
+        circ = np.zeros(sw.n_obstacles, dtype=bool)
+        circ[sw.circle_owner[geo.rect_disks_intersect(x, y, th, L, W, sw.circles)]] = True
+        want = tuple(Collision(kind="obstacle", index=int(k)) for k in np.flatnonzero(poly | circ))
+        got = robot_collisions(x, y, th, ROBOT, sw, *NOBODY)
+        assert got == want, (x, y, th)
+        hits += bool(want)
+    assert hits > 400  # the poses do meet the obstacles
+    assert robot_collisions(math.nan, 1.0, 0.0, ROBOT, sw, *NOBODY) == ()

@@ -161,3 +161,45 @@ def test_shared_sensing_terms_match_standalone_calls(model: str) -> None:
         assert np.array_equal(frac[1:] >= w.visibility.min_visible_fraction, st.humans_visible)
         assert robot_collisions(rb.x, rb.y, rb.theta, w.robot, sw, pos, radii, ids) == st.collisions
         assert np.array_equal(res.observation.scan.ranges, out[k + 1].observation.scan.ranges)
+
+
+def test_record_maker_builds_the_same_frozen_records() -> None:
+    """The simulator builds its per-step records with ``world.record_maker`` (slots written
+    directly, no frozen ``__setattr__``): equal to the dataclass constructor's, same
+    defaults, still frozen; classes it cannot handle get the class itself."""
+    import dataclasses
+
+    from followbench.sim.world import record_maker
+    from followbench.types import LidarScan, People, Person, RobotState, StepResult
+
+    make = record_maker(RobotState)
+    assert make is not RobotState
+    a, b = make(x=1.0, y=-2.0, theta=0.5), RobotState(x=1.0, y=-2.0, theta=0.5)
+    assert type(a) is RobotState and a == b and hash(a) == hash(b) and (a.v, a.w) == (0.0, 0.0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        a.x = 3.0  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        make(1.0, 2.0, 0.0)  # keyword-only, like the class
+    with pytest.raises(TypeError):
+        make(x=1.0, y=2.0)  # theta is required
+    p = record_maker(Person)(id=3, x=1.0, y=2.0)
+    assert p == Person(id=3, x=1.0, y=2.0) and p.radius == 0.3
+    ids, xy = np.arange(2), np.zeros((2, 2))
+    assert record_maker(People)(ids=ids, positions=xy, velocities=xy, radii=np.ones(2)).positions is xy
+    scan = record_maker(LidarScan)(angles=np.zeros(3), ranges=np.ones(3), range_max_m=5.0)
+    assert scan.range_min_m == 0.0
+    assert record_maker(StepResult) is not StepResult
+
+    @dataclasses.dataclass(frozen=True)
+    class NoSlots:
+        x: float
+
+    @dataclasses.dataclass(frozen=True, slots=True)
+    class WithPostInit:
+        x: float
+
+        def __post_init__(self) -> None:
+            pass
+
+    assert record_maker(NoSlots) is NoSlots
+    assert record_maker(WithPostInit) is WithPostInit

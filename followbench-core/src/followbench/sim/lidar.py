@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from followbench.sim.world import StaticWorld
+from followbench.sim.world import StaticWorld, count_nonzero, record_maker
 from followbench.types import FloatArray, LidarScan, LidarSpec
 
 __all__ = ["Lidar", "covered_arcs_circles", "covered_arcs_segments", "disk_terms"]
@@ -33,6 +33,9 @@ __all__ = ["Lidar", "covered_arcs_circles", "covered_arcs_segments", "disk_terms
 _TWO_PI = 2.0 * math.pi
 _EPS_BEAM = 1e-9  # beams within this many beam spacings of an arc's edge are tested
 
+
+#: ``LidarScan(...)`` without the frozen dataclass ``__setattr__`` (the same object).
+_lidar_scan = record_maker(LidarScan)
 
 #: Rows of :func:`disk_terms`' (8, N) array.
 DT_FX, DT_FY, DT_D2, DT_D, DT_RATIO, DT_HALF, DT_PHI, DT_R = range(8)
@@ -47,9 +50,11 @@ def disk_terms(x: float, y: float, xy: FloatArray, r: FloatArray) -> FloatArray:
     t = np.empty((8, r.shape[0]))
     fx = np.subtract(xy[:, 0], x, out=t[DT_FX])
     fy = np.subtract(xy[:, 1], y, out=t[DT_FY])
-    d2 = np.add(fx * fx, fy * fy, out=t[DT_D2])
+    sq = t[0:2] * t[0:2]  # fx^2, fy^2 in one call
+    d2 = np.add(sq[0], sq[1], out=t[DT_D2])
     d = np.sqrt(d2, out=t[DT_D])
-    ratio = np.divide(r, np.maximum(d, 1e-300), out=t[DT_RATIO])
+    # floored at 1e-300 (only a zero distance is changed by the floor: skipped without one)
+    ratio = np.divide(r, d if count_nonzero(d) == d.shape[0] else np.maximum(d, 1e-300), out=t[DT_RATIO])
     np.arcsin(np.minimum(ratio, 1.0), out=t[DT_HALF])
     np.arctan2(fy, fx, out=t[DT_PHI])
     t[DT_R] = r
@@ -81,6 +86,13 @@ def covered_arcs_segments(x: float, y: float, segs: FloatArray) -> tuple[FloatAr
     return a1 + np.minimum(delta, 0.0), np.abs(delta)
 
 
+def _seg_rows(segments: FloatArray) -> FloatArray:
+    """Segments (M, 2, 2) as a contiguous (4, M) array of rows ``ax, bx, ay, by`` (the x
+    rows together and the y rows together: one subtraction each, one ``arctan2``)."""
+    segs = np.asarray(segments, dtype=np.float64).reshape(-1, 2, 2)
+    return np.ascontiguousarray(np.stack((segs[:, 0, 0], segs[:, 1, 0], segs[:, 0, 1], segs[:, 1, 1])))
+
+
 class Lidar:
     """A 2D LiDAR with the geometry of ``spec``; see the module docstring."""
 
@@ -94,6 +106,7 @@ class Lidar:
         self._full = abs(spec.fov_rad - _TWO_PI) < 1e-12
         self._base = np.asarray(self.angles, dtype=np.float64).copy()
         self._no_hit = np.full(self._beams, np.inf)  # copied for each cast (cheaper than np.full)
+        self._rmax_row = np.full(self._beams, float(spec.range_max_m))
         self._range = np.arange(0)
 
     # ---------------------------------------------------------------- pairs
@@ -148,9 +161,7 @@ class Lidar:
     def ranges(self, x: float, y: float, theta: float, segments: FloatArray, circles: FloatArray) -> FloatArray:
         """Exact noise-free hit distance per beam (m), ``inf`` where nothing is hit
         within ``range_max_m``; a writable array of shape (beams,)."""
-        seg4 = np.ascontiguousarray(
-            np.stack((segments[:, 0, 0], segments[:, 0, 1], segments[:, 1, 0], segments[:, 1, 1])).reshape(4, -1)
-        )
+        seg4 = _seg_rows(segments)
         return self._cast(x, y, theta, seg4, disk_terms(x, y, circles[:, :2], circles[:, 2]), clip=False)
 
     def _cast(
@@ -163,8 +174,8 @@ class Lidar:
         *,
         clip: bool,
     ) -> FloatArray:
-        """Hit distance per beam: segments as a (4, M) array of end-point rows (ax, ay,
-        bx, by), disks as their :func:`disk_terms` from (x, y). With
+        """Hit distance per beam: segments as a (4, M) array of end-point rows (ax, bx,
+        ay, by; :func:`_seg_rows`), disks as their :func:`disk_terms` from (x, y). With
         ``clip`` the result is clipped to ``[range_min_m, range_max_m]`` (no hit:
         ``range_max_m``), else ``inf`` marks no hit and negative distances are 0.
 
@@ -175,7 +186,8 @@ class Lidar:
         cross(a - p, e) / q``), the same values as writing each formula out."""
         spec = self.spec
         rmax = spec.range_max_m
-        out = self._no_hit.copy()
+        # clipped: start from range_max (min(hits, inf) then min(., range_max) is min(hits, range_max))
+        out = self._rmax_row.copy() if clip else self._no_hit.copy()
         nc, ns = terms.shape[1], seg4.shape[1]
         n = nc + ns
         if n == 0:
@@ -184,32 +196,37 @@ class Lidar:
         cs = np.empty((2, self._beams))
         np.cos(ang, out=cs[0])
         np.sin(ang, out=cs[1])
-        start = np.empty(n)
-        width = np.empty(n)
+        buf = np.empty((5, n))  # one allocation for the per-object rows
+        start, width, aux = buf[0], buf[1], buf[2]  # aux: r^2 - |f|^2 of a disk, cross(a - p, e) of a segment
+        fac = buf[3:5]  # per object: (fx, fy) of a disk, (ey, -ex) of a segment
         cull = np.empty(n, dtype=bool)
-        fac = np.empty((2, n))  # per object: (fx, fy) of a disk, (ey, -ex) of a segment
-        aux = np.empty(n)  # per object: r^2 - |f|^2 of a disk, cross(a - p, e) of a segment
         if nc:
             d2, d, ratio, hw = terms[DT_D2], terms[DT_D], terms[DT_RATIO], terms[DT_HALF]
             phi, crs = terms[DT_PHI], terms[DT_R]
-            inside = ratio >= 1.0  # the sensor is inside the disk: every beam
-            if np.count_nonzero(inside):
-                hw = np.where(inside, math.pi, hw)
-            np.subtract(phi, hw, out=start[:nc])
-            np.add(hw, hw, out=width[:nc])
             np.greater(d - crs, rmax, out=cull[:nc])  # culled: out of range
-            fac[:, :nc] = terms[:2]
-            np.subtract(crs * crs, d2, out=aux[:nc])
+            if count_nonzero(cull[:nc]) == nc:
+                # no disk in range (about 30 % of the benchmark's steps): they get no pairs
+                # (width -8 below), so only a finite start is needed
+                start[:nc] = 0.0
+            else:
+                inside = ratio >= 1.0  # the sensor is inside the disk: every beam
+                if count_nonzero(inside):
+                    hw = np.where(inside, math.pi, hw)
+                np.subtract(phi, hw, out=start[:nc])
+                np.add(hw, hw, out=width[:nc])
+                fac[:, :nc] = terms[:2]
+                np.subtract(crs * crs, d2, out=aux[:nc])
         if ns:
-            ax = seg4[0] - x
-            ay = seg4[1] - y
-            bx = seg4[2] - x
-            by = seg4[3] - y
+            rel = np.empty((4, ns))  # rows ax, bx, ay, by relative to the sensor
+            np.subtract(seg4[0:2], x, out=rel[0:2])
+            np.subtract(seg4[2:4], y, out=rel[2:4])
+            ax, bx, ay, by = rel[0], rel[1], rel[2], rel[3]
             ey = np.subtract(by, ay, out=fac[0, nc:])
             nex = np.subtract(ax, bx, out=fac[1, nc:])  # -(bx - ax), exactly
             num = np.add(ax * ey, ay * nex, out=aux[nc:])  # cross(a - p, e): |num| / |e| is the line's distance
-            a1 = np.arctan2(ay, ax)
-            delta = (np.arctan2(by, bx) - a1 + math.pi) % _TWO_PI - math.pi
+            ang = np.arctan2(rel[2:4], rel[0:2])  # bearings of a and b, one call
+            a1 = ang[0]
+            delta = (ang[1] - a1 + math.pi) % _TWO_PI - math.pi
             w_s = np.abs(delta, out=width[nc:])
             # culled: the whole line is beyond range, or the segment points at the sensor
             np.logical_or(np.abs(num) > rmax * np.hypot(nex, ey), w_s < 1e-12, out=cull[nc:])
@@ -231,8 +248,7 @@ class Lidar:
                 np.divide(a[split:], q[split:], out=hits[split:])
             np.minimum.at(out, k, hits)
         if clip:  # the same values as marking > range_max as no hit, raising negatives to 0 and clipping
-            np.minimum(out, rmax, out=out)
-            np.maximum(out, spec.range_min_m, out=out)
+            np.maximum(out, spec.range_min_m, out=out)  # out started at range_max: already <= range_max
             return out
         out[out > rmax] = np.inf
         np.maximum(out, 0.0, out=out)
@@ -272,11 +288,9 @@ class Lidar:
             terms = np.concatenate((disk_terms(x, y, circles[:, :2], circles[:, 2]), people_terms), axis=1)
         else:
             terms = people_terms
-        seg4 = static_world.cache.get("lidar4")
+        seg4 = static_world.cache.get("lidar-rows")
         if seg4 is None:
-            segs = static_world.segments
-            seg4 = np.ascontiguousarray(np.stack((segs[:, 0, 0], segs[:, 0, 1], segs[:, 1, 0], segs[:, 1, 1])))
-            seg4 = static_world.cache["lidar4"] = seg4.reshape(4, -1)
+            seg4 = static_world.cache["lidar-rows"] = _seg_rows(static_world.segments)
         spec = self.spec
         rmax = spec.range_max_m
         if spec.noise_std_m > 0.0 or spec.dropout > 0.0:
@@ -296,4 +310,4 @@ class Lidar:
         else:
             r = self._cast(x, y, theta, seg4, terms, clip=True)
         r.setflags(write=False)
-        return LidarScan(angles=self.angles, ranges=r, range_max_m=rmax, range_min_m=spec.range_min_m)
+        return _lidar_scan(angles=self.angles, ranges=r, range_max_m=rmax, range_min_m=spec.range_min_m)

@@ -43,17 +43,40 @@ def clip_command(
     """
     v_t = v_cmd if math.isfinite(v_cmd) else 0.0
     w_t = w_cmd if math.isfinite(w_cmd) else 0.0
-    v_t = min(max(v_t, spec.v_min_mps), spec.v_max_mps)
-    w_t = min(max(w_t, -spec.w_max_radps), spec.w_max_radps)
-    decel = spec.a_max_mps2 if spec.decel_max_mps2 is None else spec.decel_max_mps2
-    lo, hi = reachable_range(v_prev, spec.a_max_mps2, decel, dt)
-    v = min(max(v_t, lo), hi)
-    lo, hi = reachable_range(w_prev, spec.alpha_max_radps2, spec.alpha_max_radps2, dt)
-    w = min(max(w_t, lo), hi)
+    # min(max(x, lo), hi) written as comparisons (once per step: about 1 us less than the
+    # builtins): max(x, lo) is lo if lo > x else x, min(x, hi) is hi if hi < x else x,
+    # exactly what the builtins return (NaN included)
+    v_min, v_max, w_max = spec.v_min_mps, spec.v_max_mps, spec.w_max_radps
+    w_lo = -w_max
+    if v_min > v_t:
+        v_t = v_min
+    if v_max < v_t:
+        v_t = v_max
+    if w_lo > w_t:
+        w_t = w_lo
+    if w_max < w_t:
+        w_t = w_max
+    a_max = spec.a_max_mps2
+    decel = a_max if spec.decel_max_mps2 is None else spec.decel_max_mps2
+    lo, hi = reachable_range(v_prev, a_max, decel, dt)
+    v = lo if lo > v_t else v_t
+    if hi < v:
+        v = hi
+    alpha = spec.alpha_max_radps2
+    lo, hi = reachable_range(w_prev, alpha, alpha, dt)
+    w = lo if lo > w_t else w_t
+    if hi < w:
+        w = hi
     # The velocity box was applied first; keep it (the acceleration box may lie outside it
     # when v_prev itself was outside, e.g. after a spec change): the box wins.
-    v = min(max(v, spec.v_min_mps), spec.v_max_mps)
-    w = min(max(w, -spec.w_max_radps), spec.w_max_radps)
+    if v_min > v:
+        v = v_min
+    if v_max < v:
+        v = v_max
+    if w_lo > w:
+        w = w_lo
+    if w_max < w:
+        w = w_max
     clipped = not (v == v_cmd and w == w_cmd)
     return v, w, clipped
 

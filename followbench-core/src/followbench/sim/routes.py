@@ -28,6 +28,7 @@ import numpy.typing as npt
 from scipy import ndimage
 
 from followbench.errors import WorldSpecError
+from followbench.sim.world import count_nonzero
 from followbench.types import AgentSpec, BoolArray, CircleObstacle, FloatArray, IntArray, PolygonObstacle, WorldSpec
 
 _SQRT2 = math.sqrt(2.0)
@@ -604,27 +605,50 @@ class Routes:
         return self._goals[np.arange(self._n), np.minimum(self._idx, self._len - 1)].copy()
 
     def _refresh(self) -> None:
-        """Per-agent data of the current sub-goal (changes only when an agent advances or
-        gets a new route): the goal, the step to the next sub-goal, kinds, thresholds."""
-        rows = self._rows
+        """Per-agent data of the current sub-goal (changes only when an agent advances, halts
+        or gets a new route): the goal, the step to the next sub-goal, kinds, thresholds.
+
+        The sub-goal test of :meth:`preferred_velocities` is folded into two arrays (the
+        same outcome, fewer numpy calls per step): the step to the next sub-goal is 0 where
+        the "passed" test does not apply (not an intermediate sub-goal, or halted: ``d .
+        0 = +-0`` (or NaN) is never ``> 0``), and the reach threshold is ``-inf`` for halted
+        agents (``dist <= -inf`` is never true)."""
         last = self._len - 1
         idx = np.minimum(self._idx, last)
-        goal = self._goals[rows, idx]
+        # rows of the flattened (N * K, 2) goals: take is cheaper than goals[rows, idx]
+        first = self._rows * self._goals.shape[1]
+        flat_goals = self._goals.reshape(-1, 2)
+        at = first + idx
+        goal = flat_goals.take(at, axis=0)
         self._c_goal = goal
-        seg = self._goals[rows, np.minimum(idx + 1, last)] - goal
-        self._c_segx, self._c_segy = seg[:, 0], seg[:, 1]
+        seg = flat_goals.take(first + np.minimum(idx + 1, last), axis=0) - goal
         self._c_final = idx == self._final_idx
         self._c_end = idx == last
-        self._c_kind0 = self._kind[rows, idx] == 0
-        self._c_thr = np.where(self._c_final, self._goal_thr, self._wp_thr)
-        # stopping agents on their last leg, and their final goals
-        slow = (self._stop & self._c_final).nonzero()[0]
+        active = ~self._halted
+        # "passed" applies to active agents whose sub-goal is intermediate (kind 0)
+        seg[~((self._kind.reshape(-1).take(at) == 0) & active)] = 0.0
+        self._c_segx, self._c_segy = seg[:, 0].copy(), seg[:, 1].copy()
+        self._c_thr = np.where(active, np.where(self._c_final, self._goal_thr, self._wp_thr), -np.inf)
+        # stopping agents on their last leg, and their final goals; the slow-down only
+        # changes a speed within SLOW_RADIUS_M of the goal, and not that of a halted agent
+        # (its speed is set to 0 anyway): threshold -inf for the others
+        slow_mask = self._stop & self._c_final
+        slow = slow_mask.nonzero()[0]
         self._c_slow = slow
         self._c_slow_goal = self._goals[slow, self._final_idx[slow]]
+        self._c_slow_thr = np.where(slow_mask & active, SLOW_RADIUS_M, -np.inf)
         self._c_stale = False
 
     def preferred_velocities(self, positions: FloatArray, t_s: float) -> FloatArray:
-        """Preferred velocities (N, 2) m/s at time ``t_s`` for agents at ``positions`` (N, 2)."""
+        """Preferred velocities (N, 2) m/s at time ``t_s`` for agents at ``positions`` (N, 2).
+
+        Written for few numpy calls on small arrays (each costs about 0.3-0.7 us; values as
+        the plain formulas): the sub-goal test uses the folded arrays of :meth:`_refresh`;
+        the slow-down of stopping agents is skipped unless one is within
+        ``SLOW_RADIUS_M`` of its final goal (outside, its factor ``min(1, dfin / R)`` is 1,
+        and ``x * 1.0 == x``); the unit vector and the scaling are done per coordinate in
+        place (the same ``(d / dist) * speed`` as a broadcast product) unless some agent is
+        within 1e-9 m of its sub-goal (then the masked division as before)."""
         pos = np.asarray(positions, dtype=float).reshape(-1, 2)
         n = self._n
         if n == 0:
@@ -635,10 +659,10 @@ class Routes:
         d = pos - goal
         dist = np.hypot(d[:, 0], d[:, 1])
         for _ in range(4):  # advance over sub-goals reached this step (at most a few)
-            # d . seg, written out (the same value as einsum("ij,ij->i"), fewer Python layers)
-            passed = self._c_kind0 & (d[:, 0] * self._c_segx + d[:, 1] * self._c_segy > 0.0)
-            reached = ~self._halted & ((dist <= self._c_thr) | passed)
-            if not np.count_nonzero(reached):
+            # reached: within the threshold, or passed (d . seg > 0) an intermediate sub-goal;
+            # halted agents never (see _refresh). d . seg written out (the value of einsum).
+            reached = (dist <= self._c_thr) | (d[:, 0] * self._c_segx + d[:, 1] * self._c_segy > 0.0)
+            if not count_nonzero(reached):
                 break
             is_final, is_end = self._c_final, self._c_end
             self._done |= reached & is_final
@@ -657,16 +681,26 @@ class Routes:
         # towards the current sub-goal (goal - pos = -(pos - goal) exactly; hypot ignores signs)
         d = goal - pos
         speed = self._v_pref
-        if self._any_stop:
-            slow = self._c_slow  # stopping agents on their last leg
-            if slow.shape[0]:
-                dd = self._c_slow_goal - pos[slow]
-                dfin = np.hypot(dd[:, 0], dd[:, 1])
-                speed = speed.copy()
-                speed[slow] = speed[slow] * np.minimum(1.0, dfin / SLOW_RADIUS_M)
+        # stopping agents on their last leg (their sub-goal is the final goal, so their
+        # distance to it is ``dist``), only when one that is not halted is inside the
+        # slow-down radius (halted agents get speed 0 below, whatever their factor)
+        if self._any_stop and count_nonzero(dist < self._c_slow_thr):
+            slow = self._c_slow
+            dd = self._c_slow_goal - pos[slow]
+            dfin = np.hypot(dd[:, 0], dd[:, 1])
+            speed = speed.copy()
+            speed[slow] = speed[slow] * np.minimum(1.0, dfin / SLOW_RADIUS_M)
         still = self._halted | (t_s < self._delay) if t_s < self._max_delay else self._halted
-        if np.count_nonzero(still):
+        if count_nonzero(still):
             speed = np.where(still, 0.0, speed)
+        if count_nonzero(dist > 1e-9) == n:
+            dx = d[:, 0]
+            dy = d[:, 1]
+            dx /= dist
+            dy /= dist
+            dx *= speed
+            dy *= speed
+            return d
         dcol = dist[:, None]
         unit = np.divide(d, dcol, out=np.zeros(d.shape), where=dcol > 1e-9)
         return unit * speed[:, None]  # type: ignore[no-any-return]

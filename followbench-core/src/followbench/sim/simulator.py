@@ -28,7 +28,7 @@ from followbench.sim.collision import robot_collisions
 from followbench.sim.lidar import DT_D2, Lidar, disk_terms
 from followbench.sim.robot import clip_command, integrate
 from followbench.sim.visibility import visible_fractions
-from followbench.sim.world import StaticWorld, compile_world, validate_world
+from followbench.sim.world import StaticWorld, compile_world, record_maker, validate_world
 from followbench.types import (
     AgentSpec,
     FloatArray,
@@ -49,11 +49,14 @@ __all__ = ["ReferenceSimulator"]
 #: Where the robot is put for the crowd model when ``with_robot=False`` (m).
 _FAR_AWAY = 1.0e9
 
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    """``a`` (a fresh array, e.g. from fancy indexing) marked read-only."""
-    a.setflags(write=False)
-    return a
+# The records built at every step, without the frozen dataclass __setattr__ (the same
+# objects; about 1 us less each, 6-7 per step: see world.record_maker).
+_robot_state = record_maker(RobotState)
+_person = record_maker(Person)
+_people = record_maker(People)
+_observation = record_maker(Observation)
+_world_state = record_maker(WorldState)
+_step_result = record_maker(StepResult)
 
 
 def _make_crowd(name: str) -> CrowdModel:
@@ -142,6 +145,8 @@ class ReferenceSimulator:
         rs = world.robot_start
         self._robot = RobotState(x=float(rs.x), y=float(rs.y), theta=float(rs.theta), v=float(rs.v), w=float(rs.w))
         self._step = 0
+        self._dt = float(world.dt_s)
+        self._min_frac = world.visibility.min_visible_fraction
         self._empty_scan = LidarScan(
             angles=self._lidar.angles,
             ranges=readonly(np.full(world.lidar.beams, world.lidar.range_max_m)),
@@ -162,11 +167,11 @@ class ReferenceSimulator:
         if self._with_robot:
             v1, w1, clipped = clip_command(float(v), float(w), r0.v, r0.w, world.robot, dt)
             x1, y1, th1 = integrate(r0.x, r0.y, r0.theta, v1, w1, dt)
-            robot_vec = np.array([r0.x, r0.y, r0.v * math.cos(r0.theta), r0.v * math.sin(r0.theta), self._robot_r])
-            self._robot = RobotState(x=x1, y=y1, theta=th1, v=v1, w=w1)
+            robot_vec = np.array((r0.x, r0.y, r0.v * math.cos(r0.theta), r0.v * math.sin(r0.theta), self._robot_r))
+            self._robot = _robot_state(x=x1, y=y1, theta=th1, v=v1, w=w1)
         else:
             clipped = False
-            robot_vec = np.array([_FAR_AWAY, _FAR_AWAY, 0.0, 0.0, 0.0])
+            robot_vec = np.array((_FAR_AWAY, _FAR_AWAY, 0.0, 0.0, 0.0))
         # (2) people: routes -> preferred velocities -> crowd model (robot at the start of the step)
         t_s = self._step * dt
         pref = self._routes.preferred_velocities(self._pos, t_s)
@@ -205,58 +210,58 @@ class ReferenceSimulator:
 
     def _observe(self, *, collisions: tuple[Any, ...], clipped: bool, terms: FloatArray | None = None) -> StepResult:
         world = self.world
-        sw = self.static_world
+        sw = self._sw
         rb = self._robot
         pos, vel, radii, ids = self._pos, self._vel, self._radii, self._ids
-        n = radii.shape[0]
         if self._with_robot:
             if terms is None:
                 terms = disk_terms(rb.x, rb.y, pos, radii)
-            scan = self._lidar.scan((rb.x, rb.y, rb.theta), sw, pos, radii, self._sensor_rng, people_terms=terms)
-            frac = visible_fractions((rb.x, rb.y), rb.theta, pos, radii, sw, world.visibility, people_terms=terms)
-            visible = frac >= world.visibility.min_visible_fraction
+            scan = self._lidar.scan((rb.x, rb.y, rb.theta), sw, pos, radii, self._sensor_rng, people_terms=terms)  # type: ignore[arg-type]
+            frac = visible_fractions((rb.x, rb.y), rb.theta, pos, radii, sw, world.visibility, people_terms=terms)  # type: ignore[arg-type]
+            visible = frac >= self._min_frac
         else:
             scan = self._empty_scan
-            frac = np.zeros(n)
-            visible = np.zeros(n, dtype=bool)
+            frac = np.zeros(radii.shape[0])
+            visible = np.zeros(radii.shape[0], dtype=bool)
         tx, ty = pos[0].tolist()
         tvx, tvy = vel[0].tolist()
-        target = Person(id=self._target_id, x=tx, y=ty, vx=tvx, vy=tvy, radius=self._target_r)
+        target = _person(id=self._target_id, x=tx, y=ty, vx=tvx, vy=tvy, radius=self._target_r)
         target_visible = bool(visible[0])
         humans_vis = visible[1:]
         humans_vis.setflags(write=False)
         sel = humans_vis.nonzero()[0]
         if sel.shape[0]:
             sel += 1
-            seen = People(
-                ids=_frozen(ids[sel]),
-                positions=_frozen(pos[sel]),
-                velocities=_frozen(vel[sel]),
-                radii=_frozen(radii[sel]),
-            )
+            s_ids, s_pos, s_vel, s_r = ids[sel], pos.take(sel, axis=0), vel.take(sel, axis=0), radii[sel]
+            s_ids.setflags(write=False)  # fresh arrays: frozen in place
+            s_pos.setflags(write=False)
+            s_vel.setflags(write=False)
+            s_r.setflags(write=False)
+            seen = _people(ids=s_ids, positions=s_pos, velocities=s_vel, radii=s_r)
         else:
             seen = People.empty()
-        t_s = self._step * world.dt_s
-        obs = Observation(
-            step=self._step,
+        step = self._step
+        t_s = step * self._dt
+        obs = _observation(
+            step=step,
             t_s=t_s,
-            dt_s=world.dt_s,
+            dt_s=self._dt,
             robot=rb,
             scan=scan,
             target=target if target_visible else None,
             humans=seen,
             follow=world.follow,
         )
-        state = WorldState(
-            step=self._step,
+        state = _world_state(
+            step=step,
             t_s=t_s,
             robot=rb,
             target=target,
-            humans=People(ids=self._humans_ids, positions=pos[1:], velocities=vel[1:], radii=self._humans_r),
+            humans=_people(ids=self._humans_ids, positions=pos[1:], velocities=vel[1:], radii=self._humans_r),
             target_visible=target_visible,
             target_visible_fraction=float(frac[0]),
             humans_visible=humans_vis,
             collisions=collisions,
             target_done=self._routes.is_done(0),
         )
-        return StepResult(observation=obs, state=state, clipped=clipped, executed_v=rb.v, executed_w=rb.w)
+        return _step_result(observation=obs, state=state, clipped=clipped, executed_v=rb.v, executed_w=rb.w)

@@ -32,7 +32,7 @@ import math
 import numpy as np
 
 from followbench.sim.lidar import DT_D, DT_HALF, DT_PHI, DT_R, DT_RATIO, disk_terms
-from followbench.sim.world import StaticWorld
+from followbench.sim.world import StaticWorld, count_nonzero
 from followbench.types import FloatArray, IntArray, VisibilitySpec
 
 __all__ = ["union_length", "visible_fractions"]
@@ -63,8 +63,8 @@ def union_length(lo: FloatArray, hi: FloatArray, floor: FloatArray) -> FloatArra
 def _segment_cache(static_world: StaticWorld, rng_m: float) -> tuple[FloatArray, ...]:
     """Pose-independent edge data, computed once per compiled world (and range) and kept
     in its ``cache``: starts a (2, M), range * |e| (M,), facing (M,) with ``e = b - a``,
-    and a (5, M) work array whose rows 2, 3 hold ``e`` (rows 0, 1, 4 are overwritten by
-    each call with ``a - s`` and ``cross(a - s, e)``)."""
+    and a (7, M) work array whose rows 4, 5 hold ``e`` (rows 0-3 and 6 are overwritten by
+    each call: ``a - s`` (x, y), ``(a - s) + e`` (x, y) and ``cross(a - s, e)``)."""
     cache = static_world.cache
     key = ("visibility", rng_m)
     got = cache.get(key)
@@ -72,8 +72,8 @@ def _segment_cache(static_world: StaticWorld, rng_m: float) -> tuple[FloatArray,
         segs = static_world.segments
         a0 = np.ascontiguousarray(segs[:, 0, :].T)
         e = np.ascontiguousarray((segs[:, 1, :] - segs[:, 0, :]).T)
-        work = np.zeros((5, segs.shape[0]))
-        work[2:4] = e
+        work = np.zeros((7, segs.shape[0]))
+        work[4:6] = e
         got = (a0, rng_m * np.hypot(e[0], e[1]), static_world.segment_facing, work)
         cache[key] = got
     return got  # type: ignore[no-any-return]
@@ -114,7 +114,7 @@ def visible_fractions(
     d = people_terms[DT_D]
     cand_t = d - people_r <= rng_m  # in range
     inside = d <= people_r
-    if np.count_nonzero(inside):
+    if count_nonzero(inside):
         # the sensor sits inside the disk: it fills the view, whatever the FOV or occluders
         out[cand_t & inside] = 1.0
         cand_t &= ~inside
@@ -134,7 +134,7 @@ def visible_fractions(
         gy = circ[:, 1] - sy
         gd = np.hypot(gx, gy)
         keep = (gd - circ[:, 2] <= rng_m) & (gd > circ[:, 2])
-        if np.count_nonzero(keep):
+        if count_nonzero(keep):
             gr = circ[keep, 2]
             g_xy = np.stack((gx[keep], gy[keep]))
             g_d = gd[keep]
@@ -147,11 +147,14 @@ def visible_fractions(
             orad = np.concatenate((orad, gr))
     nd = od.shape[0]
     c_a = np.sqrt(1.0 - s_a * s_a)
-    # unit vector of each disk's lower tangent ray (its centre direction turned by -half)
-    ox, oy = oxy
+    # unit vector of each disk's lower tangent ray (its centre direction turned by -half):
+    # ((ox c + oy s) / d, (oy c - ox s) / d), the products of both coordinates at once
+    pc = oxy * c_a
+    ps = oxy * s_a
     lxy = np.empty((2, nd))
-    np.divide(ox * c_a + oy * s_a, od, out=lxy[0])
-    np.divide(oy * c_a - ox * s_a, od, out=lxy[1])
+    np.add(pc[0], ps[1], out=lxy[0])
+    np.subtract(pc[1], ps[0], out=lxy[1])
+    lxy /= od
     oa = orad * orad - od * od  # first hit along unit u: q - sqrt(q^2 + oa), q = f . u
     phi, hw = opsi[:nt], ohalf[:nt]
     neg_hw = -hw
@@ -162,17 +165,24 @@ def visible_fractions(
         a0, rlen, facing, work = _segment_cache(static_world, rng_m)
         ax = np.subtract(a0[0], sx, out=work[0])
         ay = np.subtract(a0[1], sy, out=work[1])
-        num = np.subtract(ax * work[3], ay * work[2], out=work[4])  # cross(a - s, e)
+        num = np.subtract(ax * work[5], ay * work[4], out=work[6])  # cross(a - s, e)
         # back faces of a closed polygon never occlude more than its front faces do
         keep = ((np.abs(num) <= rlen) & (num * facing > 0.0)).nonzero()[0]
         if keep.shape[0]:
-            kept = work.take(keep, axis=1)  # rows: a - s (x, y), e (x, y), cross(a - s, e)
-            axy, exy, num = kept[0:2], kept[2:4], kept[4]
-            ax, ay = axy
-            bxy = axy + exy
-            a1 = np.arctan2(ay, ax)
-            delta = _wrap_diff(np.arctan2(bxy[1], bxy[0]) - a1)
-            half = 0.5 * np.abs(delta)
+            np.add(work[0:2], work[4:6], out=work[2:4])  # b - s = (a - s) + e
+            # rows: a - s (x, y), b - s (x, y), e (x, y), cross(a - s, e)
+            kept = work.take(keep, axis=1)
+            axy, bxy = kept[0:2], kept[2:4]
+            ang = np.arctan2(kept[1:4:2], kept[0:4:2])  # bearings of a and b (one call)
+            a1 = ang[0]
+            dlt = ang[1] - a1
+            adl = np.abs(dlt)
+            if count_nonzero(adl > 3.0):
+                delta = _wrap_diff(dlt)
+                half = 0.5 * np.abs(delta)
+            else:  # |dlt| <= 3 < pi: rint(dlt / 2 pi) = 0 and dlt - 0.0 == dlt (as _wrap_diff)
+                delta = dlt
+                half = 0.5 * adl
             # the endpoint at the arc's lower end
             pxy = np.where(delta >= 0.0, axy, bxy)
             n_seg = keep.shape[0]
@@ -194,31 +204,45 @@ def visible_fractions(
     oj, ti = np.divmod(flat, nt)
     lo_p = lo.reshape(-1)[flat]
     hi_p = hi.reshape(-1)[flat]
+    npair = flat.shape[0]
+    if npair == 0 and full_fov:  # no occluder overlaps anyone's arc: all fully visible
+        out[tgt] = 1.0
+        return out
     # the ray through the overlap's lower end: the target's lower tangent or the occluder's
-    use_t = rm.reshape(-1)[flat] <= neg_hw[ti]
-    uxy = np.where(use_t, lxy.take(ti, axis=1), olxy.take(oj, axis=1))
-    pq = oxy.take(ti, axis=1) * uxy
-    qt = pq[0] + pq[1]
-    t_tgt = qt - np.sqrt(np.maximum(qt * qt + oa[ti], 0.0))
-    k_d = int(np.count_nonzero(cand[:nd]))  # pairs are occluder-major: disks first, then edges
-    if k_d == oj.shape[0]:
-        jd = oj
-        pq = oxy.take(jd, axis=1) * uxy
-        q = pq[0] + pq[1]
-        front = q - np.sqrt(np.maximum(q * q + oa[jd], 0.0)) < t_tgt
+    # (lo == -hw exactly when rm <= -hw: lo is max(rm, -hw)); the targets are the first
+    # columns of olxy, so one gather picks either
+    uxy = olxy.take(np.where(lo_p == neg_hw[ti], ti, oj), axis=1)
+    k_d = int(count_nonzero(cand[:nd]))  # pairs are occluder-major: disks first, then edges
+    # first hits along u of the target (all pairs) and of the disk occluders (the first k_d
+    # pairs) in one pass: t = q - sqrt(max(q^2 + oa, 0)), q = f . u
+    if k_d:
+        jt = np.concatenate((ti, oj[:k_d]))
+        pq = oxy.take(jt, axis=1)
+        np.multiply(pq[:, :npair], uxy, out=pq[:, :npair])
+        np.multiply(pq[:, npair:], uxy[:, :k_d], out=pq[:, npair:])
     else:
-        jd = oj[:k_d]
-        pq = oxy.take(jd, axis=1) * uxy[:, :k_d]
-        q = pq[0] + pq[1]
-        front = np.empty(oj.shape[0], dtype=bool)
-        np.less(q - np.sqrt(np.maximum(q * q + oa[jd], 0.0)), t_tgt[:k_d], out=front[:k_d])
+        jt = ti
+        pq = oxy.take(jt, axis=1) * uxy
+    q = pq[0] + pq[1]
+    t_hit = q - np.sqrt(np.maximum(q * q + oa.take(jt), 0.0))
+    t_tgt = t_hit[:npair]
+    if k_d == npair:
+        front = t_hit[npair:] < t_tgt
+    else:
+        front = np.empty(npair, dtype=bool)
+        np.less(t_hit[npair:], t_tgt[:k_d], out=front[:k_d])
         js = oj[k_d:] - nd
-        uxs, uys = uxy[:, k_d:]
-        exs, eys = exy.take(js, axis=1)
-        denom = uxs * eys - uys * exs
+        ux = uxy[0, k_d:]
+        uy = uxy[1, k_d:]
+        es = kept[4:7].take(js, axis=1)  # e (x, y), cross(a - s, e)
+        denom = ux * es[1] - uy * es[0]
         ok = denom != 0.0
-        t_seg = num[js] / np.where(ok, denom, 1.0)  # where denom == 0 (ok false) the value is not used
-        np.logical_and(ok & (t_seg >= 0.0), t_seg < t_tgt[k_d:], out=front[k_d:])
+        if count_nonzero(ok) == ok.shape[0]:
+            t_seg = es[2] / denom
+            np.logical_and(t_seg >= 0.0, t_seg < t_tgt[k_d:], out=front[k_d:])
+        else:
+            t_seg = es[2] / np.where(ok, denom, 1.0)  # where denom == 0 (ok false) the value is not used
+            np.logical_and(ok & (t_seg >= 0.0), t_seg < t_tgt[k_d:], out=front[k_d:])
     g, lo_e, hi_e = ti[front], lo_p[front], hi_p[front]
 
     # ---- field of view: the blocked arc (and its copy one turn down), in i's frame

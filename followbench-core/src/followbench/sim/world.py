@@ -11,10 +11,11 @@ that :class:`~followbench.types.Collision` also uses); obstacles by their index 
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -30,7 +31,62 @@ from followbench.types import (
     readonly,
 )
 
-__all__ = ["StaticWorld", "agent_label", "compile_world", "obstacle_label", "validate_world"]
+# numpy's C count_nonzero: np.count_nonzero wraps it in a Python function (0.2 us vs 0.05 us a
+# call). Its module is private, so any layout change falls back to the public function.
+try:
+    from numpy._core.multiarray import count_nonzero
+except ImportError:  # pragma: no cover - numpy < 2 or a moved module
+    try:
+        from numpy.core.multiarray import count_nonzero  # type: ignore[no-redef]
+    except ImportError:
+        count_nonzero = np.count_nonzero  # type: ignore[assignment]
+
+__all__ = [
+    "StaticWorld",
+    "agent_label",
+    "compile_world",
+    "count_nonzero",
+    "obstacle_label",
+    "record_maker",
+    "validate_world",
+]
+
+_R = TypeVar("_R")
+
+
+def record_maker(cls: type[_R]) -> Callable[..., _R]:
+    """A faster keyword-only constructor for a frozen, slotted dataclass without
+    ``__post_init__`` (the records the simulator builds at every step: ``RobotState``,
+    ``Person``, ``People``, ``LidarScan``, ``Observation``, ``WorldState``, ``StepResult``).
+
+    The dataclass ``__init__`` of a frozen class sets each field through
+    ``object.__setattr__``; this one writes the slots through their descriptors, the same
+    values, so the object is the same (equal, same fields, still frozen): about 0.4-0.7 us
+    instead of 0.9-1.8 us per record. Same parameters and defaults as the class; any other
+    class (no slots, a ``__post_init__``, a default factory) gets the class itself."""
+    flds = dataclasses.fields(cls)  # type: ignore[arg-type]
+    if (
+        not dataclasses.is_dataclass(cls)
+        or hasattr(cls, "__post_init__")
+        or "__slots__" not in cls.__dict__
+        or any(f.default_factory is not dataclasses.MISSING or not f.init for f in flds)
+    ):
+        return cls
+    ns: dict[str, Any] = {"_new": object.__new__, "_cls": cls}
+    params, body = [], []
+    for i, f in enumerate(flds):
+        ns[f"_s{i}"] = getattr(cls, f.name).__set__
+        if f.default is dataclasses.MISSING:
+            params.append(f.name)
+        else:
+            ns[f"_d{i}"] = f.default
+            params.append(f"{f.name}=_d{i}")
+        body.append(f"    _s{i}(o, {f.name})\n")
+    src = f"def make(*, {', '.join(params)}):\n    o = _new(_cls)\n{''.join(body)}    return o\n"
+    exec(src, ns)  # noqa: S102 - generated from the dataclass fields above
+    make = ns["make"]
+    make.__doc__ = f"{cls.__name__}(...) without the frozen __setattr__ (see record_maker)"
+    return make  # type: ignore[no-any-return]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)

@@ -13,7 +13,7 @@ import numpy as np
 
 from followbench.errors import FollowbenchError
 from followbench.params import ParamSpec, resolve_params
-from followbench.sim.crowd._common import agent_arrays, apply_limits
+from followbench.sim.crowd._common import VelocityLimits, agent_arrays
 from followbench.types import AgentSpec, FloatArray
 
 
@@ -42,6 +42,7 @@ class ConstantVelocityCrowd:
                 resolve_params(self.params, dict(a.overrides), f"crowd model 'cv' (agent {a.id} overrides)")
         _, self._vmax, self._amax = agent_arrays(agents)
         self._dt = float(dt_s)
+        self._limits = VelocityLimits(self._vmax, self._amax, self._dt)
         self._ready = True
 
     def step(
@@ -57,4 +58,4 @@ class ConstantVelocityCrowd:
             raise FollowbenchError("crowd model 'cv': step() called before reset()")
         vel = np.asarray(velocities, dtype=float).reshape(-1, 2)
         pref = np.asarray(pref_velocities, dtype=float).reshape(-1, 2)
-        return apply_limits(vel, pref, self._vmax, self._amax, self._dt)
+        return self._limits(vel, pref)

@@ -46,11 +46,13 @@ from followbench.errors import FollowbenchError
 from followbench.params import ParamSpec
 from followbench.sim.crowd._common import (
     ObstacleVertices,
+    VelocityLimits,
     agent_arrays,
     apply_limits,
     build_obstacles,
     resolve_agent_params,
 )
+from followbench.sim.world import count_nonzero
 from followbench.types import AgentSpec, BoolArray, FloatArray, IntArray
 
 #: RVO2's epsilon for (near-)parallel lines.
@@ -259,7 +261,11 @@ def solve_orca_lp(
 def _lp1_scalar(
     lines: list[tuple[float, float, float, float]], i: int, radius: float, ox: float, oy: float, direction_opt: bool
 ) -> tuple[float, float] | None:
-    """Scalar :func:`_linear_program1` (for the few agents the robot line is added to)."""
+    """Scalar :func:`_linear_program1` (for the few agents the robot line is added to).
+
+    ``if t < t_right: t_right = t`` is exactly ``t_right = min(t_right, t)`` (the builtin
+    keeps the first argument unless the second compares less; NaN included), without the
+    call; likewise for ``max``."""
     px, py, dx, dy = lines[i]
     dot = px * dx + py * dy
     disc = dot * dot + radius * radius - (px * px + py * py)
@@ -267,19 +273,21 @@ def _lp1_scalar(
         return None
     sq = math.sqrt(disc)
     t_left, t_right = -dot - sq, -dot + sq
+    eps = RVO_EPSILON
     for j in range(i):
         qx, qy, ex, ey = lines[j]
         denom = dx * ey - dy * ex
         numer = ex * (py - qy) - ey * (px - qx)
-        if abs(denom) <= RVO_EPSILON:
+        if abs(denom) <= eps:
             if numer < 0.0:
                 return None
             continue
         t = numer / denom
         if denom >= 0.0:
-            t_right = min(t_right, t)
-        else:
-            t_left = max(t_left, t)
+            if t < t_right:
+                t_right = t
+        elif t > t_left:
+            t_left = t
         if t_left > t_right:
             return None
     if direction_opt:
@@ -654,6 +662,7 @@ class OrcaCrowd:
             dt_s=float(dt_s),
         )
         self._n = len(agents)
+        self._limits = VelocityLimits(cfg.vmax, cfg.amax, cfg.dt_s)
         if world["engine"] == "numpy":
             self._engine = _NumpyEngine(cfg, obst)
         else:
@@ -687,8 +696,7 @@ class OrcaCrowd:
         rob = np.asarray(robot, dtype=float).reshape(5)
         reacts = np.asarray(reacts_to_robot, dtype=bool).reshape(-1)
         v_orca = self._engine.velocities(pos, vel, pref, rob, reacts)
-        cfg = self._engine.cfg
-        return apply_limits(vel, v_orca, cfg.vmax, cfg.amax, cfg.dt_s)
+        return self._limits(vel, v_orca)
 
 
 class _AgentConfig:
@@ -782,27 +790,26 @@ def _robot_lines(
         legdir = np.where(left, p * lc, -(p * lc.conjugate())) / d_sq
         direction = legdir
         u = (vr.conjugate() * legdir).real * legdir - vr
-        if np.count_nonzero(cut):
+        if count_nonzero(cut):
             uw = w / wl
             direction = np.where(cut, -1j * uw, direction)
             u = np.where(cut, (comb * inv_tau - wl) * uw, u)
         coll = d_sq <= comb_sq
-        if np.count_nonzero(coll):
+        if count_nonzero(coll):
             w2 = vr - inv_dt * p
             wl2 = np.abs(w2)
             uw2 = w2 / wl2
             direction = np.where(coll, -1j * uw2, direction)
             u = np.where(coll, (comb * inv_dt - wl2) * uw2, u)
     bad = ~(np.isfinite(direction) & np.isfinite(u))
-    if np.count_nonzero(bad):
+    if count_nonzero(bad):
         direction, u = np.where(bad, 1.0 + 0j, direction), np.where(bad, 0j, u)
     return idx, v + u, direction  # type: ignore[return-value]  # complex-valued 2D vectors
 
 
 def _as_complex(a: FloatArray) -> np.ndarray:
     """An (N, 2) float array as (N,) complex ``x + iy`` (a view when the layout allows)."""
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    return a.view(np.complex128).reshape(-1)
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.complex128).ravel()
 
 
 class _NumpyEngine:
@@ -934,6 +941,7 @@ class _Rvo2Engine:
         self._vmax: list[float] = cfg.vmax.tolist()
         self._inv_dt = 1.0 / cfg.dt_s
         self._robot_r = math.nan  # the robot radius the cached robot terms are for (nan: none yet)
+        self._last_bits: np.ndarray | None = None  # RVO2's velocities after the last step, as int64 bits
         self._robot_c: tuple[FloatArray, FloatArray, FloatArray, FloatArray] = ()  # type: ignore[assignment]
 
     def velocities(
@@ -941,13 +949,26 @@ class _Rvo2Engine:
     ) -> FloatArray:
         rn = self._agents
         _consume(map(self._set_pos, rn, pos.tolist()))
-        _consume(map(self._set_vel, rn, vel.tolist()))
+        # RVO2 keeps each agent's last new velocity (do_step sets velocity_ = newVelocity_),
+        # which is what was read back last step: only the velocities that differ from it
+        # bit for bit (those the robot line or the limits changed, about 30 %) are set again
+        # (setting an equal one stores the same float32). About 4 us less on 31 agents.
+        vel = np.ascontiguousarray(vel, dtype=np.float64)
+        last = self._last_bits
+        if last is None or last.shape != vel.shape:
+            _consume(map(self._set_vel, rn, vel.tolist()))
+        else:
+            # rows with a differing coordinate: the (N, 2) mask read as (N,) uint16
+            ch = (vel.view(np.int64) != last).view(np.uint16).reshape(-1).nonzero()[0]
+            if ch.shape[0]:
+                _consume(map(self._set_vel, ch.tolist(), vel.take(ch, axis=0).tolist()))
         _consume(map(self._set_pref, rn, pref.tolist()))
         self.sim.do_step()
         out = np.fromiter(
             chain.from_iterable(map(self._to_tuple, map(self._get_vel, rn))), dtype=np.float64, count=2 * self.n
         ).reshape(self.n, 2)
-        if robot[4] > 0.0 and np.count_nonzero(reacts):
+        self._last_bits = out.view(np.int64)  # out is not written to (_add_robot copies it)
+        if robot[4] > 0.0 and count_nonzero(reacts):
             out = self._add_robot(pos, vel, pref, robot, reacts, out)
         return out
 
@@ -979,14 +1000,14 @@ class _Rvo2Engine:
         pr, pi = p.real, p.imag
         d_sq = pr * pr + pi * pi
         sel = reacts & (d_sq < cfg.neighbor_dist_sq)
-        if not np.count_nonzero(sel):
+        if not count_nonzero(sel):
             return out
         v = _as_complex(vel)
         vr = v - complex(rvx, rvy)
         w = vr - cfg.inv_tau * p
         wl = np.abs(w)
         n = d_sq.shape[0]
-        if np.count_nonzero(d_sq * wl) == n:
+        if count_nonzero(d_sq * wl) == n:
             direction, u = self._robot_line_terms(p, d_sq, vr, w, wl, terms, self._inv_dt)
         else:  # a zero divisor (robot centre on an agent's, or w = 0): as _robot_lines, quietly
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -994,7 +1015,7 @@ class _Rvo2Engine:
         res = _as_complex(out)
         pt = v + u
         gap = (direction.conjugate() * (pt - res)).imag  # > 0: RVO2's velocity violates the robot line
-        if np.count_nonzero(np.isfinite(gap)) != n:
+        if count_nonzero(np.isfinite(gap)) != n:
             bad = ~(np.isfinite(direction) & np.isfinite(u))
             direction, u = np.where(bad, 1.0 + 0j, direction), np.where(bad, 0j, u)
             pt = v + u
@@ -1013,7 +1034,7 @@ class _Rvo2Engine:
             pt[sel_idx].tolist(),
             direction[sel_idx].tolist(),
             gap[sel_idx].tolist(),
-            pref[sel_idx].tolist(),
+            pref.take(sel_idx, axis=0).tolist(),  # take: cheaper than pref[sel_idx]
             strict=True,
         ):
             vm = vmax[i]
@@ -1056,17 +1077,16 @@ class _Rvo2Engine:
         cut = (dotp < 0.0) & (dotp * dotp > comb_sq * wl * wl)
         leg = np.sqrt(np.maximum(d_sq - comb_sq, 0.0))
         left = (p.conjugate() * w).imag > 0.0
-        lc = np.empty(leg.shape, dtype=complex)
+        lc = comb * 1j  # imag = comb, real = +0: overwritten
         lc.real = np.where(left, leg, -leg)
-        lc.imag = comb
         direction = p * lc / d_sq
         u = (vr.conjugate() * direction).real * direction - vr
-        if np.count_nonzero(cut):
+        if count_nonzero(cut):
             uw = w / wl
             direction = np.where(cut, -1j * uw, direction)
             u = np.where(cut, (comb_it - wl) * uw, u)
         coll = d_sq <= comb_sq
-        if np.count_nonzero(coll):
+        if count_nonzero(coll):
             with np.errstate(divide="ignore", invalid="ignore"):
                 w2 = vr - inv_dt * p
                 wl2 = np.abs(w2)

@@ -27,7 +27,7 @@ from scipy.spatial import cKDTree
 
 from followbench.errors import FollowbenchError
 from followbench.params import ParamSpec
-from followbench.sim.crowd._common import agent_arrays, apply_limits, resolve_agent_params
+from followbench.sim.crowd._common import VelocityLimits, agent_arrays, resolve_agent_params
 from followbench.types import AgentSpec, FloatArray
 
 _PER_AGENT = ("gain_k", "a_agent", "b_agent", "a_static", "b_static", "cutoff_dist", "safe_dist")
@@ -118,6 +118,7 @@ class SocialForceCrowd:
         self._dt = float(dt_s)
         self._n = len(agents)
         self._reach = float(np.max(per["cutoff_dist"])) + 2.0 * float(np.max(self._radius)) if agents else 0.0
+        self._limits = VelocityLimits(self._vmax, self._amax, self._dt)
         self._ready = True
 
     def forces(
@@ -209,4 +210,4 @@ class SocialForceCrowd:
         """New velocities (N, 2) m/s: ``v + dt * F``, acceleration- and speed-limited."""
         f = self.forces(positions, velocities, pref_velocities, robot, reacts_to_robot)
         vel = np.asarray(velocities, dtype=float).reshape(-1, 2)
-        return apply_limits(vel, vel + self._dt * f, self._vmax, self._amax, self._dt)
+        return self._limits(vel, vel + self._dt * f)
