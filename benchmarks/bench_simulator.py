@@ -223,7 +223,7 @@ def astar_worst_ms(repeats: int = 15) -> dict[str, float]:
     return {**out, "process_first": process_first * 1e3, "points": float(path.shape[0])}
 
 
-def irsim_ms(python: str, n_humans: int, steps: int) -> float | None:
+def irsim_ms(python: str, n_humans: int, steps: int, quiet: bool = False) -> float | None:
     if not os.path.exists(python):
         print(
             f"IR-SIM: skipped ({python} not found; create it with `python3 -m venv /work/irsim-venv && "
@@ -247,10 +247,11 @@ def irsim_ms(python: str, n_humans: int, steps: int) -> float | None:
         print(f"IR-SIM: failed (exit {out.returncode}): {out.stderr.strip().splitlines()[-1:]}")
         return None
     res = json.loads(lines[-1])
-    print(
-        f"IR-SIM {res['irsim']}: {res['median_ms']:.3f} ms per env.step() ({n_humans} ORCA humans + target, "
-        "10 polygons, 200-beam lidar)"
-    )
+    if not quiet:
+        print(
+            f"IR-SIM {res['irsim']}: {res['median_ms']:.3f} ms per env.step() ({n_humans} ORCA humans + target, "
+            "10 polygons, 200-beam lidar)"
+        )
     return float(res["median_ms"])
 
 
@@ -259,6 +260,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--irsim-python", default=DEFAULT_IRSIM)
     ap.add_argument("--no-irsim", action="store_true")
+    ap.add_argument("--rounds", type=int, default=3, help="alternating ours / IR-SIM rounds for the ratio")
     args = ap.parse_args()
     n = args.steps
 
@@ -294,9 +296,22 @@ def main() -> None:
         f"first query of the process (imports scipy.sparse.csgraph) {a['process_first']:.1f} ms"
     )
     if not args.no_irsim:
-        theirs = irsim_ms(args.irsim_python, 30, max(100, n // 2))
-        if theirs is not None:
-            print(f"ours {ours:.3f} ms vs IR-SIM {theirs:.3f} ms: {theirs / ours:.1f} x")
+        # The ratio: ours and IR-SIM alternately, ``--rounds`` times (a noise burst of the host
+        # hits one round, not one side), the median of each side over the rounds.
+        mine, theirs_r = [], []
+        for r in range(args.rounds):
+            mine.append(step_ms(30, n))
+            t = irsim_ms(args.irsim_python, 30, max(100, n // 2), quiet=r > 0)
+            if t is None:
+                break
+            theirs_r.append(t)
+        if theirs_r:
+            a, b = float(np.median(mine)), float(np.median(theirs_r))
+            print(
+                f"ours {a:.3f} ms vs IR-SIM {b:.3f} ms: {b / a:.1f} x (target >= 15 x; medians of {len(theirs_r)} "
+                f"alternating rounds; ours {', '.join(f'{x:.3f}' for x in mine)}; IR-SIM "
+                f"{', '.join(f'{x:.2f}' for x in theirs_r)})"
+            )
 
 
 if __name__ == "__main__":
