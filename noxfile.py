@@ -94,6 +94,7 @@ def lint(session: nox.Session) -> None:
 def typecheck(session: nox.Session) -> None:
     _install(session, *ALL_DISTS)
     session.install("mypy==2.4.1")  # pinned: new releases add checks
+    session.install(*CONSTRAINTS, "gymnasium>=1.0")  # followbench.rl is checked against its real types
     session.run(
         "mypy",
         "followbench-core/src/followbench",

@@ -102,7 +102,7 @@ class FollowEnv(gym.Env[ObsArray, ObsArray]):
     :meth:`render` frames (matplotlib, slow: for videos, not training).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
