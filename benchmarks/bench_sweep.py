@@ -83,9 +83,14 @@ def overhead(reps: int) -> None:
     swept(jobs[:2], InlineExecutor())
     # CPU time of this process (everything runs inline): robust to other load on the machine
     cpu = time.process_time
-    tb = min(bare(jobs, cpu) for _ in range(reps))
-    ts = min(swept(jobs, InlineExecutor(), clock=cpu) for _ in range(reps))
-    tl = min(swept(jobs, InlineExecutor(), log_dir="logs", clock=cpu) for _ in range(reps))
+    # interleaved rounds (bare, swept, logged), the least-disturbed of each: a burst of the
+    # host's noise hits one round of every variant rather than all rounds of one
+    tbs, tss, tls = [], [], []
+    for _ in range(reps):
+        tbs.append(bare(jobs, cpu))
+        tss.append(swept(jobs, InlineExecutor(), clock=cpu))
+        tls.append(swept(jobs, InlineExecutor(), log_dir="logs", clock=cpu))
+    tb, ts, tl = min(tbs), min(tss), min(tls)
     per = tb / len(jobs)
     print(
         f"[1] overhead, {len(jobs)} cheap episodes (myplanner, trajectory scenes, 150 steps, "
@@ -189,7 +194,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=min(2, default_workers()))
     ap.add_argument("--sample", type=int, default=6, help="episode configurations timed per Table V suite")
-    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--skip-projection", action="store_true")
     ap.add_argument("--only-overhead", action="store_true")
     args = ap.parse_args()
