@@ -48,6 +48,8 @@ import numpy as np
 import numpy.typing as npt
 
 from followbench.errors import FollowbenchError
+from followbench.runner import episode_length, make_world
+from followbench.sim.simulator import ReferenceSimulator
 from followbench.types import FloatArray, Observation, StepResult, WorldSpec
 
 try:
@@ -114,9 +116,6 @@ class FollowEnv(gym.Env[ObsArray, ObsArray]):
         render_mode: str | None = None,
         simulator: Any = None,
     ) -> None:
-        from followbench.runner import make_world
-        from followbench.sim.simulator import ReferenceSimulator
-
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise FollowbenchError(f"render_mode {render_mode!r} is not supported (choose from: rgb_array)")
         if max_steps is not None and max_steps < 1:
@@ -126,7 +125,6 @@ class FollowEnv(gym.Env[ObsArray, ObsArray]):
         self.max_steps = max_steps
         self.reward_fn: RewardFn = reward_fn or follow_reward
         self.render_mode = render_mode
-        self._make_world = make_world
         self.sim = simulator if simulator is not None else ReferenceSimulator()
         # seed 0's instance fixes the spaces (beam count and robot limits do not depend on the seed)
         self.world: WorldSpec = make_world(scenario, self.scenario_params, 0).obj
@@ -158,8 +156,8 @@ class FollowEnv(gym.Env[ObsArray, ObsArray]):
         super().reset(seed=seed)
         ep = int(seed) if seed is not None else int(self.np_random.integers(0, 2**31 - 1))
         self.episode_seed = ep
-        self.world = self._make_world(self.scenario, self.scenario_params, ep).obj
-        self._limit = self._episode_length(ep)
+        self.world = make_world(self.scenario, self.scenario_params, ep).obj
+        self._limit = episode_length(self.world, ep, self.max_steps)[0]
         self._k = 0
         self._seen = None
         self._last = self.sim.reset(self.world, ep)
@@ -205,20 +203,6 @@ class FollowEnv(gym.Env[ObsArray, ObsArray]):
         """The (v m/s, w rad/s) an action in [-1, 1]^2 stands for (clipped into the box)."""
         av, aw = (min(max(float(x), -1.0), 1.0) for x in action)
         return self._v_lo + 0.5 * (av + 1.0) * (self._v_hi - self._v_lo), aw * self._w_max
-
-    def _episode_length(self, seed: int) -> int:
-        if self.max_steps is not None:
-            return int(self.max_steps)
-        if self.world.time_limit_steps is not None:
-            return int(self.world.time_limit_steps)
-        from followbench.runner import protocol_max_steps
-
-        n_min = self.world.n_min_steps
-        if n_min is None:
-            from followbench.nmin import compute_n_min
-
-            n_min = compute_n_min(self.world, seed)
-        return protocol_max_steps(self.world, n_min)
 
     def _observe(self, obs: Observation) -> ObsArray:
         rng_m = obs.scan.range_max_m

@@ -154,6 +154,25 @@ def protocol_max_steps(world: WorldSpec, n_min: int) -> int:
     return 2 * n_min if world.humans else n_min
 
 
+def episode_length(world: WorldSpec, seed: int, max_steps: int | None = None) -> tuple[int, int | None]:
+    """The number of steps of an episode of ``world`` for ``seed``, and its N_min.
+
+    ``max_steps`` if given, else the world's ``time_limit_steps``, else the protocol's
+    N_max from N_min (``world.n_min_steps``, or computed by running the scenario without
+    the robot: :func:`followbench.nmin.compute_n_min`, cached). N_min is ``None`` when it
+    was not needed and the world does not state it."""
+    n_min = world.n_min_steps
+    if max_steps is not None:
+        return int(max_steps), n_min
+    if world.time_limit_steps is not None:
+        return int(world.time_limit_steps), n_min
+    if n_min is None:
+        from followbench.nmin import compute_n_min
+
+        n_min = compute_n_min(world, seed)
+    return protocol_max_steps(world, n_min), n_min
+
+
 def _check_command(cmd: Any) -> tuple[float, float]:
     if not isinstance(cmd, Command):
         raise PlannerFailure(f"plan() returned {type(cmd).__name__}, expected followbench.types.Command")
@@ -193,17 +212,7 @@ def run_episode(
         from followbench.sim.simulator import ReferenceSimulator
 
         simulator = ReferenceSimulator()
-    n_min = world.n_min_steps
-    if options.max_steps is not None:
-        max_steps = int(options.max_steps)
-    elif world.time_limit_steps is not None:
-        max_steps = int(world.time_limit_steps)
-    else:
-        if n_min is None:
-            from followbench.nmin import compute_n_min
-
-            n_min = compute_n_min(world, seed)
-        max_steps = protocol_max_steps(world, n_min)
+    max_steps, n_min = episode_length(world, seed, options.max_steps)
     if max_steps < 1:
         raise ParamError(f"max_steps must be >= 1, got {max_steps}")
     search_timeout = int(0.5 * n_min) if n_min else None

@@ -406,13 +406,14 @@ class DWAPlanner(FollowingPlanner):
         n = np.hypot(ux, uy)
         scale = np.where(n > vmax, vmax / np.maximum(n, 1e-12), 1.0)
         ux, uy, n = ux * scale, uy * scale, n * scale
-        th = end[:, 2] + (np.where(v < 0.0, np.pi, 0.0) if v is not None else 0.0)
+        flip = np.where(v < 0.0, np.pi, 0.0) if v is not None else 0.0  # reversing: the rear leads
+        th = end[:, 2] + flip
         a = np.arctan2(uy, ux) - th
         head = np.abs((a + np.pi) % (2 * np.pi) - np.pi)
         head = np.where(n > 1e-6, head, 0.0)
         # projection on the current heading (the same for every w: a misaligned end state earns no speed)
         r = per.robot
-        th0 = r.theta + (np.where(v < 0.0, np.pi, 0.0) if v is not None else 0.0)
+        th0 = r.theta + flip
         v_ref = np.maximum(ux * np.cos(th0) + uy * np.sin(th0), 0.0)
         return head, v_ref
 

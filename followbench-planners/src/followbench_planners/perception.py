@@ -312,16 +312,21 @@ _ARANGE4 = np.arange(4)
 
 
 def _thin_rectangles(a: FloatArray, b: FloatArray, width: float) -> FloatArray:
-    """Rectangles (K, 4, 2) ``width`` wide around segments a -> b (K, 2), at least
-    ``width`` long (a point becomes a ``width`` square)."""
+    """Rectangles (K, 4, 2) ``width`` wide around segments a -> b (K, 2), counter-clockwise,
+    at least ``width`` long (a point becomes a ``width`` square)."""
     d = b - a
     n = np.hypot(d[:, 0], d[:, 1])
+    if bool((n > 1e-12).all()):
+        u = d / n[:, None]
+    else:  # a point has no direction: take +x
+        u = np.where(n[:, None] > 1e-12, d / np.maximum(n, 1e-12)[:, None], np.array([1.0, 0.0]))
     short = n < width
-    if short.any() or not bool((n > 1e-12).all()):
-        return _thin_rectangles_general(a, b, d, n, width)
-    u = d / n[:, None]
+    if short.any():  # lengthened to ``width`` about its middle
+        c = 0.5 * (a + b)
+        a = np.where(short[:, None], c - 0.5 * width * u, a)
+        b = np.where(short[:, None], c + 0.5 * width * u, b)
     half = 0.5 * width
-    nrm = np.empty_like(u)
+    nrm = np.empty_like(u)  # the left normal, half the width long
     nrm[:, 0] = u[:, 1] * -half
     nrm[:, 1] = u[:, 0] * half
     out = np.empty((a.shape[0], 4, 2))
@@ -329,28 +334,6 @@ def _thin_rectangles(a: FloatArray, b: FloatArray, width: float) -> FloatArray:
     np.subtract(b, nrm, out=out[:, 1])
     np.add(b, nrm, out=out[:, 2])
     np.add(a, nrm, out=out[:, 3])
-    return out
-
-
-def _thin_rectangles_general(a: FloatArray, b: FloatArray, d: FloatArray, n: FloatArray, width: float) -> FloatArray:
-    """:func:`_thin_rectangles` with short segments and points (lengthened to ``width``)."""
-    u = d / np.maximum(n, 1e-12)[:, None]
-    if not bool((n > 1e-12).all()):
-        u = np.where(n[:, None] > 1e-12, u, np.array([1.0, 0.0]))
-    short = n < width
-    if short.any():
-        c = 0.5 * (a + b)
-        a = np.where(short[:, None], c - 0.5 * width * u, a)
-        b = np.where(short[:, None], c + 0.5 * width * u, b)
-    nrm = np.empty_like(u)
-    nrm[:, 0] = -u[:, 1]
-    nrm[:, 1] = u[:, 0]
-    nrm = nrm * 0.5 * width
-    out = np.empty((a.shape[0], 4, 2))
-    out[:, 0] = a - nrm
-    out[:, 1] = b - nrm
-    out[:, 2] = b + nrm
-    out[:, 3] = a + nrm
     return out
 
 
@@ -363,8 +346,6 @@ def polygon_distances(p: FloatArray, polygons: FloatArray) -> tuple[FloatArray, 
     k, e = int(polygons.shape[0]), int(polygons.shape[1]) if polygons.ndim == 3 else 0
     if k == 0:
         return np.zeros(0), np.zeros((0, 2))
-    if k * e <= _SCALAR_MAX_EDGES:
-        return _polygon_distances_scalar(float(p[0]), float(p[1]), polygons)
     nxt = _NEXT_VERTEX.get(e)
     if nxt is None:
         nxt = _NEXT_VERTEX[e] = np.arange(1, e + 1) % e
@@ -444,37 +425,6 @@ def rectangle_distances(p: FloatArray, rects: FloatArray) -> tuple[FloatArray, F
 
 #: Up to this many rectangles :func:`rectangle_distances` runs in Python floats.
 _SCALAR_MAX_RECTS = 24
-
-
-#: Up to this many edges in all (a scan's handful of rectangles) plain float arithmetic is
-#: faster than ~25 numpy calls on tiny arrays: measured 10.5 vs 20.7 us for 5 rectangles
-#: (20 edges), break-even near 40 edges. The results agree to the last bit except where
-#: ``math.hypot`` and ``numpy.hypot`` round differently (1 ulp, ~0.4 % of distances).
-_SCALAR_MAX_EDGES = 32
-
-
-def _polygon_distances_scalar(px: float, py: float, polygons: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """:func:`polygon_distances` for a few polygons, edge by edge in Python floats."""
-    hypot = math.hypot
-    dist: list[float] = []
-    closest: list[tuple[float, float]] = []
-    for poly in polygons.tolist():
-        best, bx, by, inside = math.inf, 0.0, 0.0, True
-        for (x0, y0), (x1, y1) in zip(poly, poly[1:] + poly[:1]):  # edges 0->1, ..., (E-1)->0
-            abx, aby = x1 - x0, y1 - y0
-            apx, apy = px - x0, py - y0
-            den = abx * abx + aby * aby
-            t = (apx * abx + apy * aby) / (den if den > 1e-12 else 1e-12)
-            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-            qx, qy = abx * t + x0, aby * t + y0
-            d = hypot(qx - px, qy - py)
-            if d < best:  # the first nearest edge, as argmin
-                best, bx, by = d, qx, qy
-            if abx * apy - aby * apx < 0:
-                inside = False
-        dist.append(0.0 if inside else best)
-        closest.append((bx, by))
-    return np.array(dist), np.array(closest)
 
 
 _NEXT_VERTEX: dict[int, IntArray] = {}

@@ -310,7 +310,6 @@ class BatchedCVKF:
             zk = z[known]
         n_rows = n_old if isinstance(rows, slice) else int(rows.size)
         if n_rows:
-            x = self.x[rows]
             if known is None and self._uniform:
                 # one history for all, known without looking (the same steps as below: np.rint
                 # and round both round half to even)
@@ -323,16 +322,10 @@ class BatchedCVKF:
                 c0, k0 = int(cids[0]), int(steps[0])
                 uniform = bool((cids == c0).all()) and bool((steps == k0).all())
             if uniform:
-                # one covariance history for all (the usual case): plain 2-D products
-                Fk, K, SI, nc = self._covariance_update(c0, k0)
-                x = x @ Fk.T
-                y = zk - x
-                x += y @ K.T
-                self.nis[rows] = (y * (y @ SI.T)).sum(axis=1)
-                self._cid[rows] = nc
-                self.P[rows] = self._covs[nc]
+                self._fuse_one_history(rows, zk, c0, k0, t_s)
             else:
                 assert steps is not None
+                x = self.x[rows]
                 key = cids * (int(steps.max()) + 1) + steps
                 inv = np.unique(key, return_inverse=True)[1]
                 first = np.unique(inv.reshape(-1), return_index=True)[1]
@@ -348,8 +341,8 @@ class BatchedCVKF:
                 self.nis[rows] = (y * (SI @ y[:, :, None])[:, :, 0]).sum(axis=1)
                 self._cid[rows] = ncs
                 self.P[rows] = self._ct.table()[ncs]
-            self.x[rows] = x
-            self.t_last[rows] = t_s
+                self.x[rows] = x
+                self.t_last[rows] = t_s
         if known is None:
             # every track was measured now: none is new, none is stale
             self._uniform = uniform if n_rows else False
@@ -369,6 +362,20 @@ class BatchedCVKF:
             self._cid = np.concatenate([self._cid, np.zeros(n, np.int64)])
             self._rebuild_index()
         self.drop_stale(t_s)
+
+    def _fuse_one_history(self, rows: IntArray | slice, zk: FloatArray, cid: int, k: int, t_s: float) -> None:
+        """Update the tracks ``rows``, which all have covariance ``cid`` and were last measured
+        ``k`` periods ago (the usual case), with their measurements ``zk``: one cached
+        (F^k, K, S^-1) for all, plain 2-D products."""
+        Fk, K, SI, nc = self._covariance_update(cid, k)
+        x = self.x[rows] @ Fk.T
+        y = zk - x
+        x += y @ K.T
+        self.nis[rows] = (y * (y @ SI.T)).sum(axis=1)
+        self._cid[rows] = nc
+        self.P[rows] = self._covs[nc]
+        self.x[rows] = x
+        self.t_last[rows] = t_s
 
     def drop_stale(self, t_s: float) -> None:
         """Forget tracks last measured more than ``drop_after_s`` before ``t_s``."""
@@ -500,18 +507,9 @@ class TargetTracker:
         kf = self.kf
         z = np.array([[target.x, target.y, target.vx, target.vy]])
         if len(kf) == 1 and int(kf.ids[0]) == target.id:
-            # one known track: :meth:`BatchedCVKF.update`'s usual-case arithmetic on the (1, 4)
-            # row (the same operations, so the same numbers) without its bookkeeping
+            # one known track: BatchedCVKF.update's usual case without its bookkeeping
             steps = max(round((t_s - float(kf.t_last[0])) / kf.params.dt_s), 1)
-            Fk, K, SI, nc = kf._covariance_update(int(kf._cid[0]), steps)
-            x = kf.x @ Fk.T
-            y = z - x
-            x += y @ K.T
-            kf.nis[0] = (y * (y @ SI.T)).sum(axis=1)[0]
-            kf._cid[0] = nc
-            kf.P[0] = kf._covs[nc]
-            kf.x = x
-            kf.t_last[0] = t_s
+            kf._fuse_one_history(slice(None), z, int(kf._cid[0]), steps, t_s)
         else:
             if len(kf):
                 kf.reset()  # a different target id: start over
@@ -540,13 +538,12 @@ class TargetTracker:
             kf = self.kf
             H = int(horizon_steps)
             kdt = _step_times(kf.params.dt_s, H)
-            x = kf.x  # (1, 4): BatchedCVKF.predict's arithmetic on its one row
-            means = x[:, None, :2] + kdt[None, :, None] * x[:, None, 2:]
+            x = kf.x  # (1, 4): BatchedCVKF.predict's arithmetic on its one row, views where it copies
             pred = TrackPrediction(
                 ids=_frozen(kf.ids.view()),
                 t0_s=float(kf.t_last[0]),
                 dt_s=kf.params.dt_s,
-                means=_frozen(means),
+                means=_frozen(x[:, None, :2] + kdt[None, :, None] * x[:, None, 2:]),
                 covs=kf._covariance_rollout(int(kf._cid[0]), H)[None],
                 velocities=_frozen(x[:, 2:].copy()),
                 nis=_frozen(kf.nis.copy()),
