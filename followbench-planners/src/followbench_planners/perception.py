@@ -387,8 +387,9 @@ def rectangle_distances(p: FloatArray, rects: FloatArray) -> tuple[FloatArray, F
     In the rectangle's frame (corner 0, edges 0->1 and 0->3) the closest point is the
     clamped coordinates: one evaluation per rectangle instead of four edges. It agrees with
     polygon_distances to ~1e-16 m (the rectangles' edges are orthogonal to rounding).
-    Plain floats: measured 5 vs 11 us for 5 rectangles and 12 vs 29 us for 12 against the
-    edge loop; numpy beyond ``_SCALAR_MAX_RECTS``."""
+    Plain floats (measured 5 us for 5 rectangles and 12 us for 12, against 11 and 29 us for a
+    plain-float edge loop and ~20 us for polygon_distances' numpy); numpy beyond
+    ``_SCALAR_MAX_RECTS``, where it is the faster."""
     k = int(rects.shape[0])
     if k == 0:
         return np.zeros(0), np.zeros((0, 2))
