@@ -37,10 +37,10 @@ from followbench.types import (
     VisibilitySpec,
     readonly,
 )
-from followbench_planners.base import FollowingPlanner
-from followbench_planners.dwa import DWAPlanner
-from followbench_planners.dwa_traj import DWATrajPlanner
-from followbench_planners.sfm import SFMPlanner
+from followbench_planners.common.base import FollowingPlanner
+from followbench_planners.reactive.dwa import DWAPlanner
+from followbench_planners.reactive.dwa_traj import DWATrajPlanner
+from followbench_planners.reactive.sfm import SFMPlanner
 
 PAPER_MS = {"sfm": 0.1, "dwa": 3.3, "dwa-traj": 11.5}
 TARGET_MS = {"sfm": 0.05, "dwa": 0.5, "dwa-traj": 1.5, "perception": 0.3}

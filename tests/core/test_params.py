@@ -46,3 +46,27 @@ def test_parse_assignments() -> None:
         parse_assignments(["oops"])
     with pytest.raises(ParamError, match=r"^parameter 'a' given twice$"):
         parse_assignments(["a=1", "a=2"])
+
+
+def test_released_values_select_the_release_and_nothing_else() -> None:
+    from followbench.params import COMPAT_MODES, NOT_RELEASED, compat_values
+
+    specs = (
+        ParamSpec(name="cost", type="str", default="arrival", choices=("arrival", "max"), released="max"),
+        ParamSpec(name="gain", type="float", default=1.0, low=0.0, high=5.0),
+        ParamSpec(name="fix", type="bool", default=True, released=False),
+    )
+    assert COMPAT_MODES == ("followbench", "released")
+    assert compat_values(specs, "followbench") == {}
+    assert compat_values(specs, "released") == {"cost": "max", "fix": False}
+    assert specs[1].released is NOT_RELEASED and not specs[1].has_released
+    assert specs[0].to_dict()["released"] == "max" and specs[1].to_dict()["released"] is None
+    with pytest.raises(ParamError, match="compat must be one of followbench, released"):
+        compat_values(specs, "paper")
+
+
+def test_a_released_value_outside_the_allowed_values_fails_where_it_is_declared() -> None:
+    with pytest.raises(ParamError, match="released value of 'cost'"):
+        ParamSpec(name="cost", type="str", default="a", choices=("a", "b"), released="c")
+    with pytest.raises(ParamError, match="released value of 'gain'"):
+        ParamSpec(name="gain", type="float", default=1.0, low=0.0, high=5.0, released=9.0)

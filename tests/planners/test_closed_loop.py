@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from followbench.types import AgentSpec, PlannerContext, PolygonObstacle, RobotState, WorldSpec
-from followbench_planners.dwa import DWAPlanner
-from followbench_planners.dwa_traj import DWATrajPlanner
-from followbench_planners.sfm import SFMPlanner
+from followbench_planners.reactive.dwa import DWAPlanner
+from followbench_planners.reactive.dwa_traj import DWATrajPlanner
+from followbench_planners.reactive.sfm import SFMPlanner
 
 sim_mod = pytest.importorskip("followbench.sim.simulator")
 

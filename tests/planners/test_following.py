@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from followbench.types import FollowConfig
-from followbench_planners.following import FollowGoalSelector, TargetHeading
-from followbench_planners.search import TargetSearch
-from followbench_planners.tracking import BatchedCVKF
+from followbench_planners.common.following import FollowGoalSelector, TargetHeading
+from followbench_planners.common.search import TargetSearch
+from followbench_planners.common.tracking import BatchedCVKF
 
 from .helpers import people
 
@@ -73,7 +73,7 @@ def test_search_goal_is_behind_the_prediction() -> None:
 
 
 def test_target_detour_round_and_sidestep() -> None:
-    from followbench_planners.following import TargetDetour
+    from followbench_planners.common.following import TargetDetour
 
     det = TargetDetour(pass_margin_m=0.3)
     robot, goal = np.array([0.0, 0.1]), np.array([4.0, 0.0])
@@ -92,7 +92,7 @@ def test_target_detour_round_and_sidestep() -> None:
 def test_target_detour_turn_rate_sees_a_target_curving_in(turn_rate: bool) -> None:
     """A target walking east and turning left at 1 rad/s curves into a robot 1.5 m to its north-east:
     the straight-line closest approach misses it, the constant-turn-rate prediction does not."""
-    from followbench_planners.following import TargetDetour
+    from followbench_planners.common.following import TargetDetour
 
     det = TargetDetour(give_way_horizon_s=1.5, turn_rate=turn_rate)
     robot, goal = np.array([1.2, 1.5]), np.array([1.2, 1.5])

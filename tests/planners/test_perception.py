@@ -9,7 +9,7 @@ from sklearn.cluster import DBSCAN
 
 from followbench.types import Person, RobotState
 from followbench_planners import perception
-from followbench_planners.perception import (
+from followbench_planners.common.perception import (
     ObstacleExtractor,
     dbscan,
     min_area_rectangles,

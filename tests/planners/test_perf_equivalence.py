@@ -10,8 +10,8 @@ import shapely
 from filterpy.kalman import KalmanFilter
 from sklearn.cluster import DBSCAN
 
-from followbench_planners.perception import dbscan, min_area_rectangles
-from followbench_planners.tracking import BatchedCVKF, KFParams
+from followbench_planners.common.perception import dbscan, min_area_rectangles
+from followbench_planners.common.tracking import BatchedCVKF, KFParams
 
 
 def _cloud(seed: int) -> np.ndarray:

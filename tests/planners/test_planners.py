@@ -9,10 +9,10 @@ import pytest
 
 from followbench.testing import PlannerContractTests
 from followbench.types import Command, Person, RobotState
-from followbench_planners.base import omni_to_diff
-from followbench_planners.dwa import DWAPlanner
-from followbench_planners.dwa_traj import DWATrajPlanner
-from followbench_planners.sfm import SFMPlanner, social_forces
+from followbench_planners.common.base import omni_to_diff
+from followbench_planners.reactive.dwa import DWAPlanner
+from followbench_planners.reactive.dwa_traj import DWATrajPlanner
+from followbench_planners.reactive.sfm import SFMPlanner, social_forces
 
 from .helpers import context, observation, people, scan_of_segments
 
@@ -201,7 +201,7 @@ def test_registered_through_the_entry_point() -> None:
 
 def test_target_is_avoided_by_default() -> None:
     """avoid_target: the target repels the SFM robot and is a DWA obstacle disk."""
-    from followbench_planners.dwa import obstacle_set
+    from followbench_planners.reactive.dwa import obstacle_set
 
     robot = RobotState(x=0.0, y=0.0, theta=0.0)
     obs = observation(robot, Person(id=0, x=1.0, y=0.0, vx=0.0, vy=0.0))
@@ -214,3 +214,22 @@ def test_target_is_avoided_by_default() -> None:
         sfm.reset(context(), np.random.default_rng(0))
         f_i = sfm.plan(obs).debug.info["f_i"]
         assert (f_i > 1.0) if avoid else (f_i == 0.0)
+
+
+def test_pre_layout_import_paths_are_the_moved_modules() -> None:
+    import importlib
+
+    moved = {
+        "tracking": "common",
+        "perception": "common",
+        "following": "common",
+        "search": "common",
+        "base": "common",
+        "sfm": "reactive",
+        "dwa": "reactive",
+        "dwa_traj": "reactive",
+    }
+    for name, family in moved.items():
+        old = importlib.import_module(f"followbench_planners.{name}")
+        new = importlib.import_module(f"followbench_planners.{family}.{name}")
+        assert old is new, name

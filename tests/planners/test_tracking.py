@@ -7,7 +7,7 @@ import pytest
 from filterpy.kalman import KalmanFilter
 
 from followbench.types import Person
-from followbench_planners.tracking import BatchedCVKF, KFParams, TargetTracker
+from followbench_planners.common.tracking import BatchedCVKF, KFParams, TargetTracker
 
 
 def _filterpy(p: KFParams, z0: np.ndarray) -> KalmanFilter:

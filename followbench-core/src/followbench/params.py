@@ -18,6 +18,27 @@ from followbench.errors import ParamError
 
 ParamType = Literal["int", "float", "str", "bool"]
 
+#: Compatibility modes (``--compat`` on the CLI, ``compat:`` in suites). ``followbench``: every
+#: default as documented (the paper's algorithms with the named fixes); ``released``: every
+#: behaviour of the authors' release that a component declares (``ParamSpec.released``),
+#: so that numbers can sit beside the paper's (docs/fidelity.md).
+COMPAT_MODES = ("followbench", "released")
+
+
+class _NotReleased:
+    """Sentinel: the parameter's default already is the released behaviour (or it is ours)."""
+
+    __slots__ = ()
+
+    def __repr__(self) -> str:
+        return "NOT_RELEASED"
+
+    def __reduce__(self) -> str:
+        return "NOT_RELEASED"
+
+
+NOT_RELEASED: Any = _NotReleased()
+
 _TRUE = {"1", "true", "yes", "on"}
 _FALSE = {"0", "false", "no", "off"}
 
@@ -29,6 +50,12 @@ class ParamSpec:
     ``low``/``high`` bound numeric values (inclusive); ``choices`` lists the allowed
     values of any type. ``help`` is one line, with the unit and the source of the
     default (e.g. "paper Tab. VIII").
+
+    ``released`` is the value that reproduces the authors' released code where our default
+    deliberately differs from it (a named fix in docs/fidelity.md). Every such parameter
+    declares it, so that one switch, ``compat=released``, brings back every released
+    behaviour at once (:func:`compat_values`). Leave it unset when the default is the
+    released behaviour or the parameter has no released counterpart.
     """
 
     name: str
@@ -38,6 +65,17 @@ class ParamSpec:
     high: float | None = None
     choices: tuple[Any, ...] | None = None
     help: str = ""
+    released: Any = NOT_RELEASED
+
+    def __post_init__(self) -> None:
+        if self.released is not NOT_RELEASED:
+            # a typo in a released value must fail where it is declared, not in a sweep
+            self.coerce(self.released, owner=f"released value of {self.name!r}")
+
+    @property
+    def has_released(self) -> bool:
+        """Whether this parameter's released value differs from its default."""
+        return self.released is not NOT_RELEASED
 
     def allowed(self) -> str:
         """Human description of the allowed values, for error messages and listings."""
@@ -80,6 +118,7 @@ class ParamSpec:
             "high": self.high,
             "choices": list(self.choices) if self.choices is not None else None,
             "help": self.help,
+            "released": self.released if self.has_released else None,
         }
 
 
@@ -138,6 +177,17 @@ def resolve_params(specs: Sequence[ParamSpec], values: Mapping[str, Any] | None,
     for spec in specs:
         out[spec.name] = spec.coerce(values[spec.name], owner) if spec.name in values else spec.default
     return out
+
+
+def compat_values(specs: Sequence[ParamSpec], compat: str) -> dict[str, Any]:
+    """The parameter values that compatibility mode ``compat`` selects for a component
+    declaring ``specs``: nothing for ``followbench``, every declared ``released`` value for
+    ``released``. Explicit user values are applied on top by the caller (they win)."""
+    if compat not in COMPAT_MODES:
+        raise ParamError(f"compat must be one of {', '.join(COMPAT_MODES)}; got {compat!r}")
+    if compat == "followbench":
+        return {}
+    return {s.name: s.released for s in specs if s.has_released}
 
 
 def unknown_param_message(key: str, known: Iterable[str], owner: str) -> str:

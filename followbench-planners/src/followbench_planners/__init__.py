@@ -1,17 +1,20 @@
 """followbench-planners: built-in RPF planners and the shared modules they are built on.
 
-* :mod:`~followbench_planners.tracking`: per-id constant-velocity Kalman tracks (batched)
-  and 2 s predictions with covariance and NIS;
-* :mod:`~followbench_planners.perception`: LiDAR obstacle extraction (people removed,
-  exact fast DBSCAN, minimum-area rectangles);
-* :mod:`~followbench_planners.following`: back / side / adaptive following pose;
-* :mod:`~followbench_planners.search`: search goal from the target's prediction;
-* :mod:`~followbench_planners.base`: ``FollowingPlanner``, the glue;
-* planners: :class:`~followbench_planners.sfm.SFMPlanner` (``sfm``),
-  :class:`~followbench_planners.dwa.DWAPlanner` (``dwa``),
-  :class:`~followbench_planners.dwa_traj.DWATrajPlanner` (``dwa-traj``).
+One subpackage per concern, each planner's parameters and docs beside its code:
 
-Importing this package imports no planner module (the plugin registers lazy references).
+* :mod:`~followbench_planners.common`: the shared RPF modules, ``tracking`` (per-id
+  constant-velocity Kalman tracks, batched, with 2 s predictions, covariance and NIS),
+  ``perception`` (LiDAR obstacle extraction: people removed, exact fast DBSCAN,
+  minimum-area rectangles), ``following`` (back / side / adaptive following pose),
+  ``search`` (search goal from the target's prediction) and ``base``
+  (``FollowingPlanner``, the glue);
+* :mod:`~followbench_planners.reactive`: :class:`~followbench_planners.reactive.sfm.SFMPlanner`
+  (``sfm``), :class:`~followbench_planners.reactive.dwa.DWAPlanner` (``dwa``),
+  :class:`~followbench_planners.reactive.dwa_traj.DWATrajPlanner` (``dwa-traj``).
+
+The pre-layout paths (``followbench_planners.tracking``, ``.base``, ``.sfm``, ...) remain
+as aliases of the moved modules. Importing this package imports no planner module (the
+plugin registers lazy references).
 """
 
 from __future__ import annotations

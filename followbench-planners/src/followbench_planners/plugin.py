@@ -13,13 +13,13 @@ from followbench.plugins import hookimpl
 @hookimpl
 def followbench_register_planners(registry: Any) -> None:
     registry.register(
-        "sfm", "followbench_planners.sfm:SFMPlanner", summary="Social-force follower (Ferrer et al. 2017)"
+        "sfm", "followbench_planners.reactive.sfm:SFMPlanner", summary="Social-force follower (Ferrer et al. 2017)"
     )
     registry.register(
-        "dwa", "followbench_planners.dwa:DWAPlanner", summary="Dynamic-window follower (Van Dang et al. 2022)"
+        "dwa", "followbench_planners.reactive.dwa:DWAPlanner", summary="Dynamic-window follower (Van Dang et al. 2022)"
     )
     registry.register(
         "dwa-traj",
-        "followbench_planners.dwa_traj:DWATrajPlanner",
+        "followbench_planners.reactive.dwa_traj:DWATrajPlanner",
         summary="DWA w/ Traj.: 2 s rollouts tracking the CVKF-predicted target path",
     )

@@ -1,0 +1,1 @@
+"""Reactive planners: SFM (``sfm``), DWA (``dwa``) and DWA w/ Traj. (``dwa-traj``)."""
