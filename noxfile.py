@@ -37,9 +37,14 @@ print("guard: installed followbench distributions:", found)
 """
 
 
+# extras every session installs with a package (torch: the rl and adap-rpf planners; from local
+# disk through constraints.txt)
+EXTRAS = {"followbench-planners": "[torch]"}
+
+
 def _install(session: nox.Session, *paths: str) -> None:
     session.install(*CONSTRAINTS, *TEST_DEPS)
-    session.install(*CONSTRAINTS, *(f"./{p}" for p in paths))
+    session.install(*CONSTRAINTS, *(f"./{p}{EXTRAS.get(p, '')}" for p in paths))
 
 
 @nox.session

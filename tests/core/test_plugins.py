@@ -116,3 +116,27 @@ def test_lazy_target_import_error_is_clear(fake_site) -> None:
     reg = registry_mod.get_registry()
     with pytest.raises(PluginError, match=r"planner 'straight' from fb-good: cannot load 'fb_good_plugin:Missing'"):
         reg.get("planner", "straight").load()
+
+
+def test_an_entry_whose_optional_dependency_is_missing_is_unavailable_with_its_install_hint(fake_site) -> None:
+    extra = GOOD_PLUGIN.replace(
+        'registry.register("straight", "fb_good_plugin:Straight"',
+        'registry.register("needs", "fb_good_plugin:Straight", requires=["fb_module_that_is_not_installed"], '
+        'install_hint="pip install fb-good[extra]")\n'
+        '    registry.register("straight", "fb_good_plugin:Straight"',
+    )
+    assert extra != GOOD_PLUGIN
+    fake_site("fb-good", "1.2.0", {"good": "fb_good_plugin"}, {"fb_good_plugin": extra})
+    reg = registry_mod.get_registry()
+    needs, straight = reg.get("planner", "needs"), reg.get("planner", "straight")
+    assert needs.missing() == ["fb_module_that_is_not_installed"] and straight.unavailable_reason() is None
+    message = (
+        "planner 'needs' needs fb_module_that_is_not_installed, which is not installed: pip install fb-good[extra]"
+    )
+    assert needs.unavailable_reason() == message
+    with pytest.raises(PluginError) as err:
+        needs.load()
+    assert str(err.value) == message
+    assert straight.load().name == "straight"
+    with pytest.raises(ValueError, match="requires must be a list of module names"):
+        registry_mod.KindRegistrar("planner", reg.plugins[0]).register("x", "m:A", requires="torch")

@@ -92,7 +92,11 @@ def list_cmd(what: str, json_mode: bool) -> None:
     for e in reg.entries_of(kind):
         row = e.as_dict()
         row["status"] = "ok"
-        if kind in ("scenario", "planner", "crowd_model"):
+        reason = e.unavailable_reason()
+        if reason is not None:
+            row["status"] = "unavailable"
+            row["error"] = reason
+        elif kind in ("scenario", "planner", "crowd_model"):
             try:
                 obj = e.load()
                 specs = getattr(obj, "params_spec", None) or getattr(obj, "params", ()) or ()
@@ -107,6 +111,12 @@ def list_cmd(what: str, json_mode: bool) -> None:
     columns = ["name", "summary", "dist", "version", "status"]
     if kind == "scenario":
         columns = ["name", "family", "summary", "parameters", "dist", "status"]
+    if any(r["status"] != "ok" for r in rows):
+        for r in rows:
+            r.setdefault("error", None)
+            if not json_mode and r["error"] is None:
+                r["error"] = "-"
+        columns.append("error")
     _warn_failed(reg)
     print_table(rows, columns, title=what, json_mode=json_mode)
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import difflib
 import importlib
 import importlib.metadata as md
+import importlib.util
 import os
 import re
 import threading
@@ -88,12 +89,39 @@ class Entry:
     plugin: str
     dist: str
     dist_version: str
+    #: Top-level modules the target needs beyond its distribution's own dependencies (an
+    #: optional extra such as torch), and the one-line command that installs them.
+    requires: tuple[str, ...] = ()
+    install_hint: str = ""
     _loaded: Any = None
+
+    def missing(self) -> list[str]:
+        """The required modules that are not installed (checked without importing them)."""
+        out = []
+        for mod in self.requires:
+            try:
+                found = importlib.util.find_spec(mod) is not None
+            except (ImportError, ValueError):
+                found = False
+            if not found:
+                out.append(mod)
+        return out
+
+    def unavailable_reason(self) -> str | None:
+        """``None`` when the target can load; else one line: what is missing and how to install it."""
+        missing = self.missing()
+        if not missing:
+            return None
+        hint = f": {self.install_hint}" if self.install_hint else ""
+        return f"{_KIND_LABEL[self.kind]} {self.name!r} needs {', '.join(missing)}, which is not installed{hint}"
 
     def load(self) -> Any:
         """Import and return the target (cached)."""
         if self._loaded is not None:
             return self._loaded
+        reason = self.unavailable_reason()
+        if reason is not None:
+            raise PluginError(reason)
         if not isinstance(self.target, str):
             self._loaded = self.target
             return self._loaded
@@ -120,6 +148,7 @@ class Entry:
             "dist": self.dist,
             "version": self.dist_version,
             "target": target,
+            "requires": list(self.requires),
         }
 
 
@@ -131,8 +160,20 @@ class KindRegistrar:
         self.plugin = plugin
         self.pending: list[Entry] = []
 
-    def register(self, name: str, target: str | Any, *, summary: str = "") -> None:
-        """Register ``target`` (a ``"module:attr"`` string, or the object itself) as ``name``."""
+    def register(
+        self,
+        name: str,
+        target: str | Any,
+        *,
+        summary: str = "",
+        requires: tuple[str, ...] | list[str] = (),
+        install_hint: str = "",
+    ) -> None:
+        """Register ``target`` (a ``"module:attr"`` string, or the object itself) as ``name``.
+
+        ``requires`` names top-level modules the target needs that its distribution does
+        not install by default (an optional extra); while one is missing the entry is listed
+        as ``unavailable`` with ``install_hint`` and loading it raises a one-line error."""
         if not isinstance(name, str) or not _NAME_RE.match(name) or ":" in name:
             raise ValueError(f"invalid {_KIND_LABEL[self.kind]} name {name!r} (letters, digits, '-', '_', '.')")
         if isinstance(target, str) and ":" not in target:
@@ -140,6 +181,8 @@ class KindRegistrar:
         if any(e.name == name for e in self.pending):
             raise ValueError(f"{_KIND_LABEL[self.kind]} {name!r} registered twice by plugin {self.plugin.name!r}")
         summary = " ".join(str(summary).split())
+        if isinstance(requires, str) or not all(isinstance(m, str) and m for m in requires):
+            raise ValueError(f"{_KIND_LABEL[self.kind]} {name!r}: requires must be a list of module names")
         self.pending.append(
             Entry(
                 kind=self.kind,
@@ -149,6 +192,8 @@ class KindRegistrar:
                 plugin=self.plugin.name,
                 dist=self.plugin.dist,
                 dist_version=self.plugin.version,
+                requires=tuple(requires),
+                install_hint=" ".join(str(install_hint).split()),
             )
         )
 
