@@ -24,7 +24,7 @@ def _has_simulator() -> bool:
 
 needs_simulator = pytest.mark.skipif(not _has_simulator(), reason="followbench.sim.simulator not available")
 
-#: Released code's N_min (original-code-facts §1) at the released settings.
+#: Released code's N_min (the `-m` values of its eval configs) at the released settings.
 RELEASED = {
     "two-triangle": 700,
     "two-square": 830,

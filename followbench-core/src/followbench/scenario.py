@@ -226,7 +226,7 @@ def person(id: int, start: Sequence[float], waypoints: Iterable[Sequence[float]]
 def crowd_spec(model: str, safe_dist: float = 0.5) -> CrowdSpec:
     """The crowd model with the released code's ``safe_dist`` (0.5 m, or 0.4 m in the
     intersection, doorway and target-trajectory scenes). The other ORCA/SFM parameters
-    are the crowd models' defaults, which are the released code's (facts §1.2); the
+    are the crowd models' defaults, which are the released code's (its scenario YAMLs); the
     constant-velocity model takes none."""
     if model in ("orca", "sfm"):
         return CrowdSpec(model=model, params=(("safe_dist", float(safe_dist)),))

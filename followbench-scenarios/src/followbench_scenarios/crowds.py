@@ -1,4 +1,4 @@
-"""Dynamic-crowd scenes (paper Sec. III-B, Fig. "benchDynamicCrowds"; facts §1.2).
+"""Dynamic-crowd scenes (paper Sec. III-B, Fig. "benchDynamicCrowds"; released ``dynamic_scenarios/config``).
 
 30 x 30 m, no walls. The target walks from (8, 15) to (28, 15) (A* route, which is a
 straight line; goal threshold 2.0 m as released). ``humans`` pedestrians (5..30; Table V)

@@ -1,4 +1,4 @@
-"""Layout scenes with pedestrian flows (paper Sec. III-B, Fig. "benchTopographies"; facts §1.3).
+"""Layout scenes with pedestrian flows (paper Sec. III-B, Fig. "benchTopographies"; released ``layout_scenarios/``).
 
 Geometry follows the released maps; people's routes and (in the cluttered space) the
 obstacles are drawn per seed. ``route_inflation_m`` matches the released A* dilation: a

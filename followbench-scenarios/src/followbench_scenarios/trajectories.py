@@ -2,7 +2,7 @@
 
 30 x 30 m, no obstacles, no humans. The target walks straight between its waypoints
 (``plan_path`` False, waypoint threshold 0.1 m) and stops at the last one. Waypoints are
-those of the released YAMLs (original-code-facts §1.1) except the L-turns, whose interior
+those of the released YAMLs (``config_target_traj/``) except the L-turns, whose interior
 angles really are 30, 45 and 60 deg here (released: 19.3, 35 and 35 deg, with two
 identical files). The scenes are deterministic: the seed changes nothing in them (the
 released code has one trial per scene); the robot starts at the preferred following pose.

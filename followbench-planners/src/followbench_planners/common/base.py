@@ -45,7 +45,7 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         default="paper",
         choices=("paper", "released"),
         help="following pose: paper = theta-based back/side pose; released = robot->target line for back, "
-        "nearest side (facts §2)",
+        "nearest side (released getRobotGoal)",
     ),
     ParamSpec(
         name="heading_source",
@@ -61,7 +61,7 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         low=0.0,
         high=2.0,
         help="m; scan points within r + margin of the target or a visible human are removed "
-        "(released target mask r + 0.2, facts §4.1)",
+        "(released target mask r + 0.2, rda_planner_diff.py)",
     ),
     ParamSpec(
         name="search_lookahead_s",
@@ -69,7 +69,7 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         default=2.0,
         low=0.0,
         high=10.0,
-        help="s; search aims at the CVKF prediction this long after the last sighting (released 2.0, facts §2)",
+        help="s; search aims at the CVKF prediction this long after the last sighting (released 2.0)",
     ),
     ParamSpec(
         name="search_back_offset_m",
@@ -77,7 +77,7 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         default=0.2,
         low=0.0,
         high=5.0,
-        help="m; search goal this far behind the predicted target (released 0.2, facts §2)",
+        help="m; search goal this far behind the predicted target (released 0.2, *_planner_diff.py)",
     ),
     ParamSpec(
         name="track_drop_s",
@@ -137,7 +137,7 @@ CLUSTER_PARAMS: tuple[ParamSpec, ...] = (
         default=0.5,
         low=0.01,
         high=10.0,
-        help="m; DBSCAN eps of scan clustering (released SFM and MPC w/ DS 0.5, MPC 2.0; facts §4)",
+        help="m; DBSCAN eps of scan clustering (released SFM and MPC w/ DS 0.5, MPC 2.0; *_planner_diff.py)",
     ),
     ParamSpec(
         name="dbscan_min_samples",
@@ -145,7 +145,7 @@ CLUSTER_PARAMS: tuple[ParamSpec, ...] = (
         default=3,
         low=1,
         high=100,
-        help="DBSCAN min_samples, point itself included (released SFM and MPC w/ DS 3, MPC 6; facts §4)",
+        help="DBSCAN min_samples, point itself included (released SFM and MPC w/ DS 3, MPC 6; *_planner_diff.py)",
     ),
     ParamSpec(
         name="dbscan_backend",

@@ -6,7 +6,8 @@ following, ``d`` to its left/right for side following. The target heading is the
 its (filtered) velocity, held while it is slower than 0.01 m/s (released
 ``getTargetPersonState``).
 
-The released ``getRobotGoal`` (``original-code-facts.md`` §2) differs:
+The released ``getRobotGoal`` (MedlarTea/follow-bench,
+``socialRPF/example/robot_person_following/*_planner_diff.py``) differs:
 
 * back: ``target - d * unit(target - robot)``: the goal lies on the robot-target line,
   wherever the target is heading. Kept as ``variant="released"``.

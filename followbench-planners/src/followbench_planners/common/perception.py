@@ -2,14 +2,15 @@
 
 Paper (Tab. appendixSimulator): "Static obstacles are extracted from 2D LiDAR using
 DBSCAN clustering and minimum-area rectangle fitting". The released code
-(``original-code-facts.md`` §4.1, §4.4) clusters the scan end points with scikit-learn's
+(MedlarTea/follow-bench, ``rda_planner_diff.py`` and ``sfm_planner_diff.py``) clusters the
+scan end points with scikit-learn's
 ``DBSCAN`` (MPC: eps 2.0 / min_samples 6; SFM and MPC w/ DS: eps 0.5 / min_samples 3) and
 fits ``cv2.minAreaRect`` boxes; clusters centred near the target are dropped afterwards.
 
 Here the points on the target and on every visible human (within ``r + margin`` of their
 centre) are removed *before* clustering, so that humans never merge with walls into one
 box (the released eps 2.0 does that) and the SFM's "skip boxes on humans" check (which
-never filtered anything, facts §4.4) is not needed.
+never filtered anything) is not needed.
 
 :func:`dbscan` is an exact re-implementation of scikit-learn's DBSCAN on top of
 a dense distance matrix (small scans) or ``scipy.spatial.cKDTree`` (same core-point rule: at

@@ -1,7 +1,7 @@
 """Target search: where to go when the target is not visible.
 
 Paper (Tab. appendixSimulator): "Target search falls back to the Kalman-predicted target
-position". Released (``original-code-facts.md`` §2): aim 0.2 m "behind" the CVKF-predicted
+position". Released (MedlarTea/follow-bench, ``*_planner_diff.py``): aim 0.2 m "behind" the CVKF-predicted
 target pose ``lookahead_s`` = 2 s after its last sighting; since no measurement arrives
 during the search, that prediction is the constant-velocity extrapolation of the last
 visible state and stays fixed until the target is seen again.

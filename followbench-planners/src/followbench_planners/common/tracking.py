@@ -1,7 +1,7 @@
 """Constant-velocity Kalman tracking and prediction of people, keyed by person id.
 
 The released Follow-Bench code (``traj_predictor/cvkf.py``, see
-``original-code-facts.md`` §3) runs one filterpy ``KalmanFilter`` per person on the state
+MedlarTea/follow-bench ``socialRPF/traj_predictor/cvkf.py``) runs one filterpy ``KalmanFilter`` per person on the state
 ``(x, y, vx, vy)`` with a full-state measurement (position and velocity), ``F`` = constant
 velocity, ``P0 = diag(0.1^2)``, ``R = diag(0.5^2)``, ``Q = diag(0.05^2)`` and a 2 s /
 20-step rollout; the normalised innovation squared (NIS) of the last update is its
@@ -39,7 +39,7 @@ __all__ = ["BatchedCVKF", "KFParams", "TargetTracker", "TrackPrediction"]
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class KFParams:
-    """CVKF noise model; defaults are the released ``cvkf.py`` values (facts §3).
+    """CVKF noise model; defaults are the released ``cvkf.py`` values.
 
     All standard deviations are per state component: positions in m, velocities in m/s.
     """

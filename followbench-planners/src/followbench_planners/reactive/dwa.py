@@ -1,7 +1,7 @@
 """DWA planner (Van Dang et al. 2022; paper Alg. dwa) and the vectorised dynamic-window
 machinery shared with DWA w/ Traj. (:mod:`followbench_planners.reactive.dwa_traj`).
 
-Algorithm (released ``DWA_planner/dwa.py``, ``original-code-facts.md`` §4.5):
+Algorithm (released ``socialRPF/DWA_planner/dwa.py``, MedlarTea/follow-bench):
 
 1. Dynamic window from the executed velocity ``(v, w)`` and the robot's limits:
    ``v in [v - a_dec dt, v + a dt] & [v_min, v_max]``, ``w in [w - alpha dt, w + alpha dt] &
@@ -271,7 +271,7 @@ class DWAPlanner(FollowingPlanner):
             default=0.1,
             low=0.01,
             high=5.0,
-            help=f"s; forward-simulation horizon, released 0.1 = one step ({_T}; facts §4.5)",
+            help=f"s; forward-simulation horizon, released 0.1 = one step ({_T}; dwa_planner_diff.py)",
         ),
         ParamSpec(
             name="resolution_scale",

@@ -2,7 +2,7 @@
 predicted target trajectory offset to the following pose.
 
 Algorithm (released ``DWA_planner/dwa_improve.py`` + ``dwa_improved_planner_diff.py``,
-``original-code-facts.md`` §4.6):
+MedlarTea/follow-bench):
 
 * Reference path ``P_t`` (20 poses): the CVKF-predicted target positions
   ``p_T(t + k dt)``, k = 1..20, each offset to the following pose at distance
