@@ -126,7 +126,8 @@ def bench(session: nox.Session) -> None:
     _install(session, *ALL_DISTS, "examples/followbench-myplanner")
     session.install("pyrvo", "pytest-benchmark")
     irsim = _irsim_python(session)
-    for script in ("bench_simulator.py", "bench_crowd.py", "bench_planners.py", "bench_sweep.py"):
+    session.install(*CONSTRAINTS, "imageio>=2.31", "imageio-ffmpeg>=0.4")  # followbench-core[render]: MP4 replays
+    for script in ("bench_simulator.py", "bench_crowd.py", "bench_planners.py", "bench_sweep.py", "bench_render.py"):
         extra = ("--irsim-python", irsim) if script == "bench_simulator.py" else ()
         session.run("python", f"benchmarks/{script}", *extra, *session.posargs)
 

@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import json
 import math
+import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -160,13 +161,30 @@ class EpisodeLog:
     def load(cls, path: str | Path) -> EpisodeLog:
         """Read a log written by :meth:`save`. Raises :class:`LogFormatError`."""
         path = Path(path)
+        if path.is_dir():
+            raise LogFormatError(f"{path}: is a folder, not an episode log (pass the .npz files in it)")
+        if not path.is_file():
+            raise LogFormatError(f"{path}: no such file")
+        if not zipfile.is_zipfile(path):
+            # numpy would try to unpickle it and say so: not a message for a user
+            raise LogFormatError(f"{path}: not a followbench episode log (not an .npz archive)")
+        members = {}
         try:
             with np.load(path, allow_pickle=False) as data:
-                members = {k: data[k] for k in data.files}
-        except FileNotFoundError:
-            raise LogFormatError(f"{path}: no such file") from None
-        except Exception as exc:  # zipfile / pickle / OS errors
-            raise LogFormatError(f"{path}: not a followbench episode log ({exc})") from None
+                for k in data.files:
+                    try:
+                        members[k] = data[k]
+                    except ValueError as exc:
+                        if "pickle" not in str(exc):
+                            raise
+                        raise LogFormatError(
+                            f"{path}: not a followbench episode log (member {k!r} holds Python objects; "
+                            "episode logs hold plain arrays only and are never unpickled)"
+                        ) from None
+        except LogFormatError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - zipfile / OS errors: one line naming the file
+            raise LogFormatError(f"{path}: not a followbench episode log ({type(exc).__name__}: {exc})") from None
         if "header" not in members:
             raise LogFormatError(f"{path}: not a followbench episode log (no 'header' member)")
         try:

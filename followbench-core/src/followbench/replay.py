@@ -1,23 +1,29 @@
 """Replays of episode logs: one frame as PNG, or the whole episode as GIF or MP4.
 
 Each frame shows the static world (obstacles, bounds), the robot footprint and heading,
-the target (orange) and the humans (blue) with velocity arrows, the LiDAR scan (not in
-the log: recomputed exactly from the logged poses with :class:`followbench.sim.lidar.Lidar`
-when the world is known; LiDAR noise and dropout are not reproduced), the planner's
-planned path at that step, the line of sight to the target (green when visible, red
-dashed when not), the robot's and the target's trails, collisions (the footprint outlined
-in red, the object that was hit ringed, earlier contacts marked with a red x), and a
-caption with time, step, planner mode, and on the last frame the termination reason.
+the target (orange) and the humans (blue; pale when the robot cannot see them) with
+velocity arrows, the LiDAR scan (not in the log: recomputed exactly from the logged poses
+with :class:`followbench.sim.lidar.Lidar` when the world is known; LiDAR noise and dropout
+are not reproduced), the planner's planned path at that step, the line of sight to the
+target (green when visible, red dashed when not), the robot's and the target's trails,
+collisions (the footprint outlined in red, the object that was hit ringed, earlier
+contacts marked with a red x), and a caption with time, step, the target's visible
+fraction, the planner mode, and on the last frame the termination reason.
 
-The drawing of one state is :func:`followbench.sim.render.draw_world`; frames are drawn
-with matplotlib's Agg canvas and written with Pillow (GIF, always available with
-matplotlib) or imageio + imageio-ffmpeg (MP4, ``pip install 'followbench-core[render]'``).
+Speed: the static layer (world, axes, legend, title) is drawn once and kept as a
+background; each frame restores it and draws only the moving artists
+(:class:`followbench.sim.render.StateArtists`), which are created once and moved (matplotlib
+blitting on the Agg canvas). By default a replay draws every second step
+(:func:`default_stride`) at 10 frames per second, so it plays at twice real time. GIFs are
+written with Pillow (always available with matplotlib), MP4 with imageio + imageio-ffmpeg
+(``pip install 'followbench-core[render]'``).
 """
 
 from __future__ import annotations
 
 import importlib.util
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,13 +32,37 @@ import numpy as np
 from followbench.episode import COLLISION_NAMES, EpisodeLog
 from followbench.errors import FollowbenchError, ParamError
 
-__all__ = ["render_log"]
+__all__ = ["MAX_DEFAULT_FRAMES", "default_stride", "frame_steps", "mp4_available", "render_log"]
 
 _WIDTH_PX = 960
 _TOP_PX = 40
 _BOTTOM_PX = 100
 _DPI = 100
 _COLLISION = "#d62728"
+#: Default frames of a replay at most: longer episodes get a larger default stride.
+MAX_DEFAULT_FRAMES = 400
+
+#: ``progress(done, total)``: called after each frame is drawn.
+Progress = Callable[[int, int], None]
+
+
+def mp4_available() -> bool:
+    """Whether MP4 replays can be written (imageio and imageio-ffmpeg are installed)."""
+    return importlib.util.find_spec("imageio") is not None and importlib.util.find_spec("imageio_ffmpeg") is not None
+
+
+def default_stride(n_samples: int) -> int:
+    """Every second step (twice real time at 10 frames per second), or more for episodes
+    that would give over :data:`MAX_DEFAULT_FRAMES` frames."""
+    return max(2, math.ceil(n_samples / MAX_DEFAULT_FRAMES))
+
+
+def frame_steps(n_samples: int, stride: int) -> list[int]:
+    """The samples a replay draws: every ``stride``-th one, always ending on the final state."""
+    ks = list(range(0, n_samples, stride))
+    if ks[-1] != n_samples - 1:
+        ks.append(n_samples - 1)
+    return ks
 
 
 def _world(log: EpisodeLog) -> Any:
@@ -64,11 +94,15 @@ def _world(log: EpisodeLog) -> Any:
 
 
 class _Scene:
-    """Everything needed to draw frame ``k`` of ``log``."""
+    """The figure of ``log``: a static background drawn once and the moving artists, so
+    that :meth:`frame` draws only what changes."""
 
     def __init__(self, log: EpisodeLog) -> None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
+        from matplotlib.patches import Circle
+
+        from followbench.sim.render import StateArtists, draw_static, legend_handles
 
         self.log = log
         self.world, self.has_world = _world(log)
@@ -84,13 +118,56 @@ class _Scene:
         self.h_px = h_px
         self.fig = Figure(figsize=(_WIDTH_PX / _DPI, h_px / _DPI), dpi=_DPI)
         self.canvas = FigureCanvasAgg(self.fig)
-        self.ax = self.fig.add_axes((0.07, _BOTTOM_PX / h_px, 0.68, map_h / h_px))
+        self.ax = ax = self.fig.add_axes((0.07, _BOTTOM_PX / h_px, 0.68, map_h / h_px))
         h = log.header
         planner = (h.get("planner") or {}).get("name", "planner")
         scenario = (h.get("scenario") or {}).get("name", h.get("source", "episode"))
         follow = h.get("follow") or {}
         fol = f", {follow.get('mode', '')} {follow.get('distance_m', '')} m" if follow else ""
         self.title = f"{planner} on {scenario}, seed {h.get('seed', '?')}{fol}"
+
+        draw_static(ax, self.world, title=self.title)
+        (self.target_trail,) = ax.plot([], [], color="#E87B1C", lw=0.8, alpha=0.5, zorder=3)
+        (self.robot_trail,) = ax.plot([], [], color="#287c1d", lw=1.0, alpha=0.7, zorder=3)
+        self.people = StateArtists(ax, self.world, animated=True)
+        (self.contacts,) = ax.plot([], [], "x", color=_COLLISION, ms=8, mew=2, zorder=10)
+        self.ring = Circle((0.0, 0.0), 1.0, fill=False, ec=_COLLISION, lw=2.5, zorder=11)
+        ax.add_patch(self.ring)
+        hit = log.collision if log.collision is not None else np.zeros(log.n_samples, bool)
+        kinds = log.collision_kind if log.collision_kind is not None else np.zeros(log.n_samples, np.int8)
+        idx = log.collision_index if log.collision_index is not None else np.full(log.n_samples, -1)
+        self.outlines = {
+            int(i): self._outline_obstacle(int(i))
+            for i in np.unique(idx[np.asarray(hit, bool) & (kinds == 1)])
+            if 0 <= int(i) < len(self.world.obstacles)
+        }
+        # the two caption lines change every frame: drawn with Pillow onto the finished frame
+        # (matplotlib lays out and rasterises text glyph by glyph: 4x the cost of the rest of a frame)
+        self.caption: tuple[str, str] = ("", "")
+        self.ending: tuple[str, str] = ("", "")
+        self._fonts = _caption_fonts()
+        self._moving = [self.target_trail, self.robot_trail, self.contacts, self.ring, *self.outlines.values()]
+        for a in self._moving:
+            a.set_animated(True)
+            a.set_visible(False)
+
+        has_path = log.path_offsets is not None and log.path_points is not None and len(log.path_points) > 0
+        unseen = log.humans_visible is not None and bool(np.size(log.humans_visible)) and not log.humans_visible.all()
+        ax.legend(
+            handles=legend_handles(
+                scan=self.lidar is not None,
+                unseen=unseen,
+                path=has_path,
+                robot_trail=True,
+                contacts=bool(np.any(hit)),
+            ),
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            fontsize=7,
+            framealpha=0.9,
+        )
+        self.canvas.draw()  # the static layer; the animated artists are left out
+        self.background = self.canvas.copy_from_bbox(self.fig.bbox)
 
     def _lidar(self) -> Any:
         if not self.has_world:
@@ -103,6 +180,19 @@ class _Scene:
             return Lidar(self.world.lidar), static
         except Exception:  # noqa: BLE001 - no simulator installed: no scan
             return None
+
+    def _outline_obstacle(self, i: int) -> Any:
+        from matplotlib.patches import Circle, Polygon
+
+        from followbench.types import CircleObstacle
+
+        ob = self.world.obstacles[i]
+        if isinstance(ob, CircleObstacle):
+            patch: Any = Circle(ob.center, ob.radius, fill=False, ec=_COLLISION, lw=2.5, zorder=11)
+        else:
+            patch = Polygon(np.asarray(ob.vertices), closed=True, fill=False, ec=_COLLISION, lw=2.5, zorder=11)
+        self.ax.add_patch(patch)
+        return patch
 
     def _state(self, k: int) -> Any:
         from followbench.types import Collision, People, Person, RobotState, WorldState
@@ -167,41 +257,22 @@ class _Scene:
             angles=spec.angles(), ranges=ranges, range_max_m=spec.range_max_m, range_min_m=spec.range_min_m
         )
 
-    def draw(self, k: int) -> None:
-        from matplotlib.patches import Circle
-
-        from followbench.sim.render import draw_world
-
-        log, ax = self.log, self.ax
-        ax.clear()
-        for t in list(self.fig.texts):
-            t.remove()
+    def update(self, k: int) -> None:
+        """Move every artist to sample ``k``."""
+        log = self.log
         state = self._state(k)
         path = log.planned_path(k) if k < log.n_steps else None
-        ax.plot(log.target_pos[: k + 1, 0], log.target_pos[: k + 1, 1], color="#E87B1C", lw=0.8, alpha=0.5, zorder=3)
-        ax.plot(
-            log.robot_pose[: k + 1, 0],
-            log.robot_pose[: k + 1, 1],
-            color="#287c1d",
-            lw=1.0,
-            alpha=0.7,
-            zorder=3,
-            label="robot trail",
-        )
-        draw_world(ax, self.world, state=state, scan=self._scan(state), planned_path=path, title=self.title)
-        if log.collision is not None:
-            past = np.flatnonzero(log.collision[: k + 1])
-            if past.size:
-                ax.plot(
-                    log.robot_pose[past, 0],
-                    log.robot_pose[past, 1],
-                    "x",
-                    color=_COLLISION,
-                    ms=8,
-                    mew=2,
-                    zorder=10,
-                    label="contacts",
-                )
+        self.target_trail.set_data(log.target_pos[: k + 1, 0], log.target_pos[: k + 1, 1])
+        self.robot_trail.set_data(log.robot_pose[: k + 1, 0], log.robot_pose[: k + 1, 1])
+        self.target_trail.set_visible(True)
+        self.robot_trail.set_visible(True)
+        self.people.update(state, self._scan(state), path)
+        past = np.flatnonzero(log.collision[: k + 1]) if log.collision is not None else np.zeros(0, int)
+        self.contacts.set_data(log.robot_pose[past, 0], log.robot_pose[past, 1])
+        self.contacts.set_visible(past.size > 0)
+        self.ring.set_visible(False)
+        for patch in self.outlines.values():
+            patch.set_visible(False)
         for c in state.collisions:
             if c.kind == "human" and 0 <= c.index < len(state.humans):
                 xy, rad = state.humans.positions[c.index], float(state.humans.radii[c.index])
@@ -210,54 +281,68 @@ class _Scene:
             else:
                 xy, rad = None, 0.0
             if xy is not None:
-                ax.add_patch(
-                    Circle((float(xy[0]), float(xy[1])), rad + 0.2, fill=False, ec=_COLLISION, lw=2.5, zorder=11)
-                )
-            elif c.kind == "obstacle" and 0 <= c.index < len(self.world.obstacles):
-                self._outline_obstacle(c.index)
-        mode = ""
+                self.ring.set_center((float(xy[0]), float(xy[1])))
+                self.ring.set_radius(rad + 0.2)
+                self.ring.set_visible(True)
+            elif c.kind == "obstacle" and c.index in self.outlines:
+                self.outlines[c.index].set_visible(True)
+        caption = f"t = {float(log.t_s[k]):.1f} s   step {k}/{log.n_steps}"
+        caption += f"   target {'visible' if state.target_visible else 'HIDDEN'} ({state.target_visible_fraction:.0%})"
         if log.planner_mode is not None and log.n_steps:
             mode = str(log.planner_mode[min(k, log.n_steps - 1)])
-        caption = f"t = {float(log.t_s[k]):.1f} s   step {k}/{log.n_steps}"
-        if mode:
-            caption += f"   planner: {mode}"
+            if mode:
+                caption += f"   planner: {mode}"
         if state.collisions:
             caption += f"   COLLISION ({state.collisions[0].kind})"
-        self.fig.text(
-            0.07,
-            34 / self.h_px,
-            caption,
-            fontsize=10,
-            family="monospace",
-            color=_COLLISION if state.collisions else "0.1",
-        )
+        self.caption = (caption, _COLLISION if state.collisions else _INK)
+        self.ending = ("", _INK)
         if k == log.n_samples - 1:
             err = log.header.get("error")
             end = f"termination: {log.termination}" + (f" ({_short(str(err), 90)})" if err else "")
-            self.fig.text(
-                0.07,
-                10 / self.h_px,
-                end,
-                fontsize=10,
-                weight="bold",
-                color="0.1" if log.termination == "completed" else _COLLISION,
-            )
+            self.ending = (end, _INK if log.termination == "completed" else _COLLISION)
 
-    def _outline_obstacle(self, i: int) -> None:
-        from matplotlib.patches import Circle, Polygon
+    def image(self, k: int) -> Any:
+        """The picture of sample ``k`` as an RGB ``PIL.Image``: the background, the moving
+        artists, the caption."""
+        from PIL import Image, ImageDraw
 
-        from followbench.types import CircleObstacle
+        self.update(k)
+        self.canvas.restore_region(self.background)
+        moving = sorted([*self._moving, *self.people.artists], key=lambda a: a.get_zorder())
+        for a in moving:
+            if a.get_visible():
+                self.ax.draw_artist(a)
+        w, h = self.canvas.get_width_height()
+        img = Image.frombuffer("RGBA", (w, h), self.canvas.buffer_rgba(), "raw", "RGBA", 0, 1).convert("RGB")
+        draw = ImageDraw.Draw(img)
+        x = round(0.07 * _WIDTH_PX)
+        for (text, color), font, y in ((self.caption, self._fonts[0], 34), (self.ending, self._fonts[1], 10)):
+            if text:
+                draw.text((x, self.h_px - y), text, fill=color, font=font, anchor="ls")
+        return img
 
-        ob = self.world.obstacles[i]
-        if isinstance(ob, CircleObstacle):
-            patch: Any = Circle(ob.center, ob.radius, fill=False, ec=_COLLISION, lw=2.5, zorder=11)
-        else:
-            patch = Polygon(np.asarray(ob.vertices), closed=True, fill=False, ec=_COLLISION, lw=2.5, zorder=11)
-        self.ax.add_patch(patch)
+    def frame(self, k: int) -> np.ndarray:
+        """The picture of sample ``k``, (H, W, 3) uint8."""
+        return np.asarray(self.image(k))
 
-    def rgb(self) -> np.ndarray:
-        self.canvas.draw()
-        return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+
+_INK = "#1a1a1a"
+
+
+def _caption_fonts() -> tuple[Any, Any]:
+    """DejaVu Sans Mono and DejaVu Sans Bold at 10 pt (matplotlib ships both)."""
+    import matplotlib
+    from PIL import ImageFont
+
+    folder = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
+    px = 10 * _DPI / 72
+    try:
+        return (
+            ImageFont.truetype(str(folder / "DejaVuSansMono.ttf"), size=px),
+            ImageFont.truetype(str(folder / "DejaVuSans-Bold.ttf"), size=px),
+        )
+    except OSError:  # a matplotlib build without its fonts
+        return ImageFont.load_default(px), ImageFont.load_default(px)
 
 
 def _short(text: str, n: int) -> str:
@@ -265,58 +350,65 @@ def _short(text: str, n: int) -> str:
     return text if len(text) <= n else text[: n - 3] + "..."
 
 
-def _frames(n_samples: int, stride: int) -> list[int]:
-    ks = list(range(0, n_samples, stride))
-    if ks[-1] != n_samples - 1:
-        ks.append(n_samples - 1)  # always end on the final state
-    return ks
-
-
-def render_log(log: EpisodeLog, out_path: str | Path, step: int | None = None, fps: int = 10, stride: int = 1) -> Path:
+def render_log(
+    log: EpisodeLog,
+    out_path: str | Path,
+    step: int | None = None,
+    fps: int = 10,
+    stride: int | None = None,
+    progress: Progress | None = None,
+) -> Path:
     """Render ``log`` to ``out_path``: ``.png`` (the state at ``step``, default the last
-    one), ``.gif`` or ``.mp4`` (every ``stride``-th state at ``fps`` frames per second, the
-    final state always included). Returns the path written."""
+    one), ``.gif`` or ``.mp4`` (every ``stride``-th state, default :func:`default_stride`,
+    at ``fps`` frames per second, the final state always included and held for 2 s).
+    ``progress(done, total)`` is called after each frame. Returns the path written."""
     out = Path(out_path)
     suffix = out.suffix.lower()
     if suffix not in (".png", ".gif", ".mp4"):
         raise ParamError(f"replay output must end in .png, .gif or .mp4, got {str(out)!r}")
     if not (isinstance(fps, int) and 1 <= fps <= 60):
         raise ParamError(f"fps must be an integer in [1, 60], got {fps!r}")
-    if not (isinstance(stride, int) and stride >= 1):
+    if stride is not None and not (isinstance(stride, int) and stride >= 1):
         raise ParamError(f"stride must be an integer >= 1, got {stride!r}")
     T = log.n_samples
     if T == 0:
         raise ParamError("the log has no samples")
     if step is not None and not (0 <= step < T):
         raise ParamError(f"step must be in [0, {T - 1}] for this log ({log.n_steps} steps), got {step}")
-    if suffix == ".mp4" and (
-        importlib.util.find_spec("imageio") is None or importlib.util.find_spec("imageio_ffmpeg") is None
-    ):
+    if suffix == ".mp4" and not mp4_available():
         raise FollowbenchError(
             "MP4 replays need imageio and imageio-ffmpeg: pip install 'followbench-core[render]' (or write a .gif)"
         )
     out.parent.mkdir(parents=True, exist_ok=True)
     scene = _Scene(log)
     if suffix == ".png":
-        scene.draw(T - 1 if step is None else step)
-        scene.fig.savefig(out, dpi=_DPI)
+        tmp = out.with_name(out.name + ".tmp")
+        scene.image(T - 1 if step is None else step).save(tmp, format="PNG")
+        tmp.replace(out)
+        if progress is not None:
+            progress(1, 1)
         return out
-    ks = _frames(T, stride)
+    ks = frame_steps(T, default_stride(T) if stride is None else stride)
     if suffix == ".gif":
-        _write_gif(out, scene, ks, fps)
+        _write_gif(out, scene, ks, fps, progress)
     else:
-        _write_mp4(out, scene, ks, fps)
+        _write_mp4(out, scene, ks, fps, progress)
     return out
 
 
-def _write_gif(out: Path, scene: _Scene, ks: list[int], fps: int) -> None:
+def _write_gif(out: Path, scene: _Scene, ks: list[int], fps: int, progress: Progress | None) -> None:
     from PIL import Image
 
+    # one palette for the whole replay, from a few frames spread over it: mapping a frame onto
+    # a fixed palette is 5x faster than quantising each frame, and unchanged pixels keep their
+    # index, so each GIF frame stores only the region that changed
+    sample = [scene.frame(k) for k in sorted({ks[0], ks[len(ks) // 3], ks[2 * len(ks) // 3], ks[-1]})]
+    palette = Image.fromarray(np.concatenate(sample, axis=0)).quantize(colors=255, method=Image.Quantize.FASTOCTREE)
     frames = []
-    for k in ks:
-        scene.draw(k)
-        # an adaptive palette per frame keeps the thin lines and small markers legible
-        frames.append(Image.fromarray(scene.rgb()).quantize(colors=128, method=Image.Quantize.FASTOCTREE))
+    for i, k in enumerate(ks):
+        frames.append(scene.image(k).quantize(palette=palette, dither=Image.Dither.NONE))
+        if progress is not None:
+            progress(i + 1, len(ks))
     durations = [round(1000 / fps)] * len(frames)
     durations[-1] = max(durations[-1], 2000)  # hold the final state
     tmp = out.with_name(out.name + ".tmp")
@@ -327,23 +419,33 @@ def _write_gif(out: Path, scene: _Scene, ks: list[int], fps: int) -> None:
         append_images=frames[1:],
         duration=durations,
         loop=0,
-        optimize=False,
+        optimize=True,  # pixels equal to the previous frame's become transparent: half the size, same picture
         disposal=1,
     )
     tmp.replace(out)
 
 
-def _write_mp4(out: Path, scene: _Scene, ks: list[int], fps: int) -> None:
+def _write_mp4(out: Path, scene: _Scene, ks: list[int], fps: int, progress: Progress | None) -> None:
     import imageio.v2 as iio
 
     tmp = out.with_name(out.stem + ".tmp.mp4")
-    writer = iio.get_writer(str(tmp), fps=fps, codec="libx264", macro_block_size=16, quality=7, pixelformat="yuv420p")
+    writer = iio.get_writer(
+        str(tmp),
+        fps=fps,
+        codec="libx264",
+        macro_block_size=16,
+        quality=7,
+        pixelformat="yuv420p",
+        ffmpeg_params=["-preset", "veryfast"],  # half the encoding time of the default preset, about the same size
+    )
     try:
-        for k in ks:
-            scene.draw(k)
-            writer.append_data(scene.rgb())
-        for _ in range(max(1, math.ceil(fps * 1.5))):  # hold the final state
-            writer.append_data(scene.rgb())
+        for i, k in enumerate(ks):
+            last = scene.frame(k)
+            writer.append_data(last)
+            if progress is not None:
+                progress(i + 1, len(ks))
+        for _ in range(max(1, math.ceil(fps * 2.0))):  # hold the final state
+            writer.append_data(last)
     finally:
         writer.close()
     tmp.replace(out)

@@ -318,23 +318,100 @@ def _short(params: dict[str, Any]) -> str:
     "--out",
     "out_path",
     type=click.Path(dir_okay=False),
-    required=True,
-    help="Output file: .png (one frame), .gif or .mp4 (replay).",
+    default=None,
+    help="Output file: .png (one frame), .gif or .mp4 (replay). Default: beside the log, .mp4 when "
+    "imageio-ffmpeg is installed (followbench-core[render]), else .gif.",
 )
 @click.option("--step", type=click.IntRange(min=0), default=None, help="Step to draw for a PNG (default: last).")
-@click.option("--fps", type=click.IntRange(1, 60), default=10, show_default=True)
-@click.option("--stride", type=click.IntRange(min=1), default=1, show_default=True, help="Draw every Nth step.")
-def render_cmd(log_path: str, out_path: str, step: int | None, fps: int, stride: int) -> None:
+@click.option("--fps", type=click.IntRange(1, 60), default=10, show_default=True, help="Frames per second.")
+@click.option(
+    "--stride",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Draw every Nth step (default: 2, i.e. twice real time at 10 fps; more for episodes over "
+    "800 steps, so that a replay has at most 400 frames). --stride 1 --fps 10 plays in real time.",
+)
+def render_cmd(log_path: str, out_path: str | None, step: int | None, fps: int, stride: int | None) -> None:
     """Render an episode log: obstacles, robot, target, humans, LiDAR, planned path."""
-    from followbench.episode import EpisodeLog
-    from followbench.replay import render_log
+    import time
 
+    from followbench.episode import EpisodeLog
+    from followbench.replay import default_stride, frame_steps, mp4_available, render_log
+
+    t0 = time.perf_counter()
     log = EpisodeLog.load(log_path)
-    suffix = Path(out_path).suffix.lower()
+    if out_path is None:
+        suffix = ".png" if step is not None else (".mp4" if mp4_available() else ".gif")
+        out = Path(log_path).with_suffix(suffix)
+    else:
+        out = Path(out_path)
+    suffix = out.suffix.lower()
     if suffix not in (".png", ".gif", ".mp4"):
-        raise ParamError(f"--out must end in .png, .gif or .mp4, got {out_path!r}")
-    written = render_log(log, Path(out_path), step=step, fps=fps, stride=stride)
-    click.echo(f"wrote {written}")
+        raise ParamError(f"--out must end in .png, .gif or .mp4, got {str(out)!r}")
+    if step is not None and suffix != ".png":
+        raise ParamError(f"--step draws one frame: give a .png --out (got {str(out)!r})")
+    stride = default_stride(log.n_samples) if stride is None else stride
+    n_frames = 1 if suffix == ".png" else len(frame_steps(log.n_samples, stride))
+    with _RenderProgress(n_frames, out.name) as bar:
+        written = render_log(log, out, step=step, fps=fps, stride=stride, progress=bar)
+    size = written.stat().st_size
+    elapsed = time.perf_counter() - t0
+    if suffix == ".png":
+        shown = log.n_samples - 1 if step is None else step
+        click.echo(f"wrote {written} (step {shown} of {log.n_steps}, {_fmt_bytes(size)}) in {elapsed:.1f} s")
+        return
+    speed = stride * fps * log.dt_s
+    nth = "every step" if stride == 1 else f"every {_ordinal(stride)} step"
+    click.echo(
+        f"wrote {written}: {n_frames} frames ({nth}, {n_frames / fps:.1f} s at {fps} fps, {speed:g}x real time), "
+        f"{_fmt_bytes(size)}, in {elapsed:.1f} s"
+    )
+
+
+class _RenderProgress:
+    """A rich progress bar on stderr when it is a terminal; silent otherwise."""
+
+    def __init__(self, total: int, label: str) -> None:
+        self.total, self.label = total, label
+        self._bar: Any = None
+        self._task: Any = None
+
+    def __enter__(self) -> _RenderProgress:
+        if self.total > 1 and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self._bar = Progress(
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("frames, ETA"),
+                TimeRemainingColumn(),
+                transient=True,
+                console=Console(stderr=True),
+            )
+            self._bar.__enter__()
+            self._task = self._bar.add_task(f"rendering {self.label}", total=self.total)
+        return self
+
+    def __call__(self, done: int, total: int) -> None:
+        if self._bar is not None:
+            self._bar.update(self._task, completed=done, total=total)
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(None, None, None)
+
+
+def _ordinal(n: int) -> str:
+    suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"{n}{suffix}"
+
+
+def _fmt_bytes(n: int) -> str:
+    if n >= 1_000_000:
+        return f"{n / 1e6:.1f} MB"
+    return f"{n / 1e3:.0f} kB"
 
 
 # ---------------------------------------------------------------------- fb doctor
