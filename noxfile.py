@@ -1,7 +1,7 @@
 """Test sessions: each package alone, all together, lint, typecheck, benchmarks.
 
 Run everything CI runs with ``nox`` (the default sessions: tests, integration, lint,
-typecheck). Other sessions: ``nox -s slow`` (exhaustive scenario checks), ``nox -s bench``
+typecheck, docs). Other sessions: ``nox -s slow`` (exhaustive scenario checks), ``nox -s bench``
 (benchmarks, prints our figures beside the reference ones), ``nox -s ray`` (Ray executor on a
 local 2-CPU instance).
 """
@@ -13,7 +13,7 @@ import nox
 nox.options.default_venv_backend = "venv"  # pip, not uv: torch==2.13.0 comes from local disk
 nox.options.download_python = "never"
 nox.options.reuse_venv = "yes"
-nox.options.sessions = ["tests", "integration", "lint", "typecheck"]
+nox.options.sessions = ["tests", "integration", "lint", "typecheck", "docs"]
 
 CONSTRAINTS = ("-c", "constraints.txt")
 TEST_DEPS = ("pytest>=7", "hypothesis>=6")
@@ -106,6 +106,32 @@ def typecheck(session: nox.Session) -> None:
         "followbench-planners/src/followbench_planners",
         "followbench-scenarios/src/followbench_scenarios",
     )
+
+
+# The documentation site's tools, pinned with the packages whose changes alter what the build
+# accepts or warns about (docutils, the Markdown parser, Pygments).
+DOCS_DEPS = (
+    "sphinx==9.0.4",
+    "myst-parser==5.2.0",
+    "furo==2025.12.19",
+    "docutils==0.22.4",
+    "markdown-it-py==4.3.0",
+    "mdit-py-plugins==0.7.0",
+    "pygments==2.21.0",
+)
+
+
+@nox.session
+def docs(session: nox.Session) -> None:
+    """The documentation site: every page of docs/ (MyST Markdown) and the API reference
+    generated from core's docstrings (autodoc), built with warnings as errors, so that a broken
+    link or anchor, a page left out of the index or a docstring that does not parse fails.
+    Output: build/docs/html/index.html. New pages need no configuration (docs/index.md picks
+    them up by pattern)."""
+    session.install(*CONSTRAINTS, "./followbench-core")
+    session.install(*CONSTRAINTS, *DOCS_DEPS)
+    # -E: read every page afresh, so an unchanged page's warnings are not hidden by the cache
+    session.run("sphinx-build", "-W", "--keep-going", "-E", "-q", "-b", "html", "docs", "build/docs/html")
 
 
 @nox.session

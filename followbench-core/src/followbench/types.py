@@ -53,17 +53,26 @@ class RobotSpec:
     """Differential-drive robot: rectangular footprint and actuator limits.
 
     Defaults are the paper's (Appendix, Table "appendixSimulator"): a 0.7 x 0.55 m
-    rectangle, wheelbase 0.5 m, |v| <= 1.5 m/s, |a| <= 2.0 m/s^2; angular limits as in
+    rectangle, wheelbase 0.5 m, ``|v| <= 1.5`` m/s, ``|a| <= 2.0`` m/s^2; angular limits as in
     the authors' released code (pi rad/s, pi rad/s^2).
     """
 
+    #: Footprint length along the robot's x axis (forward), m.
     length_m: float = 0.70
+    #: Footprint width, m.
     width_m: float = 0.55
+    #: Distance between the wheels, m.
     wheelbase_m: float = 0.50
+    #: Lowest linear velocity (reversing), m/s; <= 0.
     v_min_mps: float = -1.5
+    #: Highest linear velocity, m/s. The scenarios' default ``robot`` profile (``followbench``)
+    #: sets +-2.0 m/s, the released YAMLs' limit (docs/scenarios.md).
     v_max_mps: float = 1.5
+    #: Highest angular velocity magnitude, rad/s.
     w_max_radps: float = math.pi
+    #: Linear acceleration limit (speeding up), m/s^2.
     a_max_mps2: float = 2.0
+    #: Angular acceleration limit, rad/s^2.
     alpha_max_radps2: float = math.pi
     #: Braking deceleration limit; ``None`` means the same as ``a_max_mps2``.
     #: (The released code brakes 50x harder than it accelerates; see docs/fidelity.md.)
@@ -99,20 +108,27 @@ class RobotSpec:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RobotState:
-    """Robot pose and its current (executed) velocity."""
+    """Robot pose (world frame) and its current, executed velocity."""
 
+    #: Position of the footprint centre, m (world frame).
     x: float
+    #: Position of the footprint centre, m (world frame).
     y: float
+    #: Heading, rad, counter-clockwise from the world's +x, in ``[-pi, pi)``.
     theta: float
+    #: Linear velocity the base executed over the last step, m/s (after clipping to the limits).
     v: float = 0.0
+    #: Angular velocity the base executed over the last step, rad/s.
     w: float = 0.0
 
     @property
     def position(self) -> FloatArray:
+        """``[x, y]``, shape (2,)."""
         return np.array([self.x, self.y])
 
     @property
     def pose(self) -> FloatArray:
+        """``[x, y, theta]``, shape (3,)."""
         return np.array([self.x, self.y, self.theta])
 
 
@@ -123,19 +139,27 @@ class RobotState:
 class Person:
     """One person as the robot perceives it (or as ground truth records it)."""
 
+    #: Stable id (0 is the target; humans 1..H), as from a tracker.
     id: int
+    #: Centre, m (world frame).
     x: float
+    #: Centre, m (world frame).
     y: float
+    #: Velocity, m/s (world frame).
     vx: float = 0.0
+    #: Velocity, m/s (world frame).
     vy: float = 0.0
+    #: Radius of the person's disk, m.
     radius: float = 0.3
 
     @property
     def position(self) -> FloatArray:
+        """``[x, y]``, shape (2,)."""
         return np.array([self.x, self.y])
 
     @property
     def velocity(self) -> FloatArray:
+        """``[vx, vy]``, shape (2,)."""
         return np.array([self.vx, self.vy])
 
 
@@ -143,22 +167,30 @@ class Person:
 class People:
     """A batch of people, as arrays (what planners get for the visible humans).
 
-    ``ids`` (N,), ``positions`` (N, 2), ``velocities`` (N, 2), ``radii`` (N,).
+    Row ``i`` of every array is one person; the arrays are read-only. ``len(people)`` is
+    the number of people, iterating yields :class:`Person` objects, and
+    :meth:`person` gives one.
     """
 
+    #: Stable ids, shape (N,), int64.
     ids: IntArray
+    #: Centres, m (world frame), shape (N, 2).
     positions: FloatArray
+    #: Velocities, m/s (world frame), shape (N, 2).
     velocities: FloatArray
+    #: Disk radii, m, shape (N,).
     radii: FloatArray
 
     @staticmethod
     def empty() -> People:
+        """No people (the shared empty batch)."""
         return _EMPTY_PEOPLE
 
     def __len__(self) -> int:
         return int(self.ids.shape[0])
 
     def person(self, i: int) -> Person:
+        """Row ``i`` as a :class:`Person`."""
         return Person(
             id=int(self.ids[i]),
             x=float(self.positions[i, 0]),
@@ -188,9 +220,13 @@ class LidarSpec:
     """2D LiDAR. Paper: 200 beams over 360 deg, 5 m. Beams are spaced over
     ``[-fov/2, fov/2)`` so a 360 deg scan has no duplicated beam."""
 
+    #: Number of beams.
     beams: int = 200
+    #: Field of view, rad, centred on the robot's heading.
     fov_rad: float = 2.0 * math.pi
+    #: Shortest range reported, m.
     range_min_m: float = 0.0
+    #: Longest range, m; a beam without a return reports exactly this value.
     range_max_m: float = 5.0
     #: Gaussian range noise (std, m); 0 = exact. Drawn from the episode's sensor stream.
     noise_std_m: float = 0.0
@@ -212,19 +248,26 @@ class VisibilitySpec:
     ``min_visible_fraction``. Occluders are static obstacles and other people's disks.
     """
 
+    #: Sensing range, m (to the person's disk).
     range_m: float = 5.0
+    #: Field of view, rad, centred on the robot's heading.
     fov_rad: float = 2.0 * math.pi
+    #: Unoccluded fraction of the disk's angular extent needed to count as visible.
     min_visible_fraction: float = 0.2
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class LidarScan:
     """A scan in the robot frame: ``ranges[i]`` along ``angles[i]``; ``range_max_m``
-    means no return."""
+    means no return. :meth:`points_robot` and :meth:`points_world` give the hit points."""
 
+    #: Beam angles, rad, in the robot frame (0 = straight ahead, counter-clockwise), shape (B,).
     angles: FloatArray
+    #: Range along each beam, m, shape (B,); exactly ``range_max_m`` where the beam hit nothing.
     ranges: FloatArray
+    #: The sensor's maximum range, m (the "no return" value).
     range_max_m: float
+    #: The sensor's minimum range, m.
     range_min_m: float = 0.0
 
     def points_robot(self) -> FloatArray:
@@ -251,8 +294,11 @@ class FollowConfig:
     Table V sweeps 1.0..2.5 m); for side following, ``side`` left | right | adaptive.
     """
 
+    #: ``back``, ``side`` or ``front``.
     mode: FollowMode = "back"
+    #: Preferred centre-to-centre distance to the target, m.
     distance_m: float = 1.5
+    #: For side following: ``left``, ``right`` or ``adaptive`` (the nearer side).
     side: SideChoice = "left"
 
     @property
@@ -284,10 +330,15 @@ class PlannerContext:
     Never the map, the humans' routes or anything else a real robot would not know.
     """
 
+    #: The robot's footprint and actuator limits (commands beyond them are clipped).
     robot: RobotSpec
+    #: The LiDAR (beams, field of view, range; noise and dropout levels).
     lidar: LidarSpec
+    #: When a person counts as visible (and so appears in observations).
     visibility: VisibilitySpec
+    #: The following task: mode, distance, side.
     follow: FollowConfig
+    #: Control period, s: ``plan`` is called once per ``dt_s`` of simulated time.
     dt_s: float = 0.1
 
 
@@ -299,13 +350,21 @@ class Observation:
     visible other people (ids are stable across steps, as from a tracker).
     """
 
+    #: Step index ``k`` (0 at the first call after ``reset``).
     step: int
+    #: Simulated time of the observation, s (``k * dt_s``).
     t_s: float
+    #: Control period, s.
     dt_s: float
+    #: The robot's own pose (world frame) and executed velocity (odometry).
     robot: RobotState
+    #: The LiDAR scan taken at this step, robot frame.
     scan: LidarScan
+    #: The target, or ``None`` when it is not visible (occluded, out of range or out of view).
     target: Person | None
+    #: The visible other people only (world frame); ids are stable across steps.
     humans: People
+    #: The following task (the same as ``PlannerContext.follow``).
     follow: FollowConfig
 
 
@@ -319,19 +378,31 @@ class PlanDebug:
     ``goal`` the point it aims at; ``obstacles`` the polygons it avoided (world frame).
     """
 
+    #: The planner's own state label, recorded per step (``planner_mode`` in the log).
     mode: str = "follow"
+    #: Planned robot path, m (world frame), shape (K, 2); recorded and drawn by ``fb render``.
     path: FloatArray | None = None
+    #: The point the planner aims at, m (world frame).
     goal: tuple[float, float] | None = None
+    #: Obstacle polygons the planner avoided, each (M, 2), m (world frame).
     obstacles: tuple[FloatArray, ...] = ()
+    #: Named numbers about this step, e.g. solver iterations or a count of solver failures.
     info: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Command:
-    """Velocity command for the differential-drive base: ``v`` (m/s), ``w`` (rad/s)."""
+    """Velocity command for the differential-drive base, applied over the next ``dt_s``.
 
+    Keyword-only: ``Command(v=0.8, w=0.1)``. A command beyond the robot's limits is clipped
+    by the base (and counted); a non-finite one ends the episode as ``planner_error``.
+    """
+
+    #: Linear velocity, m/s (forward positive).
     v: float
+    #: Angular velocity, rad/s (counter-clockwise positive).
     w: float
+    #: Optional introspection, recorded in the episode log and drawn by ``fb render``.
     debug: PlanDebug | None = None
 
 

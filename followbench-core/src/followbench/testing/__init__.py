@@ -1,5 +1,5 @@
-"""Conformance checks for planners (dm_env-style): ``check_planner`` and
-``PlannerContractTests``.
+"""Conformance checks for planners (dm_env-style): :func:`check_planner` and
+:class:`PlannerContractTests`.
 
 Use them in a planner package's own tests::
 
@@ -9,18 +9,25 @@ Use them in a planner package's own tests::
         def make_planner(self):
             return MyPlanner()
 
-or call :func:`check_planner` directly; it raises :class:`PlannerContractError` listing
-every problem found. What is checked:
+or call :func:`check_planner` directly; it runs every check, collects every problem and
+then raises one :class:`~followbench.errors.PlannerContractError` listing them all (one
+line each), so a single run shows everything to fix. What is checked:
 
-* ``reset`` / ``plan`` exist and ``plan`` returns a :class:`~followbench.types.Command`
-  with finite ``v`` and ``w`` for every observation;
-* determinism: two fresh planners with the same seed give identical commands on the same
-  observation sequence, and a replay of a closed-loop episode's observations reproduces
-  its commands (so the commands depend on the observations and the rng only);
-* a target that is not visible (``target=None``) for many steps, an empty scan (no
-  returns), a scan full of returns, no humans and many humans;
-* no ground-truth access: after ``reset`` and ``plan`` the planner holds no reference to
-  the simulator, its world spec or its ground-truth state.
+* ``reset(context, rng)`` and ``plan(obs)`` can be called, and ``plan`` returns a
+  :class:`~followbench.types.Command` with finite ``v`` and ``w`` at every step of five
+  scripted episodes (:func:`synthetic_episode`): ``straight``, ``turn``, ``occluded`` (the
+  target is not visible, ``target=None``, for 25 steps), ``empty`` (no scan returns, no
+  humans) and ``crowded`` (25 humans, a wall close by), and of side following at 1.0 m and
+  back following at 2.5 m;
+* determinism: two fresh planners reset with the same seed give identical commands on the
+  same observations (for each episode and each seed), and in a closed-loop run in the
+  reference simulator (a target walking past a pillar and two crossing humans) a fresh
+  planner fed the recorded observations reproduces the recorded commands bit for bit, so
+  the commands depend on the observations and the rng only;
+* no ground-truth access: after ``reset`` and ``plan`` no simulator object, world spec or
+  ground-truth state is reachable from the planner's attributes.
+
+The closed-loop part needs the reference simulator (``followbench.sim``, part of core).
 """
 
 from __future__ import annotations
@@ -56,6 +63,8 @@ PlannerFactory = Callable[[], Any]
 
 
 def default_context(follow: FollowConfig | None = None) -> PlannerContext:
+    """The :class:`~followbench.types.PlannerContext` of the checks: the paper's robot,
+    LiDAR and visibility, ``follow`` (default: back at 1.5 m), dt 0.1 s."""
     return PlannerContext(
         robot=RobotSpec(), lidar=LidarSpec(), visibility=VisibilitySpec(), follow=follow or FollowConfig(), dt_s=0.1
     )
@@ -205,8 +214,15 @@ def _ground_truth_refs(obj: Any, limit: int = 20000) -> list[str]:
 def check_planner(
     factory: PlannerFactory, *, seeds: Iterable[int] = (0, 1), steps: int = 50, closed_loop: bool = True
 ) -> None:
-    """Run every contract check on planners made by ``factory``; raise
-    :class:`PlannerContractError` listing all problems found."""
+    """Run every contract check (see :mod:`followbench.testing`) on planners made by ``factory``.
+
+    ``factory()`` must return a fresh planner each call (a planner class with default
+    parameters will do). ``seeds``: the rng seeds of the determinism checks; ``steps``: the
+    length of each scripted episode; ``closed_loop``: also run the closed-loop and replay
+    check. Returns ``None`` when the planner passes; otherwise raises
+    :class:`~followbench.errors.PlannerContractError` whose message lists every problem
+    found, one per line (``planner contract violated:`` then ``- <episode>: <problem>``).
+    """
     problems: list[str] = []
     context = default_context()
     kinds = ("straight", "turn", "occluded", "empty", "crowded")
@@ -307,9 +323,15 @@ def _closed_loop_checks(factory: PlannerFactory, steps: int) -> list[str]:
 
 
 class PlannerContractTests:
-    """Mixin of pytest tests; subclass and implement :meth:`make_planner`."""
+    """Mixin of pytest tests; subclass and implement :meth:`make_planner`.
+
+    Gives one test per check (finite commands, determinism for a seed, a target that is not
+    visible, an empty scan, side following, no ground-truth access), so that pytest names
+    the one that fails, plus ``test_full_contract``, which runs :func:`check_planner`.
+    """
 
     def make_planner(self) -> Any:  # pragma: no cover - abstract
+        """Return a fresh planner (called once per run of a check)."""
         raise NotImplementedError
 
     def _obs(self, kind: str, steps: int = 40) -> list[Observation]:
