@@ -10,6 +10,8 @@ a missing page or a docstring that does not parse fails it.
 from __future__ import annotations
 
 import importlib.metadata
+from pathlib import Path
+from typing import Any
 
 project = "followbench"
 author = "the followbench authors"
@@ -29,6 +31,9 @@ extensions = [
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 root_doc = "index"
 exclude_patterns = ["_build", "**/.ipynb_checkpoints"]
+# strict about what breaks (links, anchors, pages, docstrings), not about style: a skipped
+# heading level or a sketch in a ```json block does not fail the build
+suppress_warnings = ["myst.header", "misc.highlighting_failure"]
 
 # MyST: GitHub-flavoured Markdown as the pages are written (they read the same on GitHub)
 myst_enable_extensions = ["colon_fence", "deflist", "fieldlist", "strikethrough"]
@@ -49,3 +54,30 @@ html_theme = "furo"
 html_title = f"followbench {release}"
 html_static_path: list[str] = []
 html_show_sourcelink = False
+
+
+def _repository_links(app: Any, doctree: Any) -> None:
+    """A link from a page to a file of the repository outside docs/ (``../examples/x.py``)
+    works on GitHub but has no page in the site: show its text there, unlinked. A link to a
+    file that does not exist is left alone, so that it fails the build."""
+    from docutils import nodes
+    from sphinx import addnodes
+
+    docs = Path(app.srcdir).resolve()
+    repo = docs.parent
+    for node in list(doctree.findall(addnodes.pending_xref)):
+        target = str(node.get("reftarget", ""))
+        if node.get("reftype") != "myst" or not target or "://" in target or target.startswith("#"):
+            continue
+        if node.get("refdomain") == "doc":  # a Markdown file: MyST made it a document name
+            found = [p for p in (Path(target + s) for s in (".md", ".rst")) if p.is_absolute() and p.exists()]
+            path = found[0].resolve() if found else docs / target
+        else:
+            here = Path(app.env.doc2path(node.get("refdoc", app.env.docname))).parent
+            path = (here / target.split("#", 1)[0]).resolve()
+        if path.exists() and repo in path.parents and docs not in (path, *path.parents):
+            node.replace_self(nodes.inline("", "", *node.children) if node.children else nodes.literal(target, target))
+
+
+def setup(app: Any) -> None:
+    app.connect("doctree-read", _repository_links)

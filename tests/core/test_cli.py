@@ -158,6 +158,34 @@ def test_bad_input_messages(site, args, message) -> None:  # type: ignore[no-unt
     assert "Traceback" not in out.output
 
 
+NEEDY_PLUGIN = """
+from followbench.plugins import hookimpl
+
+@hookimpl
+def followbench_register_planners(registry):
+    registry.register("learned", "fb_needy:Learned", summary="needs torch", requires=("torch",),
+                      install_hint="pip install needy[torch]")
+    registry.register("exotic", "fb_needy:Exotic", summary="needs a module nobody has",
+                      requires=("fb_no_such_module_xyz",), install_hint="pip install exotic")
+"""
+
+
+def test_doctor_names_only_registered_planners(fake_site) -> None:  # type: ignore[no-untyped-def]
+    """The optional-dependency table names the planners that declare a module (from the registry),
+    never a fixed list of planners that may not be installed."""
+    fake_site("fb-needy", "0.1", {"needy": "fb_needy"}, {"fb_needy": NEEDY_PLUGIN})
+    info = json.loads(invoke("doctor", "--json").stdout)
+    purpose = {o["module"]: o for o in info["optional"]}
+    assert purpose["torch"]["for"] == "learned planners (followbench-planners[torch]); needed by planner learned"
+    assert purpose["fb_no_such_module_xyz"] == {
+        "module": "fb_no_such_module_xyz",
+        "present": False,
+        "version": None,
+        "for": "needed by planner exotic",
+    }
+    assert "needed by" not in purpose["osqp"]["for"] and "MPC" not in json.dumps(info["optional"])
+
+
 def test_doctor_json(site) -> None:  # type: ignore[no-untyped-def]
     out = invoke("doctor", "--json")
     assert out.exit_code == 0

@@ -414,6 +414,9 @@ def test_results_dict_records_profile_constants_and_is_json():
         "dt_s": 0.1,
     }
     assert out["units"]["tvr"] == "%" and out["metrics"]["termination"] == "completed"
+    # the released "SPL" is the search path length: its unit is m under followbench-v1, unitless under paper
+    assert out["units"]["spl"] == "m" and out["metrics"]["spl"] == out["metrics"]["search_path_length"]
+    assert results_dict(log)["units"]["spl"] == "-"
     assert out["not_available"]["angle_deviation"].startswith("angle deviation is not defined")
     assert len(out["labels"]) == 21
     json.dumps(out)

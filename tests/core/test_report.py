@@ -95,3 +95,38 @@ def test_report_cli_and_profile_errors(store: Path, tmp_path: Path) -> None:
     assert "wrote" in res.output and (tmp_path / "r" / "index.html").exists()
     res = runner.invoke(cli, ["report", str(store), "--out", str(tmp_path / "r"), "--profile", "followbench-v1"])
     assert res.exit_code == 2 and "no rows with metric profile 'followbench-v1' (it has: paper)" in res.output
+
+
+def test_no_replays_without_kept_logs_says_to_pass_logs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`fb report` prints these as `warning: ...` (ReportResult.warnings)."""
+    from followbench.bench.report import _replays
+
+    install_toy(tmp_path / "site", monkeypatch)
+    try:
+        f = JobFactory()
+        jobs = [f.make("chaser", "toy", seed, planner_params={"fail_at": 3}) for seed in (0, 1)]
+        jobs.append(f.make("chaser", "toy", 0))
+        with ResultStore(tmp_path / "nologs.sqlite") as s:
+            run_sweep(jobs, s, InlineExecutor())
+            no_logs = s.rows()
+        with ResultStore(tmp_path / "moved.sqlite") as s:
+            run_sweep(jobs, s, InlineExecutor(), log_dir=str(tmp_path / "logs"))
+            moved = s.rows()
+    finally:
+        registry_mod.reset_registry()
+    warnings: list[str] = []
+    assert _replays(no_logs, tmp_path / "r1", warnings) == {}
+    assert warnings == [
+        "no replays: none of the 2 unsuccessful episode(s) kept its episode log; run fb bench with --logs DIR "
+        "to keep logs (into a new --store: episodes already in a store are not run again)"
+    ]
+    for p in (tmp_path / "logs").rglob("*.npz"):
+        p.unlink()
+    warnings = []
+    assert _replays(moved, tmp_path / "r2", warnings) == {}
+    assert len(warnings) == 1 and warnings[0].startswith(
+        "no replays: the episode logs of the 2 unsuccessful episode(s) are not where the store says"
+    )
+    warnings = []
+    assert _replays([r for r in no_logs if r["success"] == 1], tmp_path / "r3", warnings) == {}
+    assert warnings == []  # nothing failed: nothing to replay, nothing to say

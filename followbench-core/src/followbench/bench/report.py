@@ -480,6 +480,20 @@ def _replays(rows: list[dict[str, Any]], out_dir: Path, warnings: list[str]) -> 
 
     out: dict[str, tuple[Path, dict]] = {}
     worst = worst_failures(rows)
+    if not worst:
+        unsuccessful = [r for r in rows if r["success"] == 0]
+        logged = [r for r in unsuccessful if r.get("log_path")]
+        if logged:
+            warnings.append(
+                f"no replays: the episode logs of the {len(logged)} unsuccessful episode(s) are not where the "
+                f"store says (moved or deleted?), e.g. {logged[0]['log_path']}"
+            )
+        elif unsuccessful:
+            warnings.append(
+                f"no replays: none of the {len(unsuccessful)} unsuccessful episode(s) kept its episode log; "
+                "run fb bench with --logs DIR to keep logs (into a new --store: episodes already in a store "
+                "are not run again)"
+            )
     if worst:
         (out_dir / "replays").mkdir(exist_ok=True)
     for p, r in sorted(worst.items()):

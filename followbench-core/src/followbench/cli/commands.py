@@ -416,6 +416,8 @@ def _fmt_bytes(n: int) -> str:
 
 # ---------------------------------------------------------------------- fb doctor
 
+# optional or heavy modules and what they are for; the planners (or other entries) that need a
+# module are added from the registry (`requires=` of each registration), so no name here can go stale
 _OPTIONAL = {
     "imageio": "GIF/MP4 replays (followbench-core[render])",
     "imageio_ffmpeg": "MP4 replays (followbench-core[render])",
@@ -423,12 +425,23 @@ _OPTIONAL = {
     "pyarrow": "Parquet export (followbench-core[parquet])",
     "gymnasium": "Gymnasium environment followbench/Follow-v0 (followbench-core[rl])",
     "pyrvo": "RVO2 reference ORCA engine",
-    "filterpy": "Kalman filters (followbench-planners)",
-    "sklearn": "DBSCAN (followbench-planners)",
-    "osqp": "MPC planners",
-    "casadi": "MPC planners",
-    "torch": "RL planner",
+    "filterpy": "reference Kalman filter (followbench-planners)",
+    "sklearn": "reference DBSCAN, dbscan_backend=sklearn (followbench-planners)",
+    "osqp": "QP solver (followbench-planners)",
+    "casadi": "nonlinear solver with IPOPT (followbench-planners)",
+    "torch": "learned planners (followbench-planners[torch])",
 }
+_DIST_NAMES = {"sklearn": "scikit-learn", "imageio_ffmpeg": "imageio-ffmpeg"}
+
+
+def _needed_by(reg: Any) -> dict[str, list[str]]:
+    """module -> the registered names (``kind name``) that declare it in ``requires``."""
+    out: dict[str, list[str]] = {}
+    for kind, entries in reg.entries.items():
+        for e in entries:
+            for mod in e.requires:
+                out.setdefault(mod, []).append(f"{kind.replace('_', ' ')} {e.name}")
+    return out
 
 
 @click.command("doctor")
@@ -440,15 +453,22 @@ def doctor_cmd(json_mode: bool) -> None:
     reg = _registry()
     plugins = [p.as_dict() for p in reg.plugins]
     optional = []
-    for mod, purpose in _OPTIONAL.items():
-        present = importlib.util.find_spec(mod) is not None
+    needed = _needed_by(reg)
+    for mod in [*_OPTIONAL, *sorted(set(needed) - set(_OPTIONAL))]:
+        try:
+            present = importlib.util.find_spec(mod) is not None
+        except (ImportError, ValueError):
+            present = False
         ver = None
         if present:
             try:
-                ver = version({"sklearn": "scikit-learn", "imageio_ffmpeg": "imageio-ffmpeg"}.get(mod, mod))
+                ver = version(_DIST_NAMES.get(mod, mod))
             except PackageNotFoundError:
                 ver = "?"
-        optional.append({"module": mod, "present": present, "version": ver, "for": purpose})
+        purpose = _OPTIONAL.get(mod, "")
+        if needed.get(mod):
+            purpose = "; ".join(p for p in (purpose, "needed by " + ", ".join(sorted(needed[mod]))) if p)
+        optional.append({"module": mod, "present": present, "version": ver, "for": purpose or "-"})
     info = {
         "followbench-core": __version__,
         "python": sys.version.split()[0],

@@ -124,7 +124,11 @@ def results_dict(
         },
         "source": log.header.get("source", "sim"),
         "metrics": values,
-        "units": {str(m.name): str(getattr(m, "unit", "")) for m in instances},
+        # a result may state its own unit (spl under followbench-v1 is the released "SPL", a length in m)
+        "units": {
+            str(m.name): str((results[str(m.name)].detail or {}).get("unit") or getattr(m, "unit", ""))
+            for m in instances
+        },
         "not_available": missing,
         "label_counts": label_counts(lab),
     }
