@@ -159,7 +159,7 @@ class _Scene:
                 unseen=unseen,
                 path=has_path,
                 robot_trail=True,
-                contacts=bool(np.any(hit)),
+                contacts=bool(np.any(hit[:-1])),  # a contact is marked x from the next sample on
             ),
             loc="upper left",
             bbox_to_anchor=(1.01, 1.0),
@@ -267,7 +267,8 @@ class _Scene:
         self.target_trail.set_visible(True)
         self.robot_trail.set_visible(True)
         self.people.update(state, self._scan(state), path)
-        past = np.flatnonzero(log.collision[: k + 1]) if log.collision is not None else np.zeros(0, int)
+        # earlier contacts only: the current one is the red footprint and the ringed object
+        past = np.flatnonzero(log.collision[:k]) if log.collision is not None else np.zeros(0, int)
         self.contacts.set_data(log.robot_pose[past, 0], log.robot_pose[past, 1])
         self.contacts.set_visible(past.size > 0)
         self.ring.set_visible(False)
