@@ -123,7 +123,7 @@ def test_render_png(tmp_path) -> None:  # type: ignore[no-untyped-def]
     sim = ReferenceSimulator()
     r = sim.reset(world(), 0)
     out = render_png(
-        tmp_path / "w.png",
+        tmp_path / "new-folder" / "w.png",  # the folder is created
         world(),
         state=r.state,
         scan=r.observation.scan,

@@ -342,5 +342,6 @@ def render_png(path: str | Path, world: WorldSpec, *, dpi: int = 130, size_in: f
     draw_world(ax, world, **kw)
     fig.tight_layout()
     out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi)
     return out
