@@ -320,9 +320,11 @@ def _short(params: dict[str, Any]) -> str:
     type=click.Path(dir_okay=False),
     default=None,
     help="Output file: .png (one frame), .gif or .mp4 (replay). Default: beside the log, .mp4 when "
-    "imageio-ffmpeg is installed (followbench-core[render]), else .gif.",
+    "imageio-ffmpeg is installed (followbench-core[render]), else .gif; .png with --step.",
 )
-@click.option("--step", type=click.IntRange(min=0), default=None, help="Step to draw for a PNG (default: last).")
+@click.option(
+    "--step", type=click.IntRange(min=0), default=None, help="Draw this step to a PNG (default: a PNG shows the last)."
+)
 @click.option("--fps", type=click.IntRange(1, 60), default=10, show_default=True, help="Frames per second.")
 @click.option(
     "--stride",
@@ -419,7 +421,7 @@ def _fmt_bytes(n: int) -> str:
 # optional or heavy modules and what they are for; the planners (or other entries) that need a
 # module are added from the registry (`requires=` of each registration), so no name here can go stale
 _OPTIONAL = {
-    "imageio": "GIF/MP4 replays (followbench-core[render])",
+    "imageio": "MP4 replays, with imageio_ffmpeg (followbench-core[render]); GIFs need only Pillow",
     "imageio_ffmpeg": "MP4 replays (followbench-core[render])",
     "ray": "Ray executor (followbench-core[ray])",
     "pyarrow": "Parquet export (followbench-core[parquet])",
