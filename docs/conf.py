@@ -5,6 +5,11 @@ picks up new pages by pattern (``planners-*`` for each planner family, then any 
 page), so adding a page needs no change here. The API reference (docs/api/) is generated
 from the docstrings with autodoc. The build runs with ``-W --keep-going``: a broken link,
 a missing page or a docstring that does not parse fails it.
+
+Why Sphinx (with MyST) rather than MkDocs + mkdocstrings: the docstrings follow Sphinx's
+conventions (````literals````, ``:class:`` / ``:func:`` roles, ``#:`` comments documenting
+dataclass fields), which autodoc reads as they are and mkdocstrings does not; MyST reads the
+GitHub-flavoured Markdown pages unchanged, so they read the same on GitHub and in the site.
 """
 
 from __future__ import annotations

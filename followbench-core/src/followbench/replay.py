@@ -156,6 +156,7 @@ class _Scene:
         ax.legend(
             handles=legend_handles(
                 scan=self.lidar is not None,
+                humans=int(log.humans_ids.shape[0]) > 0,
                 unseen=unseen,
                 path=has_path,
                 robot_trail=True,

@@ -258,6 +258,7 @@ def _set_diameters(coll: Any, diam: np.ndarray) -> None:
 def legend_handles(
     *,
     scan: bool = True,
+    humans: bool = True,
     unseen: bool = True,
     sight: bool = True,
     path: bool = True,
@@ -279,8 +280,9 @@ def legend_handles(
     if scan:
         out.append(Line2D([], [], marker=".", ms=2.5, color=LIDAR_COLOR, ls="none", label="LiDAR hits"))
     out.append(Patch(fc=TARGET_COLOR, ec="k", lw=0.5, label="target"))
-    out.append(Patch(fc=HUMAN_COLOR, ec="k", lw=0.5, label="humans"))
-    if unseen:
+    if humans:
+        out.append(Patch(fc=HUMAN_COLOR, ec="k", lw=0.5, label="humans"))
+    if humans and unseen:
         out.append(Patch(fc=HUMAN_UNSEEN_COLOR, ec="k", lw=0.5, label="humans not seen"))
     if sight:
         out.append(Line2D([], [], color=SIGHT_COLOR, lw=1.2, label="line of sight"))
