@@ -6,11 +6,22 @@ beam ``k`` points at ``theta - fov/2 + k * fov / beams`` in the world frame.
 Algorithm (exact, vectorised, no per-beam loop): every object within range is reduced to
 the arc of directions it covers seen from the sensor (a disk: ``phi +- asin(r/d)``; a
 segment: the arc between its endpoints). Because beams are evenly spaced, the beams that
-can hit an object are a contiguous index range, found with two ``floor``/``ceil`` calls.
-Only those (beam, object) pairs are intersected exactly (ray-circle: ``t = tca -
-sqrt(r^2 - d_perp^2)``; ray-segment: ``t = cross(a - p, e) / cross(d, e)``), and
+can hit an object are a contiguous index range, found with two ``floor``/``ceil`` calls
+(widened by 1e-9 beam spacings against round-off, so the range is a superset). Only
+those (beam, object) pairs are intersected exactly (ray-circle: ``t = tca - sqrt(r^2 -
+d_perp^2)``; ray-segment: ``t = cross(a - p, e) / cross(d, e)``), and
 ``numpy.minimum.at`` keeps the nearest hit per beam. The work is proportional to the
 number of beam/object overlaps, not beams x objects.
+
+A segment is hit only where the ray really meets it: its end points lie on opposite sides
+of the beam's line, or on it (``cross(d, a - p) * cross(d, b - p) <= 0``), ``t >= 0``,
+and ``cross(d, e) != 0`` (a ray along the segment's line does not hit it: a collinear
+overlap has zero width). A beam more than the widening inside a segment's arc meets the
+segment (the arc is narrower than pi), so these tests run only when some pair lies within
+the widening of an arc's end or some ``cross(d, e)`` is 0: then a pair that the widening
+added, e.g. for an edge pointing almost at the sensor, is a miss instead of a hit behind
+the sensor or off the segment, and no division by zero occurs. A vertex shared by two
+edges gets the same orientation value in both, so no beam slips between them.
 
 Ranges are clipped to ``[range_min_m, range_max_m]``; ``range_max_m`` means no return. A
 beam starting inside a disk returns 0 (then ``range_min_m``). Noise (Gaussian, std
@@ -37,16 +48,18 @@ _EPS_BEAM = 1e-9  # beams within this many beam spacings of an arc's edge are te
 #: ``LidarScan(...)`` without the frozen dataclass ``__setattr__`` (the same object).
 _lidar_scan = record_maker(LidarScan)
 
-#: Rows of :func:`disk_terms`' (8, N) array.
-DT_FX, DT_FY, DT_D2, DT_D, DT_RATIO, DT_HALF, DT_PHI, DT_R = range(8)
+#: Rows of :func:`disk_terms`' (8, N) array (``fx, fy, r`` first: one gather takes a disk's
+#: centre and radius).
+DT_FX, DT_FY, DT_R, DT_D2, DT_D, DT_RATIO, DT_HALF, DT_PHI = range(8)
 
 
 def disk_terms(x: float, y: float, xy: FloatArray, r: FloatArray) -> FloatArray:
     """Per-disk quantities seen from (x, y) that the LiDAR and the visibility both use
     (the simulator computes them once per step), as the rows of one (8, N) array (so a
-    subset is one gather): ``fx = cx - x``, ``fy = cy - y``, ``d2 = fx^2 + fy^2``, ``d =
-    sqrt(d2)``, ``ratio = r / d`` (``d`` floored at 1e-300), the half-width ``asin(min(ratio,
-    1))``, the bearing ``atan2(fy, fx)`` and ``r``. ``xy`` (N, 2) centres, ``r`` (N,) radii."""
+    subset is one gather): ``fx = cx - x``, ``fy = cy - y``, ``r``, ``d2 = fx^2 + fy^2``,
+    ``d = sqrt(d2)``, ``ratio = r / d`` (``d`` floored at 1e-300), the half-width
+    ``asin(min(ratio, 1))`` and the bearing ``atan2(fy, fx)``. ``xy`` (N, 2) centres, ``r``
+    (N,) radii."""
     t = np.empty((8, r.shape[0]))
     fx = np.subtract(xy[:, 0], x, out=t[DT_FX])
     fy = np.subtract(xy[:, 1], y, out=t[DT_FY])
@@ -113,32 +126,49 @@ class Lidar:
 
     def _beam_pairs(
         self, start: FloatArray, width: FloatArray, theta: float, n_first: int
-    ) -> tuple[np.ndarray, np.ndarray, int]:
-        """(beam index, object index) of every beam inside an object's arc, and how many
-        of the pairs belong to the first ``n_first`` objects (they come first).
+    ) -> tuple[np.ndarray, np.ndarray, int, bool]:
+        """(beam index, object index) of every beam inside an object's arc, how many of
+        the pairs belong to the first ``n_first`` objects (they come first), and whether
+        a paired beam lies within the widening (``_EPS_BEAM`` spacings) of its object's
+        arc start or end.
 
         An object with a negative width gets no pairs (that is how culled objects are
         dropped without compressing arrays)."""
         inv = self._inv_da
-        u = (start - (theta - 0.5 * self._fov)) % _TWO_PI  # arc start relative to beam 0, [0, 2 pi)
-        lo = np.ceil(u * inv - _EPS_BEAM)
-        hi = np.floor((u + width) * inv + _EPS_BEAM)
         n = start.shape[0]
+        u = (start - (theta - 0.5 * self._fov)) % _TWO_PI  # arc start relative to beam 0, [0, 2 pi)
+        # the arc's ends in beam spacings from beam 0, the end negated: one ceil gives lo = ceil(ui - eps)
+        # and -hi, hi = floor(wi + eps) = -ceil(-wi - eps) (negation is exact: the same values as a floor)
+        x = np.empty((2, n))
+        np.multiply(u, inv, out=x[0])
+        np.multiply(np.add(u, width), -inv, out=x[1])
+        x -= _EPS_BEAM
+        lohi = np.ceil(x)
+        lo = lohi[0]
         idx = self._arange(n)
-        if not self._full:
+        if self._full:
+            n_first_int = n_first
+            counts = np.maximum(1.0 - (lo + lohi[1]), 0.0).astype(np.int64)  # hi - lo + 1
+            x -= lohi
+        else:
             # beams lie on [0, fov): keep [lo, min(hi, B-1)] and the arc one turn earlier
             # (which wraps past 2 pi back onto the first beams), [max(lo', 0), hi'].
             turn = _TWO_PI * inv
-            lo_b = np.maximum(np.ceil(u * inv - turn - _EPS_BEAM), 0.0)
-            hi_b = np.floor((u + width) * inv - turn + _EPS_BEAM)
+            xb = x - np.array([[turn], [-turn]])  # ui - eps - turn, -(wi - turn) - eps
+            lohi_b = np.ceil(xb)
             m = n_first
+            hi = -lohi[1]
+            lo_b = np.maximum(lohi_b[0], 0.0)
+            hi_b = -lohi_b[1]
             lo = np.concatenate((lo[:m], lo_b[:m], lo[m:], lo_b[m:]))
             hi = np.minimum(np.concatenate((hi[:m], hi_b[:m], hi[m:], hi_b[m:])), self._beams - 1)
             idx = np.concatenate((idx[:m], idx[:m], idx[m:], idx[m:]))
             n_first_int = 2 * m
-        else:
-            n_first_int = n_first
-        counts = np.maximum(hi - lo + 1.0, 0.0).astype(np.int64)
+            counts = np.maximum(hi - lo + 1.0, 0.0).astype(np.int64)
+            x = np.concatenate((x - lohi, xb - lohi_b), axis=1)
+        # x - ceil(x) >= -2 eps: the first (last) beam lies within the widening of an arc's start (end),
+        # lo - ui <= eps (wi - hi <= eps); disks included (harmless: the segment hits are then checked)
+        edge = bool(count_nonzero(x >= -2.0 * _EPS_BEAM))
         ends = counts.cumsum()
         total = int(ends[-1]) if ends.shape[0] else 0
         split = int(ends[n_first_int - 1]) if n_first_int else 0
@@ -146,7 +176,7 @@ class Lidar:
         k = self._arange(total) + (lo.astype(np.int64) - ends + counts).repeat(counts)
         if self._full:
             k %= self._beams
-        return k, obj, split
+        return k, obj, split, edge
 
     def _arange(self, n: int) -> np.ndarray:
         """``np.arange(n)`` (int64) as a read-only view of a cached range (grown on demand)."""
@@ -183,7 +213,9 @@ class Lidar:
         of the hit formulas, so the hit distances of all (beam, object) pairs come from
         two gathers and one product: for a disk ``q = f . d`` (then ``t = q - sqrt(q^2 +
         r^2 - |f|^2)``), for a segment ``q = ey cb + (-ex) sb = cross(d, e)`` (then ``t =
-        cross(a - p, e) / q``), the same values as writing each formula out."""
+        cross(a - p, e) / q``), the same values as writing each formula out. When a
+        segment pair lies within the widening of its arc's end or a ``q`` is 0, every
+        segment hit is checked (see the module docstring)."""
         spec = self.spec
         rmax = spec.range_max_m
         # clipped: start from range_max (min(hits, inf) then min(., range_max) is min(hits, range_max))
@@ -232,12 +264,13 @@ class Lidar:
             np.logical_or(np.abs(num) > rmax * np.hypot(nex, ey), w_s < 1e-12, out=cull[nc:])
             np.add(a1, np.minimum(delta, 0.0), out=start[nc:])
         width[cull] = -8.0
-        k, j, split = self._beam_pairs(start, width, theta, nc)
+        k, j, split, edge = self._beam_pairs(start, width, theta, nc)
         # hit distances of all (beam, object) pairs, then the nearest per beam (min is exact,
         # so one minimum.at over both kinds gives the same result as one per kind)
         total = k.shape[0]
         if total:
-            prod = fac.take(j, axis=1) * cs.take(k, axis=1)  # take: much cheaper than [:, j] here
+            csk = cs.take(k, axis=1)  # take: much cheaper than [:, j] here
+            prod = fac.take(j, axis=1) * csk
             q = prod[0] + prod[1]
             a = aux[j]
             hits = np.empty(total)
@@ -245,7 +278,18 @@ class Lidar:
                 qd = q[:split]
                 np.subtract(qd, np.sqrt(np.maximum(qd * qd + a[:split], 0.0)), out=hits[:split])
             if split < total:
-                np.divide(a[split:], q[split:], out=hits[split:])
+                qs = q[split:]
+                th = hits[split:]
+                if not edge and count_nonzero(qs) == qs.shape[0]:
+                    np.divide(a[split:], qs, out=th)  # every pair is inside its segment's arc: a hit
+                else:
+                    # the end points' orientations cross(d, a - p), cross(d, b - p) (rel: ax, bx, ay, by)
+                    e4 = rel.take(j[split:] - nc, axis=1)
+                    cb, sb = csk[0, split:], csk[1, split:]
+                    side = (cb * e4[2] - sb * e4[0]) * (cb * e4[3] - sb * e4[1])
+                    par = qs == 0.0  # a beam along the segment's line: no hit (and no division by zero)
+                    np.divide(a[split:], np.where(par, 1.0, qs), out=th)
+                    th[(side > 0.0) | (th < 0.0) | par] = np.inf  # off the segment or behind the sensor: a miss
             np.minimum.at(out, k, hits)
         if clip:  # the same values as marking > range_max as no hit, raising negatives to 0 and clipping
             np.maximum(out, spec.range_min_m, out=out)  # out started at range_max: already <= range_max
