@@ -28,6 +28,7 @@ sys.path.insert(0, str(HERE))
 
 from _sim_worlds import bench_layout, bench_world, rect_vertices  # noqa: E402
 
+from followbench.sim import geometry as geo  # noqa: E402
 from followbench.sim.lidar import Lidar  # noqa: E402
 from followbench.sim.simulator import ReferenceSimulator  # noqa: E402
 from followbench.sim.visibility import visible_fractions  # noqa: E402
@@ -48,9 +49,12 @@ def median_ms(fn: Callable[[], object], n: int) -> float:
     return float(np.median(ts) * 1e3)
 
 
-def sensing_fixture() -> tuple:
+def sensing_fixture(clear: bool = False) -> tuple:
     """Robot in the middle of the benchmark world with all 10 boxes (40 edges) and 31
-    disks placed within 5 m of it (worst case for culling)."""
+    disks placed within 5 m of it (worst case for culling). The disks do not overlap each
+    other; unless ``clear``, 4 of them overlap boxes (one lies inside a box), so that
+    visibility splits 3 (box edge, person) pairs at their crossing points. With ``clear``
+    the disks are kept 1 cm clear of the boxes (a valid world)."""
     world = bench_world(30)
     sw = compile_world(world)
     rng = np.random.default_rng(1)
@@ -58,6 +62,11 @@ def sensing_fixture() -> tuple:
     while len(pts) < 31:
         p = rng.uniform(6.0, 14.0, 2)
         if np.hypot(*(p - 10.0)) < 1.0 or (pts and np.hypot(*(np.array(pts) - p).T).min() < 0.65):
+            continue
+        if clear and (
+            geo.point_segment_distances(p[None], sw.segments).min() < 0.31
+            or geo.points_in_polygons(p[None], sw.segments, sw.segment_owner, sw.n_obstacles).any()
+        ):
             continue
         pts.append(p)
     return world, sw, np.array(pts), np.full(31, 0.3)
@@ -272,9 +281,13 @@ def main() -> None:
         f"{median_ms(lambda: lidar.scan(pose, sw, people, radii), 10 * n):.4f} ms"
     )
     print(
-        f"visibility (31 people, {sw.segments.shape[0]} edges): "
+        f"visibility (31 people, {sw.segments.shape[0]} edges; 4 people overlap boxes: 3 pairs split exactly): "
         f"{median_ms(lambda: visible_fractions(pose[:2], pose[2], people, radii, sw, world.visibility), 10 * n):.4f} ms"
     )
+    _, sw_c, people_c, radii_c = sensing_fixture(clear=True)
+    vis_spec = world.visibility
+    vis_clear = median_ms(lambda: visible_fractions(pose[:2], pose[2], people_c, radii_c, sw_c, vis_spec), 10 * n)
+    print(f"visibility (31 people clear of the boxes, {sw_c.segments.shape[0]} edges): {vis_clear:.4f} ms")
     ours = step_ms(30, n)
     print(f"full step (30 ORCA humans + target, 10 polygons, lidar, visibility, collisions): {ours:.4f} ms")
     fol, near = following_step_ms(max(n, 300))

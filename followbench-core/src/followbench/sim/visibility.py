@@ -23,14 +23,15 @@ How "before" is decided exactly: an occluder ``j`` covers an arc ``O_j`` (a disk
 the overlap ``O_j ∩ E_i`` (one arc, both being narrower than pi) both are hit, at
 distances ``t_j(u)`` and ``t_i(u)`` that vary continuously with ``u``, so which one is hit
 first can change only where ``t_j = t_i``: in the direction of a point where the boundary
-of ``j`` meets the circle of ``i``. If ``j`` does not cross that circle, one ray decides for
+of ``j`` meets the circle of ``i``. If ``j`` does not meet disk ``i``, one ray decides for
 the whole overlap, ``j`` occludes exactly ``O_j ∩ E_i`` or nothing; the ray used is the
 overlap's *lower end* (the lower tangent of disk ``i`` or of disk ``j``, or the endpoint of
-segment ``j`` there: a direction computed without trigonometry). If ``j`` crosses the
-circle (overlapping bodies: people pushed into each other or into a wall), its at most two
-crossing points split the overlap into at most three arcs, and one ray through the middle
-of each decides that arc. The occluded part of ``E_i`` is the union over all occluders of
-the arcs they win, so the result is exact for any configuration, overlapping or not.
+segment ``j`` there; one ``cos``/``sin`` of the arcs' lower ends serves all pairs). If ``j``
+meets disk ``i`` (overlapping bodies: people pushed into each other or into a wall), its at
+most two crossing points split the overlap into at most three arcs, and the ray through the
+middle of each decides that arc (:func:`_crossing_arcs`). The occluded part of ``E_i`` is
+the union over all occluders of the arcs they win, so the result is exact for any
+configuration, overlapping or not.
 
 Which occluders can win: along any direction of ``E_i`` disk ``i`` is hit at most at its
 tangent length ``sqrt(d_i^2 - r_i^2) <= sqrt(range_m^2 + 2 range_m r_i)`` (5.29 m at 5 m
@@ -454,8 +455,8 @@ def _crossing_arcs(
         if p < k_d:  # a disk: its radical line with the target's circle, p0 + s v
             gx, gy, gr, gd2 = f4[:, j].tolist()
             dx, dy = gx - fx, gy - fy
-            dist2 = dx * dx + dy * dy  # > 0: the disks meet but are not the same
-            k = (r * r - gr * gr + dist2) / (dist2 + dist2)
+            dist2 = dx * dx + dy * dy  # 0: concentric circles, which do not cross
+            k = (r * r - gr * gr + dist2) / (dist2 + dist2) if dist2 > 0.0 else 0.0
             p0x, p0y, vx, vy = fx + k * dx, fy + k * dy, -dy, dx
             smin, smax = -inf, inf
         else:  # a segment a + s e
@@ -467,7 +468,7 @@ def _crossing_arcs(
         qb = wx * vx + wy * vy
         disc = qb * qb - qa * (wx * wx + wy * wy - r * r)
         cuts = [lo]
-        if disc > 0.0:
+        if disc > 0.0 and qa > 0.0:
             root = math.sqrt(disc)
             for s in ((-qb - root) / qa, (root - qb) / qa):
                 if smin <= s <= smax:
@@ -525,9 +526,9 @@ def _crossing_arcs_vec(
         fj = f4.take(jo[:nk], axis=1)
         dv = fj[0:2] - fi[0:2, :nk]  # c_j - c_i
         dd = dv * dv
-        dist2 = dd[0] + dd[1]  # > 0: the disks meet but are not the same
+        dist2 = dd[0] + dd[1]  # 0: concentric circles, which do not cross (v = 0 below: no point)
         # the radical line: p0 = c_i + k (c_j - c_i), k = (r_i^2 - r_j^2 + |c_j - c_i|^2) / (2 |c_j - c_i|^2)
-        k = (ri2[:nk] - fj[2] * fj[2] + dist2) / (dist2 + dist2)
+        k = (ri2[:nk] - fj[2] * fj[2] + dist2) / np.where(dist2 > 0.0, dist2 + dist2, 1.0)
         np.add(fi[0:2, :nk], k * dv, out=p0[:, :nk])
         v[0, :nk] = -dv[1]
         v[1, :nk] = dv[0]
@@ -545,8 +546,9 @@ def _crossing_arcs_vec(
     qc -= ri2
     disc = qb * qb - qa * qc
     root = np.sqrt(np.maximum(disc, 0.0))
-    sr = np.stack((-qb - root, root - qb)) / qa  # (2, m)
-    ok = (disc > 0.0) & (sr >= smin) & (sr <= smax)
+    pos = qa > 0.0
+    sr = np.stack((-qb - root, root - qb)) / np.where(pos, qa, 1.0)  # (2, m)
+    ok = (disc > 0.0) & pos & (sr >= smin) & (sr <= smax)
     px = p0[0] + sr * v[0]  # the crossing points (2, m)
     py = p0[1] + sr * v[1]
     # bearings of the points relative to the target's centre direction, clamped to the
