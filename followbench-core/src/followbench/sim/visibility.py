@@ -50,7 +50,7 @@ import numpy as np
 
 from followbench.sim.lidar import DT_D, DT_D2, DT_FX, DT_HALF, DT_PHI, disk_terms
 from followbench.sim.world import StaticWorld, count_nonzero
-from followbench.types import FloatArray, IntArray, VisibilitySpec
+from followbench.types import BoolArray, FloatArray, IntArray, VisibilitySpec
 
 __all__ = ["union_length", "visible_fractions"]
 
@@ -73,7 +73,7 @@ _CELL_M = 0.5
 _INV_CELL = 1.0 / _CELL_M
 
 #: Up to this many crossing (occluder, person) pairs, :func:`_crossing_arcs` works in scalars.
-_SCALAR_PAIRS = 12
+_SCALAR_PAIRS = 24
 
 
 def _wrap_diff(a: FloatArray) -> FloatArray:
@@ -354,9 +354,6 @@ def visible_fractions(
         w -= sp * es[2:4]  # c_i - (its nearest point of the segment)
         np.less(np.hypot(w[0], w[1]), ft[2], out=meet[k_d:])
     n_meet = count_nonzero(meet)
-    if n_meet:
-        meet_idx = meet.nonzero()[0]
-        cg, clo, chi = _crossing_arcs(meet_idx, k_d, ti, oj, lo_p, hi_p, f4, phi, kept if n_seg else None, nd)
     # first hits along u of the target (all pairs) and of the disk occluders (the first k_d
     # pairs) in one pass: t = q - sqrt(max(q^2 + r^2 - d2, 0)), q = f . u
     pq = pf[0:2]
@@ -382,6 +379,10 @@ def visible_fractions(
             t_seg = es[4] / np.where(ok, denom, 1.0)  # where denom == 0 (ok false) the value is not used
             np.logical_and(ok & (t_seg >= 0.0), t_seg < t_tgt[k_d:], out=front[k_d:])
     if n_meet:
+        meet_idx = meet.nonzero()[0]
+        cg, clo, chi = _crossing_arcs(
+            meet_idx, front[meet_idx], k_d, ti, oj, lo_p, hi_p, f4, phi, kept if n_seg else None, nd
+        )
         front[meet_idx] = False  # decided arc by arc instead
         g = np.concatenate((ti[front], cg))
         lo_e = np.concatenate((lo_p[front], clo))
@@ -414,6 +415,7 @@ def visible_fractions(
 
 def _crossing_arcs(
     idx: IntArray,
+    first: BoolArray,
     k_d: int,
     ti: IntArray,
     oj: IntArray,
@@ -431,9 +433,15 @@ def _crossing_arcs(
     The crossing points of the occluder's boundary with the target's circle are those of
     a line with the circle: for a segment its own line ``a + s e``, ``s`` in [0, 1]; for a
     disk the two circles' radical line (the points of equal power ``|p - c|^2 - r^2``, on
-    which both intersections lie). They split the overlap into at most three arcs, and the
-    first hits of both bodies along the ray through the middle of an arc decide whether
-    the occluder wins it (see the module docstring). ``f4``: the disks' (fx, fy, r, d2)
+    which both intersections lie). Only a point on the near side of the target's circle and
+    of the occluding disk (``p . (p - c) < 0``; any point of a segment) is where both bodies
+    are first hit, so only such points can change which one is hit first; they split the
+    overlap into at most three arcs. The first arc starts at the overlap's lower end, so
+    the one-ray decision there, ``first``, holds for it (for the whole overlap when there
+    is no such point); for the others the first hits of both bodies along the ray through
+    the arc's middle decide whether the occluder wins it (see the module docstring). (A
+    point misjudged by round-off lies near a tangent direction, i.e. near the overlap's
+    end: it can only misjudge a sliver.) ``f4``: the disks' (fx, fy, r, d2)
     from the sensor (targets first); ``kept``: the kept edges' work rows (``a - s`` in rows
     0-1, ``e`` in 2-3, ``cross(a - s, e)`` in 4); ``nd``: the number of disks (edge ``j`` is
     occluder ``nd + j``).
@@ -442,12 +450,12 @@ def _crossing_arcs(
     wall) are done in scalars, which is 5x faster for a few pairs than the vectorised
     :func:`_crossing_arcs_vec` (about 80 numpy calls, whatever the number of pairs)."""
     if idx.shape[0] > _SCALAR_PAIRS:
-        return _crossing_arcs_vec(idx, k_d, ti, oj, lo_p, hi_p, f4, phi, kept, nd)
+        return _crossing_arcs_vec(idx, first, k_d, ti, oj, lo_p, hi_p, f4, phi, kept, nd)
     g: list[int] = []
     los: list[float] = []
     his: list[float] = []
     inf = math.inf
-    for p in idx.tolist():
+    for p, win in zip(idx.tolist(), first.tolist(), strict=True):
         i = int(ti[p])
         j = int(oj[p])
         lo, hi = float(lo_p[p]), float(hi_p[p])
@@ -473,24 +481,35 @@ def _crossing_arcs(
             for s in ((-qb - root) / qa, (root - qb) / qa):
                 if smin <= s <= smax:
                     px, py = p0x + s * vx, p0y + s * vy
-                    b = math.atan2(fx * py - fy * px, fx * px + fy * py)
-                    cuts.append(min(max(b, lo), hi))
-        cuts.sort()
+                    # only where both bodies are first hit (p . (p - c) < 0: the near side of a
+                    # circle) can the first hit change; elsewhere one of them is in front of both
+                    if px * (px - fx) + py * (py - fy) < 0.0 and (p >= k_d or px * (px - gx) + py * (py - gy) < 0.0):
+                        b = math.atan2(fx * py - fy * px, fx * px + fy * py)
+                        if lo < b < hi:
+                            cuts.append(b)
+            cuts.sort()
+        if len(cuts) == 1:  # no crossing point where it matters: the one-ray decision holds
+            if win:
+                g.append(i)
+                los.append(lo)
+                his.append(hi)
+            continue
         cuts.append(hi)
         ph = float(phi[i])
-        for a, b in itertools.pairwise(cuts):
+        for n_arc, (a, b) in enumerate(itertools.pairwise(cuts)):
             if b <= a:
                 continue
-            ang = ph + 0.5 * (a + b)
-            cu, su = math.cos(ang), math.sin(ang)
-            qi = fx * cu + fy * su
-            t_i = qi - math.sqrt(max(qi * qi + r * r - d2, 0.0))
-            if p < k_d:
-                qj = gx * cu + gy * su
-                win = qj - math.sqrt(max(qj * qj + gr * gr - gd2, 0.0)) < t_i
-            else:
-                den = cu * vy - su * vx  # cross(u, e)
-                win = den != 0.0 and 0.0 <= num / den < t_i
+            if n_arc:  # past a crossing point: the ray through the arc's middle decides
+                ang = ph + 0.5 * (a + b)
+                cu, su = math.cos(ang), math.sin(ang)
+                qi = fx * cu + fy * su
+                t_i = qi - math.sqrt(max(qi * qi + r * r - d2, 0.0))
+                if p < k_d:
+                    qj = gx * cu + gy * su
+                    win = qj - math.sqrt(max(qj * qj + gr * gr - gd2, 0.0)) < t_i
+                else:
+                    den = cu * vy - su * vx  # cross(u, e)
+                    win = den != 0.0 and 0.0 <= num / den < t_i
             if win:
                 g.append(i)
                 los.append(a)
@@ -500,6 +519,7 @@ def _crossing_arcs(
 
 def _crossing_arcs_vec(
     idx: IntArray,
+    first: BoolArray,
     k_d: int,
     ti: IntArray,
     oj: IntArray,
@@ -511,16 +531,18 @@ def _crossing_arcs_vec(
     nd: int,
 ) -> tuple[IntArray, FloatArray, FloatArray]:
     """:func:`_crossing_arcs` vectorised over the pairs (the same formulas and decisions;
-    a missing crossing point is put at the overlap's upper end, giving an empty arc)."""
+    a missing crossing point is put at the overlap's upper end, giving an empty arc). It
+    costs about as much as 30 pairs in scalars (the numpy calls on short arrays), so it is
+    used for dense crushes only."""
     m = idx.shape[0]
     tg = ti[idx]
     jo = oj[idx]
     nk = int(count_nonzero(idx < k_d))  # idx is sorted: the disk pairs first
     fi = f4.take(tg, axis=1)  # the targets' fx, fy, r, d2
+    fx, fy = fi[0], fi[1]
     ri2 = fi[2] * fi[2]
-    # each pair's line p0 + s v (sensor frame) and the range of s
-    p0 = np.empty((2, m))
-    v = np.empty((2, m))
+    # each pair's line p0 + s v (sensor frame), s in [smin, smax]: rows p0 (x, y), v (x, y)
+    lv = np.empty((4, m))
     smax = np.ones(m)
     if nk:
         fj = f4.take(jo[:nk], axis=1)
@@ -529,51 +551,67 @@ def _crossing_arcs_vec(
         dist2 = dd[0] + dd[1]  # 0: concentric circles, which do not cross (v = 0 below: no point)
         # the radical line: p0 = c_i + k (c_j - c_i), k = (r_i^2 - r_j^2 + |c_j - c_i|^2) / (2 |c_j - c_i|^2)
         k = (ri2[:nk] - fj[2] * fj[2] + dist2) / np.where(dist2 > 0.0, dist2 + dist2, 1.0)
-        np.add(fi[0:2, :nk], k * dv, out=p0[:, :nk])
-        v[0, :nk] = -dv[1]
-        v[1, :nk] = dv[0]
+        np.add(fi[0:2, :nk], k * dv, out=lv[0:2, :nk])
+        np.negative(dv[1], out=lv[2, :nk])
+        lv[3, :nk] = dv[0]
         smax[:nk] = np.inf
     if nk < m:
         assert kept is not None
         sg = kept.take(jo[nk:] - nd, axis=1)
-        p0[:, nk:] = sg[0:2]
-        v[:, nk:] = sg[2:4]
-    smin = -smax
+        lv[:, nk:] = sg[0:4]
+    p0, v = lv[0:2], lv[2:4]
     # |p0 + s v - c_i|^2 = r_i^2: s^2 (v.v) + 2 s (w.v) + w.w - r_i^2 = 0, w = p0 - c_i
     w = p0 - fi[0:2]
-    pr = np.stack((v * v, w * v, w * w))  # (3, 2, m)
-    qa, qb, qc = pr[:, 0] + pr[:, 1]
+    pr = np.empty((3, 2, m))
+    np.multiply(v, v, out=pr[0])
+    np.multiply(w, v, out=pr[1])
+    np.multiply(w, w, out=pr[2])
+    qa, qb, qc = np.add(pr[:, 0], pr[:, 1])
     qc -= ri2
     disc = qb * qb - qa * qc
     root = np.sqrt(np.maximum(disc, 0.0))
-    pos = qa > 0.0
-    sr = np.stack((-qb - root, root - qb)) / np.where(pos, qa, 1.0)  # (2, m)
-    ok = (disc > 0.0) & pos & (sr >= smin) & (sr <= smax)
-    px = p0[0] + sr * v[0]  # the crossing points (2, m)
+    sr = np.empty((2, m))
+    np.subtract(-qb, root, out=sr[0])
+    np.subtract(root, qb, out=sr[1])
+    sr /= np.where(qa > 0.0, qa, 1.0)
+    # the crossing points (2, m), valid ones: a real pair of roots inside the range, where
+    # both bodies are first hit (p . (p - c) < 0: the near side of a circle; see _crossing_arcs)
+    px = p0[0] + sr * v[0]
     py = p0[1] + sr * v[1]
-    # bearings of the points relative to the target's centre direction, clamped to the
-    # overlap; a missing point goes to the upper end; in order
-    fx, fy = fi[0], fi[1]
-    lo_c, hi_c = lo_p[idx], hi_p[idx]
-    beta = np.where(ok, np.arctan2(fx * py - fy * px, fx * px + fy * py), hi_c)
-    _clip(beta, lo_c, hi_c, out=beta)
-    beta.sort(axis=0)
-    s_lo = np.stack((lo_c, beta[0], beta[1]))  # the three arcs (3, m)
-    s_hi = np.stack((beta[0], beta[1], hi_c))
-    ang = phi[tg] + 0.5 * (s_lo + s_hi)  # the ray through each arc's middle
+    ok = (sr >= -smax) & (sr <= smax)
+    ok &= (disc > 0.0) & (qa > 0.0)
+    ok &= px * (px - fx) + py * (py - fy) < 0.0
+    if nk:
+        ok[:, :nk] &= px[:, :nk] * (px[:, :nk] - fj[0]) + py[:, :nk] * (py[:, :nk] - fj[1]) < 0.0
+    # the arcs' ends (4, m): the overlap's lower end, the points' bearings relative to the
+    # target's centre direction (clamped to the overlap, a missing point at the upper end,
+    # in order), the upper end; the arcs are [cut_k, cut_k+1]
+    cut = np.empty((4, m))
+    lo_c = np.take(lo_p, idx, out=cut[0])
+    hi_c = np.take(hi_p, idx, out=cut[3])
+    bt = cut[1:3]
+    np.arctan2(fx * py - fy * px, fx * px + fy * py, out=bt)
+    np.copyto(bt, hi_c, where=~ok)
+    _clip(bt, lo_c, hi_c, out=bt)
+    bt.sort(axis=0)
+    ang = cut[1:3] + cut[2:4]  # the ray through the middle of each arc past a crossing point
+    ang *= 0.5
+    ang += phi[tg]
     cu, su = np.cos(ang), np.sin(ang)
     qi = fx * cu + fy * su
     t_i = qi - np.sqrt(np.maximum(qi * qi + (ri2 - fi[3]), 0.0))
-    wins = s_hi > s_lo
+    wins = cut[1:] > cut[:-1]
+    wins[0] &= first  # the first arc: the one-ray decision at the overlap's lower end
     if nk:
         qj = fj[0] * cu[:, :nk] + fj[1] * su[:, :nk]
-        wins[:, :nk] &= qj - np.sqrt(np.maximum(qj * qj + (fj[2] * fj[2] - fj[3]), 0.0)) < t_i[:, :nk]
+        wins[1:, :nk] &= qj - np.sqrt(np.maximum(qj * qj + (fj[2] * fj[2] - fj[3]), 0.0)) < t_i[:, :nk]
     if nk < m:
         den = cu[:, nk:] * sg[3] - su[:, nk:] * sg[2]  # cross(u, e)
         good = den != 0.0
         t_s = sg[4] / np.where(good, den, 1.0)
-        wins[:, nk:] &= good & (t_s >= 0.0) & (t_s < t_i[:, nk:])
-    return np.tile(tg, 3)[wins.reshape(-1)], s_lo[wins], s_hi[wins]
+        wins[1:, nk:] &= good & (t_s >= 0.0) & (t_s < t_i[:, nk:])
+    ka, pa = wins.nonzero()
+    return tg[pa], cut[ka, pa], cut[ka + 1, pa]
 
 
 def _grouped_union_length(g: IntArray, lo: FloatArray, hi: FloatArray, floor: FloatArray) -> FloatArray:
