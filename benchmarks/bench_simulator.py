@@ -2,6 +2,7 @@
 the same world in IR-SIM (run through its own venv, if present).
 
     python benchmarks/bench_simulator.py [--steps 300] [--irsim-python /work/irsim-venv/bin/python]
+        [--parts sensing,step,crowd,scaling,astar,irsim]
 
 Prints medians in ms. Nothing here is a pass/fail test; the targets (issue 3) are
 LiDAR <= 0.1 ms, full step (30 ORCA humans, 10 polygons) <= 0.5 ms, >= 15x IR-SIM.
@@ -270,9 +271,50 @@ def main() -> None:
     ap.add_argument("--irsim-python", default=DEFAULT_IRSIM)
     ap.add_argument("--no-irsim", action="store_true")
     ap.add_argument("--rounds", type=int, default=3, help="alternating ours / IR-SIM rounds for the ratio")
+    ap.add_argument(
+        "--parts",
+        default="sensing,step,crowd,scaling,astar,irsim",
+        help="comma-separated parts to run (default all): sensing (LiDAR, visibility), step (full step, "
+        "following, constant-velocity crowd), crowd (crowd step alone), scaling (step vs humans), astar, irsim",
+    )
     args = ap.parse_args()
     n = args.steps
+    parts = set(args.parts.split(","))
+    unknown = parts - {"sensing", "step", "crowd", "scaling", "astar", "irsim"}
+    if unknown:
+        ap.error(f"unknown --parts: {', '.join(sorted(unknown))}")
+    if "sensing" in parts:
+        sensing_lines(n)
+    if "step" in parts:
+        full = step_ms(30, n)
+        print(f"full step (30 ORCA humans + target, 10 polygons, lidar, visibility, collisions): {full:.4f} ms")
+        fol, near = following_step_ms(max(n, 300))
+        print(
+            f"step while following (robot 1.5 m behind the target in a crowd of 30, ORCA; nearest human "
+            f"median {near:.2f} m): {fol:.4f} ms"
+        )
+        print(f"full step, constant-velocity crowd (simulator cost without ORCA): {step_ms(30, n, 'cv'):.4f} ms")
+    if "crowd" in parts:
+        print(f"crowd step alone (30 ORCA humans + target, robot constraint): {crowd_step_ms(n):.4f} ms")
+        print(f"crowd step alone, following situation: {crowd_step_ms(max(n, 300), following_world(30), True):.4f} ms")
+    if "scaling" in parts:
+        print("step cost vs humans (ORCA):")
+        for h in (10, 30, 50, 100):
+            print(f"  {h:4d} humans: {step_ms(h, n):.4f} ms")
+    if "astar" in parts:
+        a = astar_worst_ms()
+        print(
+            f"A* worst case (400 x 400 grid, around a 30 m wall, {a['points']:.0f} points; target < 50 ms "
+            f"uncached): first query on a new grid (per-grid precomputation included) {a['first']:.1f} ms, "
+            f"uncached query {a['uncached']:.1f} ms; same query again (route cache): {a['cached']:.2f} ms; "
+            f"first query of the process (imports scipy.sparse.csgraph) {a['process_first']:.1f} ms"
+        )
+    if "irsim" in parts and not args.no_irsim:
+        irsim_ratio(args, n)
 
+
+def sensing_lines(n: int) -> None:
+    """The LiDAR and visibility benchmarks (medians of ``10 n`` calls)."""
     world, sw, people, radii = sensing_fixture()
     lidar = Lidar(world.lidar)
     pose = (10.0, 10.0, 0.3)
@@ -288,43 +330,25 @@ def main() -> None:
     vis_spec = world.visibility
     vis_clear = median_ms(lambda: visible_fractions(pose[:2], pose[2], people_c, radii_c, sw_c, vis_spec), 10 * n)
     print(f"visibility (31 people clear of the boxes, {sw_c.segments.shape[0]} edges): {vis_clear:.4f} ms")
-    ours = step_ms(30, n)
-    print(f"full step (30 ORCA humans + target, 10 polygons, lidar, visibility, collisions): {ours:.4f} ms")
-    fol, near = following_step_ms(max(n, 300))
-    print(
-        f"step while following (robot 1.5 m behind the target in a crowd of 30, ORCA; nearest human "
-        f"median {near:.2f} m): {fol:.4f} ms"
-    )
-    print(f"crowd step alone (30 ORCA humans + target, robot constraint): {crowd_step_ms(n):.4f} ms")
-    print(f"crowd step alone, following situation: {crowd_step_ms(max(n, 300), following_world(30), True):.4f} ms")
-    print(f"full step, constant-velocity crowd (simulator cost without ORCA): {step_ms(30, n, 'cv'):.4f} ms")
-    print("step cost vs humans (ORCA):")
-    for h in (10, 30, 50, 100):
-        print(f"  {h:4d} humans: {step_ms(h, n):.4f} ms")
-    a = astar_worst_ms()
-    print(
-        f"A* worst case (400 x 400 grid, around a 30 m wall, {a['points']:.0f} points; target < 50 ms "
-        f"uncached): first query on a new grid (per-grid precomputation included) {a['first']:.1f} ms, "
-        f"uncached query {a['uncached']:.1f} ms; same query again (route cache): {a['cached']:.2f} ms; "
-        f"first query of the process (imports scipy.sparse.csgraph) {a['process_first']:.1f} ms"
-    )
-    if not args.no_irsim:
-        # The ratio: ours and IR-SIM alternately, ``--rounds`` times (a noise burst of the host
-        # hits one round, not one side), the median of each side over the rounds.
-        mine, theirs_r = [], []
-        for r in range(args.rounds):
-            mine.append(step_ms(30, n))
-            t = irsim_ms(args.irsim_python, 30, max(100, n // 2), quiet=r > 0)
-            if t is None:
-                break
-            theirs_r.append(t)
-        if theirs_r:
-            a, b = float(np.median(mine)), float(np.median(theirs_r))
-            print(
-                f"ours {a:.3f} ms vs IR-SIM {b:.3f} ms: {b / a:.1f} x (target >= 15 x; medians of {len(theirs_r)} "
-                f"alternating rounds; ours {', '.join(f'{x:.3f}' for x in mine)}; IR-SIM "
-                f"{', '.join(f'{x:.2f}' for x in theirs_r)})"
-            )
+
+
+def irsim_ratio(args: argparse.Namespace, n: int) -> None:
+    """Ours and IR-SIM alternately, ``--rounds`` times (a noise burst of the host hits one
+    round, not one side), the median of each side over the rounds."""
+    mine, theirs_r = [], []
+    for r in range(args.rounds):
+        mine.append(step_ms(30, n))
+        t = irsim_ms(args.irsim_python, 30, max(100, n // 2), quiet=r > 0)
+        if t is None:
+            break
+        theirs_r.append(t)
+    if theirs_r:
+        a, b = float(np.median(mine)), float(np.median(theirs_r))
+        print(
+            f"ours {a:.3f} ms vs IR-SIM {b:.3f} ms: {b / a:.1f} x (target >= 15 x; medians of {len(theirs_r)} "
+            f"alternating rounds; ours {', '.join(f'{x:.3f}' for x in mine)}; IR-SIM "
+            f"{', '.join(f'{x:.2f}' for x in theirs_r)})"
+        )
 
 
 if __name__ == "__main__":

@@ -99,11 +99,15 @@ def covered_arcs_segments(x: float, y: float, segs: FloatArray) -> tuple[FloatAr
     return a1 + np.minimum(delta, 0.0), np.abs(delta)
 
 
-def _seg_rows(segments: FloatArray) -> FloatArray:
-    """Segments (M, 2, 2) as a contiguous (4, M) array of rows ``ax, bx, ay, by`` (the x
-    rows together and the y rows together: one subtraction each, one ``arctan2``)."""
+def _seg_rows(segments: FloatArray, range_max: float) -> FloatArray:
+    """Segments (M, 2, 2) as a contiguous (5, M) array of rows ``ax, bx, ay, by`` (the x
+    rows together and the y rows together: one subtraction each, one ``arctan2``) and
+    ``range_max * |b - a|`` (the culling bound of ``|cross(a - p, e)|``)."""
     segs = np.asarray(segments, dtype=np.float64).reshape(-1, 2, 2)
-    return np.ascontiguousarray(np.stack((segs[:, 0, 0], segs[:, 1, 0], segs[:, 0, 1], segs[:, 1, 1])))
+    e = segs[:, 1] - segs[:, 0]
+    return np.ascontiguousarray(
+        np.stack((segs[:, 0, 0], segs[:, 1, 0], segs[:, 0, 1], segs[:, 1, 1], range_max * np.hypot(e[:, 0], e[:, 1])))
+    )
 
 
 class Lidar:
@@ -191,7 +195,7 @@ class Lidar:
     def ranges(self, x: float, y: float, theta: float, segments: FloatArray, circles: FloatArray) -> FloatArray:
         """Exact noise-free hit distance per beam (m), ``inf`` where nothing is hit
         within ``range_max_m``; a writable array of shape (beams,)."""
-        seg4 = _seg_rows(segments)
+        seg4 = _seg_rows(segments, self.spec.range_max_m)
         return self._cast(x, y, theta, seg4, disk_terms(x, y, circles[:, :2], circles[:, 2]), clip=False)
 
     def _cast(
@@ -204,10 +208,11 @@ class Lidar:
         *,
         clip: bool,
     ) -> FloatArray:
-        """Hit distance per beam: segments as a (4, M) array of end-point rows (ax, bx,
-        ay, by; :func:`_seg_rows`), disks as their :func:`disk_terms` from (x, y). With
-        ``clip`` the result is clipped to ``[range_min_m, range_max_m]`` (no hit:
-        ``range_max_m``), else ``inf`` marks no hit and negative distances are 0.
+        """Hit distance per beam: segments as a (5, M) array of end-point rows (ax, bx,
+        ay, by) and their culling bound (:func:`_seg_rows`), disks as their
+        :func:`disk_terms` from (x, y). With ``clip`` the result is clipped to
+        ``[range_min_m, range_max_m]`` (no hit: ``range_max_m``), else ``inf`` marks no hit
+        and negative distances are 0.
 
         One array holds every object's arc (disks first) and one the per-object factors
         of the hit formulas, so the hit distances of all (beam, object) pairs come from
@@ -261,7 +266,7 @@ class Lidar:
             delta = (ang[1] - a1 + math.pi) % _TWO_PI - math.pi
             w_s = np.abs(delta, out=width[nc:])
             # culled: the whole line is beyond range, or the segment points at the sensor
-            np.logical_or(np.abs(num) > rmax * np.hypot(nex, ey), w_s < 1e-12, out=cull[nc:])
+            np.logical_or(np.abs(num) > seg4[4], w_s < 1e-12, out=cull[nc:])
             np.add(a1, np.minimum(delta, 0.0), out=start[nc:])
         width[cull] = -8.0
         k, j, split, edge = self._beam_pairs(start, width, theta, nc)
@@ -332,9 +337,10 @@ class Lidar:
             terms = np.concatenate((disk_terms(x, y, circles[:, :2], circles[:, 2]), people_terms), axis=1)
         else:
             terms = people_terms
-        seg4 = static_world.cache.get("lidar-rows")
+        key = ("lidar-rows", self.spec.range_max_m)
+        seg4 = static_world.cache.get(key)
         if seg4 is None:
-            seg4 = static_world.cache["lidar-rows"] = _seg_rows(static_world.segments)
+            seg4 = static_world.cache[key] = _seg_rows(static_world.segments, self.spec.range_max_m)
         spec = self.spec
         rmax = spec.range_max_m
         if spec.noise_std_m > 0.0 or spec.dropout > 0.0:
