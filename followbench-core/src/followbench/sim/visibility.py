@@ -454,14 +454,15 @@ def _crossing_arcs(
     g: list[int] = []
     los: list[float] = []
     his: list[float] = []
+    atan2, sqrt, cos, sin = math.atan2, math.sqrt, math.cos, math.sin
     inf = math.inf
-    for p, win in zip(idx.tolist(), first.tolist(), strict=True):
-        i = int(ti[p])
-        j = int(oj[p])
-        lo, hi = float(lo_p[p]), float(hi_p[p])
-        fx, fy, r, d2 = f4[:, i].tolist()
-        if p < k_d:  # a disk: its radical line with the target's circle, p0 + s v
-            gx, gy, gr, gd2 = f4[:, j].tolist()
+    f4t = f4.T
+    rows = zip(ti[idx].tolist(), oj[idx].tolist(), lo_p[idx].tolist(), hi_p[idx].tolist(), first.tolist(), strict=True)
+    for i, j, lo, hi, win in rows:
+        fx, fy, r, d2 = f4t[i].tolist()
+        disk = j < nd
+        if disk:  # its radical line with the target's circle, p0 + s v
+            gx, gy, gr, gd2 = f4t[j].tolist()
             dx, dy = gx - fx, gy - fy
             dist2 = dx * dx + dy * dy  # 0: concentric circles, which do not cross
             k = (r * r - gr * gr + dist2) / (dist2 + dist2) if dist2 > 0.0 else 0.0
@@ -477,23 +478,23 @@ def _crossing_arcs(
         disc = qb * qb - qa * (wx * wx + wy * wy - r * r)
         cuts = [lo]
         if disc > 0.0 and qa > 0.0:
-            root = math.sqrt(disc)
+            root = sqrt(disc)
             for s in ((-qb - root) / qa, (root - qb) / qa):
                 if smin <= s <= smax:
                     px, py = p0x + s * vx, p0y + s * vy
                     # only where both bodies are first hit (p . (p - c) < 0: the near side of a
                     # circle) can the first hit change; elsewhere one of them is in front of both
-                    if px * (px - fx) + py * (py - fy) < 0.0 and (p >= k_d or px * (px - gx) + py * (py - gy) < 0.0):
-                        b = math.atan2(fx * py - fy * px, fx * px + fy * py)
+                    if px * (px - fx) + py * (py - fy) < 0.0 and (not disk or px * (px - gx) + py * (py - gy) < 0.0):
+                        b = atan2(fx * py - fy * px, fx * px + fy * py)
                         if lo < b < hi:
                             cuts.append(b)
-            cuts.sort()
         if len(cuts) == 1:  # no crossing point where it matters: the one-ray decision holds
             if win:
                 g.append(i)
                 los.append(lo)
                 his.append(hi)
             continue
+        cuts.sort()
         cuts.append(hi)
         ph = float(phi[i])
         for n_arc, (a, b) in enumerate(itertools.pairwise(cuts)):
@@ -501,12 +502,12 @@ def _crossing_arcs(
                 continue
             if n_arc:  # past a crossing point: the ray through the arc's middle decides
                 ang = ph + 0.5 * (a + b)
-                cu, su = math.cos(ang), math.sin(ang)
+                cu, su = cos(ang), sin(ang)
                 qi = fx * cu + fy * su
-                t_i = qi - math.sqrt(max(qi * qi + r * r - d2, 0.0))
-                if p < k_d:
+                t_i = qi - sqrt(max(qi * qi + r * r - d2, 0.0))
+                if disk:
                     qj = gx * cu + gy * su
-                    win = qj - math.sqrt(max(qj * qj + gr * gr - gd2, 0.0)) < t_i
+                    win = qj - sqrt(max(qj * qj + gr * gr - gd2, 0.0)) < t_i
                 else:
                     den = cu * vy - su * vx  # cross(u, e)
                     win = den != 0.0 and 0.0 <= num / den < t_i
