@@ -28,10 +28,11 @@ the whole overlap, ``j`` occludes exactly ``O_j ∩ E_i`` or nothing; the ray us
 overlap's *lower end* (the lower tangent of disk ``i`` or of disk ``j``, or the endpoint of
 segment ``j`` there; one ``cos``/``sin`` of the arcs' lower ends serves all pairs). If ``j``
 meets disk ``i`` (overlapping bodies: people pushed into each other or into a wall), its at
-most two crossing points split the overlap into at most three arcs, and the ray through the
-middle of each decides that arc (:func:`_crossing_arcs`). The occluded part of ``E_i`` is
-the union over all occluders of the arcs they win, so the result is exact for any
-configuration, overlapping or not.
+most two crossing points (those on the near side of both bodies) split the overlap into at
+most three arcs: the first keeps the one-ray decision at the overlap's lower end, the ray
+through the middle of each other arc decides it (:func:`_crossing_arcs`). The occluded part
+of ``E_i`` is the union over all occluders of the arcs they win, so the result is exact for
+any configuration, overlapping or not.
 
 Which occluders can win: along any direction of ``E_i`` disk ``i`` is hit at most at its
 tangent length ``sqrt(d_i^2 - r_i^2) <= sqrt(range_m^2 + 2 range_m r_i)`` (5.29 m at 5 m
