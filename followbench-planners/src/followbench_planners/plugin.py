@@ -23,3 +23,10 @@ def followbench_register_planners(registry: Any) -> None:
         "followbench_planners.reactive.dwa_traj:DWATrajPlanner",
         summary="DWA w/ Traj.: 2 s rollouts tracking the CVKF-predicted target path",
     )
+    registry.register(
+        "adap-rpf",
+        "followbench_planners.adap_rpf.planner:AdapRPFPlanner",
+        summary="Adap-RPF: Sobol following-point candidates + prediction-aware MPPI (torch)",
+        requires=("torch",),
+        install_hint="pip install 'followbench-planners[torch]'",
+    )
