@@ -345,6 +345,23 @@ ADAP_PARAMS: tuple[ParamSpec, ...] = (
         released="released",
     ),
     _p(
+        "predictor",
+        "str",
+        "cvkf",
+        "people's and the target's predicted paths: cvkf = the shared constant-velocity Kalman tracks (ours; the "
+        f"driver's -t cvkf); cv = the last observed position and velocity ({_D} default -t cv)",
+        choices=("cvkf", "cv"),
+        released="cv",
+    ),
+    _p(
+        "target_motion",
+        "str",
+        "measured",
+        "with avoid_target, the target disk in the MPPI contact term moves at its measured velocity and turn rate "
+        "(measured, ours) or along its Kalman prediction (predicted)",
+        choices=("measured", "predicted"),
+    ),
+    _p(
         "give_way_escape",
         "bool",
         True,
@@ -412,6 +429,7 @@ class AdapRPFPlanner(FollowingPlanner):
         self._last_target: FloatArray | None = None
         self._failures = 0
         self._scores: CandidateScores | None = None
+        self._cv_target: tuple[FloatArray, FloatArray] | None = None
 
     # ------------------------------------------------------------------ following point
 
@@ -492,6 +510,22 @@ class AdapRPFPlanner(FollowingPlanner):
     def _predictions(self, obs: Observation, per: Perception) -> tuple[FloatArray, FloatArray, FloatArray | None]:
         """Humans' predicted positions (N, H, 2), their radii, and the target's (H, 2) or None."""
         H = self._H
+        if self.p["predictor"] == "cv":
+            # released -t cv: the last observed position walked on at the last observed velocity
+            assert self.context is not None
+            ts = (np.arange(H) + 1.0) * self.context.dt_s
+            h = obs.humans
+            humans = (
+                np.asarray(h.positions, float)[:, None, :]
+                + ts[None, :, None] * np.asarray(h.velocities, float)[:, None, :]
+            )
+            if obs.target is not None:
+                self._cv_target = (np.array([obs.target.x, obs.target.y]), np.array([obs.target.vx, obs.target.vy]))
+            target = None
+            if self._cv_target is not None:
+                p0, v0 = self._cv_target
+                target = p0[None, :] + ts[:, None] * v0[None, :]
+            return humans, np.asarray(h.radii, float), target
         hp = per.human_prediction
         if hp is not None and hp.means.shape[1] < H:
             hp = self.human_tracks.predict(H, ids=obs.humans.ids, t_s=obs.t_s)
@@ -564,7 +598,7 @@ class AdapRPFPlanner(FollowingPlanner):
             goal_path=goal_path,
             people=humans,
             people_radii=radii,
-            target=target_pred if (per.avoid_target and not searching) else None,
+            target=self._target_motion(per, target_pred) if (per.avoid_target and not searching) else None,
             target_radius=per.target_radius,
             points=per.points,
             lambda_=lam,
@@ -576,6 +610,17 @@ class AdapRPFPlanner(FollowingPlanner):
             self.mppi.reset()
             return ControlOutput(0.0, 0.0, rpos[None, :].copy(), self._info(info, None))
         return ControlOutput(res.v, res.w, res.path, self._info(info, res))
+
+    def _target_motion(self, per: Perception, target_pred: FloatArray | None) -> FloatArray | None:
+        """Where the target disk moves over the horizon (H, 2) for the contact term: at its measured
+        velocity and turn rate (the shared TargetDetour's prediction; ``target_motion=measured``, ours:
+        the Kalman velocity lags a target that starts walking at the robot) or along its Kalman
+        prediction (``predicted``)."""
+        if self.p["target_motion"] == "predicted" or per.target_position is None or per.target_velocity is None:
+            return target_pred
+        assert self.context is not None
+        times = (np.arange(self._H) + 1.0) * self.context.dt_s
+        return self.detour.predict(per.target_position, per.target_velocity, times)
 
     def _target_radius_m(self, per: Perception) -> float:
         """Clearance kept from the target's centre (m): robot circumradius + its radius + ``target_margin_m``."""
