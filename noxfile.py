@@ -125,8 +125,10 @@ def bench(session: nox.Session) -> None:
     and bench_simulator.py times it on the same world in the same run."""
     _install(session, *ALL_DISTS, "examples/followbench-myplanner")
     session.install("pyrvo", "pytest-benchmark")
+    # bench_adap_rpf.py times our batched MPPI against pytorch-mppi's (the released Adap-RPF's solver)
+    session.install(*CONSTRAINTS, "pytorch-mppi==0.9.1")
     irsim = _irsim_python(session)
-    for script in ("bench_simulator.py", "bench_crowd.py", "bench_planners.py", "bench_sweep.py"):
+    for script in ("bench_simulator.py", "bench_crowd.py", "bench_planners.py", "bench_sweep.py", "bench_adap_rpf.py"):
         extra = ("--irsim-python", irsim) if script == "bench_simulator.py" else ()
         session.run("python", f"benchmarks/{script}", *extra, *session.posargs)
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import statistics
 import sys
 import time
@@ -56,7 +57,7 @@ def p95(ts: list[float]) -> str:
 def timed_plan(obs: list[Any], **params: Any) -> tuple[dict[str, list[float]], list[MPPIProblem]]:
     planner = AdapRPFPlanner(**params)
     planner.reset(context(), np.random.default_rng(0))
-    parts: dict[str, list[float]] = {"plan": [], "perceive": [], "select": [], "solve": []}
+    parts: dict[str, list[float]] = {"plan": [], "plan_cpu": [], "perceive": [], "select": [], "solve": []}
     sel_steps: list[int] = []
     problems: list[MPPIProblem] = []
     step = [0]
@@ -81,11 +82,14 @@ def timed_plan(obs: list[Any], **params: Any) -> tuple[dict[str, list[float]], l
     wrap(planner.mppi, "solve", "solve", record=True)
     for k, o in enumerate(obs):
         step[0] = k
+        c0 = time.process_time()
         t0 = time.perf_counter()
         planner.plan(o)
         parts["plan"].append(time.perf_counter() - t0)
+        parts["plan_cpu"].append(time.process_time() - c0)
     out = {
         "plan": parts["plan"][WARMUP:],
+        "plan_cpu": parts["plan_cpu"][WARMUP:],
         "perceive": parts["perceive"][WARMUP:],
         "solve": parts["solve"][WARMUP:],
         "select": [t for t, k in zip(parts["select"], sel_steps) if k >= WARMUP],
@@ -295,15 +299,17 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     obs = episode(args.steps, args.humans)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
         f"{args.steps} steps, {args.humans} humans in view, torch {torch.__version__} with "
-        f"{torch.get_num_threads()} intra-op thread"
+        f"{torch.get_num_threads()} intra-op thread; load average {load:.1f} on {os.cpu_count()} CPUs"
     )
     runs = [timed_plan(obs) for _ in range(args.rounds)]
     allp = {k: [t for r, _ in runs for t in r[k]] for k in runs[0][0]}
     meds = [statistics.median(r["plan"]) for r, _ in runs]
     print(f"\n{'adap-rpf (500 x 20)':34s} {'median ms':>10s} {'p95 ms':>8s}")
     print(f"{'plan()':34s} {ms(allp['plan']):>10s} {p95(allp['plan']):>8s}   (target <= {TARGET_MS} ms)")
+    print(f"{'plan(), CPU time of the process':34s} {ms(allp['plan_cpu']):>10s} {p95(allp['plan_cpu']):>8s}")
     print(f"{'  shared perception + prediction':34s} {ms(allp['perceive']):>10s} {p95(allp['perceive']):>8s}")
     print(f"{'  candidate selection (1 call in 3)':34s} {ms(allp['select']):>10s} {p95(allp['select']):>8s}")
     print(f"{'  MPPI solve':34s} {ms(allp['solve']):>10s} {p95(allp['solve']):>8s}")

@@ -15,6 +15,7 @@ from followbench.params import compat_values  # noqa: E402
 from followbench.testing import PlannerContractTests, synthetic_episode  # noqa: E402
 from followbench.types import FollowConfig, Person, RobotState  # noqa: E402
 from followbench_planners.adap_rpf.candidates import (  # noqa: E402
+    SobolStream,
     free_ranges,
     linked_segments,
     obstacle_ranges,
@@ -155,6 +156,12 @@ def test_unscrambled_sobol_is_the_released_sequence() -> None:
     a, b = sobol_unit(50, rng, True), sobol_unit(50, rng, True)
     assert a.shape == (50, 2) and not np.allclose(a, b)  # a fresh scramble per draw
     assert sobol_unit(50, np.random.default_rng(1), True) == pytest.approx(sobol_unit(50, np.random.default_rng(1)))
+    # the planner's stream: successive 64-point blocks of one scrambled sequence, each a balanced net
+    st_ = SobolStream(50, np.random.default_rng(2))
+    x, y = st_.draw(), st_.draw()
+    assert x.shape == y.shape == (50, 2) and not np.allclose(x, y)
+    fixed = SobolStream(50, None, scramble=False)
+    assert np.array_equal(fixed.draw(), sobol_unit(50, None, scramble=False))
 
 
 def test_zone_points_fill_the_half_annulus_behind() -> None:
@@ -182,6 +189,42 @@ def test_visibility_drops_for_a_point_behind_an_occluder() -> None:
     # a person *behind* the target hides nothing
     behind = visible_fraction(views[:1], target[None], 0.3, np.array([[-1.5, 0.0]]), np.array([0.3]), wall[:0])
     assert behind[0] == 1.0
+
+
+def _visible_reference(view, target, r_t, discs, radii, segs, rays=9):  # type: ignore[no-untyped-def]
+    """Ray by ray, person by person, edge by edge: the unpruned definition of visible_fraction."""
+    u = np.asarray(target) - view
+    n = np.array([-u[1], u[0]]) / np.hypot(*u)
+    seen = 0
+    for sj in np.linspace(-1.0, 1.0, rays) * 0.95 * r_t:
+        end = target + sj * n
+        d = end - view
+        blocked = False
+        for c, r in zip(discs, radii):
+            t = min(max(float((c - view) @ d / (d @ d)), 0.0), 1.0)
+            blocked |= bool(np.hypot(*(view + t * d - c)) < r and t < 1.0)
+        for a, b in segs:
+            f = b - a
+            den = d[0] * f[1] - d[1] * f[0]
+            if abs(den) > 1e-12:
+                w = a - view
+                t, s_ = (w[0] * f[1] - w[1] * f[0]) / den, (w[0] * d[1] - w[1] * d[0]) / den
+                blocked |= bool(0 <= t <= 1 and 0 <= s_ <= 1)
+        seen += not blocked
+    return seen / rays
+
+
+def test_visible_fraction_equals_the_unpruned_reference() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        C, N, S = 12, int(rng.integers(0, 8)), int(rng.integers(0, 12))
+        views, targets = rng.uniform(-4, 4, (C, 2)), rng.uniform(-1, 1, (C, 2))
+        discs, radii = rng.uniform(-4, 4, (N, 2)), rng.uniform(0.2, 0.5, N)
+        a = rng.uniform(-4, 4, (S, 2))
+        segs = np.stack([a, a + rng.normal(0, 0.6, (S, 2))], axis=1).reshape(-1, 2, 2)
+        got = visible_fraction(views, targets, 0.3, discs, radii, segs)
+        want = [_visible_reference(views[i], targets[i], 0.3, discs, radii, segs) for i in range(C)]
+        assert got == pytest.approx(want)
 
 
 def test_scored_visibility_prefers_the_unoccluded_point() -> None:
@@ -340,14 +383,27 @@ def test_planner_follows_a_straight_walker_at_the_following_distance() -> None:
     assert abs(robot.y) < 0.6
 
 
+def _side_points(**params):  # type: ignore[no-untyped-def]
+    """Chosen points while the target walks along +x and the robot keeps 1.5 m to its left."""
+    follow = FollowConfig(mode="side", side="left")
+    planner = AdapRPFPlanner(**params)
+    planner.reset(context(follow), np.random.default_rng(0))
+    out = []
+    for k in range(30):
+        tx = 2.0 + 0.1 * k
+        robot = RobotState(x=tx, y=1.5, theta=0.0, v=1.0)
+        cmd = planner.plan(observation(robot, Person(id=0, x=tx, y=0.0, vx=1.0), step=k, follow=follow))
+        assert cmd.debug is not None and cmd.debug.goal is not None
+        out.append((cmd.debug.goal[0] - tx, cmd.debug.goal[1]))
+    return np.array(out[10:])  # after the 8-step fallback
+
+
 def test_planner_picks_side_points_for_side_following() -> None:
-    cmds = _follow(AdapRPFPlanner(), steps=30, follow=FollowConfig(mode="side", side="left"))
-    g = cmds[-1].debug.goal  # type: ignore[union-attr]
-    assert g is not None
-    # the straight walker walks along +x at y = 0: a left-side point has y > 0
-    assert g[1] > 0.5
-    rel = _follow(AdapRPFPlanner(zone_center="back"), steps=30, follow=FollowConfig(mode="side", side="left"))
-    assert rel[-1].debug.goal is not None
+    ours = _side_points()
+    assert np.all(ours[:, 1] > 0.8)  # on the target's left
+    # released: the half annulus always lies behind the target, whatever the following mode
+    rel = _side_points(zone_center="back")
+    assert np.all(rel[:, 0] <= 1e-9) and rel[:, 0].mean() < -0.2
 
 
 def test_compat_released_brings_back_every_released_value() -> None:

@@ -44,6 +44,7 @@ from followbench.types import FloatArray, LidarScan, People, Person, RobotState
 
 __all__ = [
     "CandidateScores",
+    "SobolStream",
     "free_ranges",
     "linked_segments",
     "obstacle_ranges",
@@ -73,6 +74,33 @@ def sobol_unit(n: int, rng: np.random.Generator | None, scramble: bool = True) -
         return qmc.Sobol(2, scramble=True, seed=rng).random_base2(m)[:n]
     m = math.ceil(math.log2(n + 1))
     return qmc.Sobol(2, scramble=False).random_base2(m)[1 : n + 1]
+
+
+class SobolStream:
+    """Successive 2D Sobol point sets for the candidates.
+
+    Scrambled (``scramble``): one Owen-scrambled sequence seeded from ``rng``, consumed in
+    blocks of 2^m >= n points (each block a net of its own, so every draw is a fresh,
+    balanced set; the first ``n`` of the block are used). Unscrambled: the released fixed
+    points (:func:`sobol_unit`), the same every draw."""
+
+    def __init__(self, n: int, rng: np.random.Generator | None, scramble: bool = True) -> None:
+        self.n = int(n)
+        self.scramble = bool(scramble)
+        self._m = max(0, math.ceil(math.log2(max(self.n, 1))))
+        self._engine = qmc.Sobol(2, scramble=True, seed=rng) if self.scramble else None
+        self._fixed = None if self.scramble else sobol_unit(self.n, None, scramble=False)
+        self._draws = 0
+
+    def draw(self) -> FloatArray:
+        if self._engine is None:
+            assert self._fixed is not None
+            return self._fixed
+        self._draws += 1
+        if self._draws * (1 << self._m) > (1 << 30):  # scipy's Sobol holds 2^30 points: scramble afresh
+            self._engine = qmc.Sobol(2, scramble=True, seed=int(self._engine.rng.integers(2**62)))
+            self._draws = 1
+        return self._engine.random(1 << self._m)[: self.n]
 
 
 def zone_points(unit: FloatArray, centre: FloatArray, bearing: float, r_in: float, r_out: float) -> FloatArray:
@@ -184,6 +212,7 @@ def visible_fraction(
     through a person's disk before it reaches the target, or crosses an obstacle edge."""
     v = np.asarray(views, float).reshape(-1, 2)
     tg = np.asarray(targets, float).reshape(-1, 2)
+    C = v.shape[0]
     u = tg - v
     L = np.maximum(np.hypot(u[:, 0], u[:, 1]), 1e-9)
     n = np.column_stack((-u[:, 1], u[:, 0])) / L[:, None]
@@ -192,18 +221,66 @@ def visible_fraction(
     blocked = np.zeros(ends.shape[:2], bool)
     dd = np.asarray(discs, float)
     if dd.size:
-        c = dd if dd.ndim == 3 else np.broadcast_to(dd, (v.shape[0], *dd.shape))  # (C, N, 2)
-        d = ends - v[:, None, :]  # (C, R, 2) ray vectors
-        w = c[:, None, :, :] - v[:, None, None, :]  # (C, 1, N, 2)
-        dl2 = np.maximum((d * d).sum(-1), 1e-12)[..., None]  # (C, R, 1)
-        t = ((w * d[:, :, None, :]).sum(-1) / dl2).clip(0.0, 1.0)  # (C, R, N) closest approach
-        cx = v[:, None, None, 0] + t * d[:, :, None, 0] - c[:, None, :, 0]
-        cy = v[:, None, None, 1] + t * d[:, :, None, 1] - c[:, None, :, 1]
+        c = dd if dd.ndim == 3 else np.broadcast_to(dd, (C, *dd.shape))  # (C, N, 2)
         r = np.asarray(disc_radii, float)
-        blocked |= ((cx * cx + cy * cy < r * r) & (t < 1.0)).any(-1)
+        # only a disk near the line of sight can block a ray (every ray lies within target_radius of it)
+        ci, hi = np.nonzero(_point_segment_distance(c, v, tg) < r[None, :] + target_radius)
+        if ci.size:
+            o = v[ci]  # (P, 2)
+            d = ends[ci] - o[:, None, :]  # (P, R, 2) ray vectors
+            w = c[ci, hi] - o  # (P, 2)
+            t = ((w[:, None, :] * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-12)).clip(0.0, 1.0)
+            ex = o[:, None, 0] + t * d[..., 0] - c[ci, hi, None, 0]
+            ey = o[:, None, 1] + t * d[..., 1] - c[ci, hi, None, 1]
+            hit = (ex * ex + ey * ey < (r[hi] ** 2)[:, None]) & (t < 1.0)  # (P, R)
+            _or_rows(blocked, ci, hit)
     if segments.shape[0]:
-        blocked |= segments_cross(np.broadcast_to(v[:, None, :], ends.shape), ends, segments)
+        # only an edge whose box meets the box of the sight line (widened by target_radius) can cross a ray
+        lo = np.minimum(v, tg) - target_radius
+        hi_ = np.maximum(v, tg) + target_radius
+        smin, smax = segments.min(axis=1), segments.max(axis=1)  # (S, 2)
+        ok = (
+            (smax[None, :, 0] >= lo[:, None, 0])
+            & (smin[None, :, 0] <= hi_[:, None, 0])
+            & (smax[None, :, 1] >= lo[:, None, 1])
+            & (smin[None, :, 1] <= hi_[:, None, 1])
+        )
+        ci, si = np.nonzero(ok)
+        if ci.size:
+            hit = _rays_cross(v[ci], ends[ci], segments[si])  # (P, R)
+            _or_rows(blocked, ci, hit)
     return 1.0 - blocked.mean(axis=1)
+
+
+def _point_segment_distance(p: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
+    """Distance (C, N) from points ``p`` (C, N, 2) to segments ``a[i] -> b[i]`` (C, 2)."""
+    d = (b - a)[:, None, :]
+    w = p - a[:, None, :]
+    t = ((w * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-12)).clip(0.0, 1.0)
+    e = w - t[..., None] * d
+    return np.hypot(e[..., 0], e[..., 1])
+
+
+def _rays_cross(o: FloatArray, ends: FloatArray, segs: FloatArray) -> FloatArray:
+    """Whether the rays ``o[p] -> ends[p, r]`` ((P, 2), (P, R, 2)) cross segment ``segs[p]`` (P, 2, 2)."""
+    d = ends - o[:, None, :]  # (P, R, 2)
+    a = segs[:, 0]
+    f = segs[:, 1] - a  # (P, 2)
+    w = (a - o)[:, None, :]  # (P, 1, 2)
+    den = d[..., 0] * f[:, None, 1] - d[..., 1] * f[:, None, 0]
+    t_num = w[..., 0] * f[:, None, 1] - w[..., 1] * f[:, None, 0]
+    s_num = w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]
+    ok = np.abs(den) > 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(ok, t_num / den, -1.0)
+        s = np.where(ok, s_num / den, -1.0)
+    return (t >= 0.0) & (t <= 1.0) & (s >= 0.0) & (s <= 1.0)
+
+
+def _or_rows(out: FloatArray, rows: FloatArray, hit: FloatArray) -> None:
+    """``out[rows[p]] |= hit[p]`` for sorted ``rows`` with repeats (an or-reduction per row)."""
+    uniq, start = np.unique(rows, return_index=True)
+    out[uniq] |= np.logical_or.reduceat(hit, start, axis=0)
 
 
 # --------------------------------------------------------------------------- released occlusion

@@ -167,12 +167,21 @@ class BatchedMPPI:
         if self._dmax is None:
             ex = controls
         else:
-            ex = torch.empty_like(controls)
-            cur = torch.tensor(velocity, dtype=_F32).expand(controls.shape[0], 2)
-            dmax = self._dmax
-            for t in range(controls.shape[1]):
-                cur = torch.minimum(torch.maximum(controls[:, t], cur - dmax), cur + dmax)
-                ex[:, t] = cur
+            # a sequential rate limit over T steps of (K, 2) rows: numpy on contiguous per-step planes has
+            # a fifth of torch's per-call overhead here
+            c = np.ascontiguousarray(controls.numpy().transpose(1, 0, 2))  # (T, K, 2)
+            out = np.empty_like(c)
+            cur = np.empty((c.shape[1], 2), dtype=c.dtype)
+            cur[:] = np.asarray(velocity, dtype=c.dtype)
+            lo_, hi_ = np.empty_like(cur), np.empty_like(cur)
+            dmax = self._dmax.numpy()
+            for t in range(c.shape[0]):
+                np.subtract(cur, dmax, out=lo_)
+                np.add(cur, dmax, out=hi_)
+                np.maximum(c[t], lo_, out=lo_)
+                np.minimum(lo_, hi_, out=out[t])
+                cur = out[t]
+            ex = torch.from_numpy(out).transpose(0, 1).contiguous()
         v, w = ex[..., 0], ex[..., 1]
         th_after = torch.cumsum(w, 1).mul_(dt).add_(float(pose[2]))
         th_before = th_after - w * dt
@@ -227,16 +236,19 @@ class BatchedMPPI:
             near = (ex * ex + ey * ey).min(axis=1) < reach * reach
             if near.any():
                 c = torch.from_numpy(ppl[near].transpose(1, 0, 2).astype(np.float32))  # (T, N, 2)
-                d2 = (px[..., None] - c[..., 0]).square_() + (py[..., None] - c[..., 1]).square_()  # (K, T, N)
                 contact = torch.from_numpy(contact_np[near].astype(np.float32))
+                # squared distances (T, K, N) as |p|^2 + |c|^2 - 2 p.c: one batched matmul
+                P = pos.transpose(0, 1).contiguous()  # (T, K, 2)
+                d2 = torch.baddbmm((c * c).sum(-1)[:, None, :], P, c.transpose(1, 2), alpha=-2.0)
+                d2.add_((P * P).sum(-1, keepdim=True)).clamp_(min=0.0)
                 if cfg.surface_distance:
-                    clear = d2.sqrt_() - contact
-                    hits += (clear < 0).sum(-1)
+                    clear = d2.sqrt_().sub_(contact)
+                    hits += (clear < 0).sum(-1).T
                     enc = torch.relu(safe2 - clear.clamp_(min=0.0).square_())
                 else:
-                    hits += (d2 < contact.square()).sum(-1)
+                    hits += (d2 < contact.square()).sum(-1).T
                     enc = torch.relu(safe2 - d2)
-                cost += cfg.w_obstacle * enc.sum(-1)
+                cost += cfg.w_obstacle * enc.sum(-1).T
         n_points = 0
         if cfg.static_obstacles and prob.points is not None and np.asarray(prob.points).shape[0]:
             q = torch.from_numpy((np.asarray(prob.points, float) - origin).astype(np.float32))

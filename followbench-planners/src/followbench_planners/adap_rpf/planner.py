@@ -35,11 +35,11 @@ from followbench.params import ParamSpec
 from followbench.types import FloatArray, Observation
 from followbench_planners.adap_rpf.candidates import (
     CandidateScores,
+    SobolStream,
     free_ranges,
     linked_segments,
     obstacle_ranges,
     score_candidates,
-    sobol_unit,
     zone_points,
 )
 from followbench_planners.adap_rpf.mppi import BatchedMPPI, MPPIConfig, MPPIProblem, MPPIResult
@@ -430,6 +430,7 @@ class AdapRPFPlanner(FollowingPlanner):
         self._failures = 0
         self._scores: CandidateScores | None = None
         self._cv_target: tuple[FloatArray, FloatArray] | None = None
+        self._sobol = SobolStream(int(p["candidates"]), self.rng, scramble=bool(p["scramble"]))
 
     # ------------------------------------------------------------------ following point
 
@@ -456,7 +457,7 @@ class AdapRPFPlanner(FollowingPlanner):
         assert self.context is not None
         p = self.p
         heading = per.target_heading if per.target_heading is not None else 0.0
-        unit = sobol_unit(int(p["candidates"]), self.rng, scramble=bool(p["scramble"]))
+        unit = self._sobol.draw()
         bearing = self._zone_bearing(per, target, heading)
         cands = zone_points(unit, target, bearing, p["zone_inner_m"], p["zone_outer_m"])
         d = float(p["follow_distance_m"]) or self.context.follow.distance_m
