@@ -36,11 +36,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.stats import qmc
 
-from followbench.types import FloatArray, LidarScan, People, Person, RobotState
+from followbench.types import BoolArray, FloatArray, LidarScan, People, Person, RobotState
 
 __all__ = [
     "CandidateScores",
@@ -174,7 +176,7 @@ def free_ranges(points: FloatArray, robot: RobotState, angles: FloatArray, range
     return np.where(inside, np.minimum(ranges[i1 - 1], ranges[i1]), np.inf)
 
 
-def segments_cross(o: FloatArray, e: FloatArray, segs: FloatArray) -> FloatArray:
+def segments_cross(o: FloatArray, e: FloatArray, segs: FloatArray) -> BoolArray:
     """Whether each segment ``o -> e`` (..., 2) properly crosses or touches any of ``segs``
     (S, 2, 2); shape ``o.shape[:-1]``."""
     o = np.asarray(o, float)
@@ -191,7 +193,7 @@ def segments_cross(o: FloatArray, e: FloatArray, segs: FloatArray) -> FloatArray
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(ok, t_num / den, -1.0)
         s = np.where(ok, s_num / den, -1.0)
-    return ((t >= 0.0) & (t <= 1.0) & (s >= 0.0) & (s <= 1.0)).any(axis=-1)
+    return np.asarray(((t >= 0.0) & (t <= 1.0) & (s >= 0.0) & (s <= 1.0)).any(axis=-1), bool)
 
 
 def visible_fraction(
@@ -261,7 +263,7 @@ def _point_segment_distance(p: FloatArray, a: FloatArray, b: FloatArray) -> Floa
     return np.hypot(e[..., 0], e[..., 1])
 
 
-def _rays_cross(o: FloatArray, ends: FloatArray, segs: FloatArray) -> FloatArray:
+def _rays_cross(o: FloatArray, ends: FloatArray, segs: FloatArray) -> BoolArray:
     """Whether the rays ``o[p] -> ends[p, r]`` ((P, 2), (P, R, 2)) cross segment ``segs[p]`` (P, 2, 2)."""
     d = ends - o[:, None, :]  # (P, R, 2)
     a = segs[:, 0]
@@ -277,7 +279,7 @@ def _rays_cross(o: FloatArray, ends: FloatArray, segs: FloatArray) -> FloatArray
     return (t >= 0.0) & (t <= 1.0) & (s >= 0.0) & (s <= 1.0)
 
 
-def _or_rows(out: FloatArray, rows: FloatArray, hit: FloatArray) -> None:
+def _or_rows(out: BoolArray, rows: NDArray[Any], hit: BoolArray) -> None:
     """``out[rows[p]] |= hit[p]`` for sorted ``rows`` with repeats (an or-reduction per row)."""
     uniq, start = np.unique(rows, return_index=True)
     out[uniq] |= np.logical_or.reduceat(hit, start, axis=0)

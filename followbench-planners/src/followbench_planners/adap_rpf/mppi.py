@@ -252,12 +252,12 @@ class BatchedMPPI:
         n_points = 0
         if cfg.static_obstacles and prob.points is not None and np.asarray(prob.points).shape[0]:
             q = torch.from_numpy((np.asarray(prob.points, float) - origin).astype(np.float32))
-            reach = float(cfg.safe_dist_m) + R
+            reach_pts = float(cfg.safe_dist_m) + R
             near = (
-                (q[:, 0] >= box[0] - reach)
-                & (q[:, 0] <= box[1] + reach)
-                & (q[:, 1] >= box[2] - reach)
-                & (q[:, 1] <= box[3] + reach)
+                (q[:, 0] >= box[0] - reach_pts)
+                & (q[:, 0] <= box[1] + reach_pts)
+                & (q[:, 1] >= box[2] - reach_pts)
+                & (q[:, 1] <= box[3] + reach_pts)
             )
             q = q[near]
             n_points = int(q.shape[0])
