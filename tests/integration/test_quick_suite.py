@@ -12,6 +12,7 @@ counts beyond the tolerance is a regression, or an improvement (then update the 
 from __future__ import annotations
 
 import collections
+import importlib.util
 import json
 import subprocess
 import sys
@@ -25,6 +26,8 @@ pytest.importorskip("followbench_scenarios")
 from followbench.bench.store import ResultStore  # noqa: E402
 
 PLANNERS = ("sfm", "dwa", "dwa-traj")
+#: Planners whose 64 episodes take minutes on 2 cores: checked by ``nox -s slow`` (``-m slow``) only.
+SLOW_PLANNERS = ("adap-rpf",) if importlib.util.find_spec("torch") is not None else ()
 
 #: planner -> (episodes ended by a collision with an obstacle, a human, the target;
 #: mean ASR %, mean TVR %), profile ``paper``, this version
@@ -32,6 +35,7 @@ MEASURED: dict[str, tuple[int, int, int, float, float]] = {
     "sfm": (3, 1, 0, 93.8, 95.8),
     "dwa": (0, 2, 0, 96.9, 84.5),
     "dwa-traj": (0, 0, 1, 98.4, 89.7),
+    "adap-rpf": (0, 0, 0, 100.0, 99.3),
 }
 COUNT_TOL = 2  # episodes, per kind
 PCT_TOL = 3.0  # percentage points
@@ -39,8 +43,17 @@ PCT_TOL = 3.0  # percentage points
 
 @pytest.fixture(scope="module")
 def quick_rows(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[dict[str, Any]]]:
+    return _quick(tmp_path_factory, PLANNERS)
+
+
+@pytest.fixture(scope="module")
+def slow_quick_rows(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[dict[str, Any]]]:
+    return _quick(tmp_path_factory, SLOW_PLANNERS)
+
+
+def _quick(tmp_path_factory: pytest.TempPathFactory, planners: tuple[str, ...]) -> dict[str, list[dict[str, Any]]]:
     store = tmp_path_factory.mktemp("quick") / "quick.sqlite"
-    cmd = [sys.executable, "-m", "followbench.cli.main", "bench", "quick", "--planners", ",".join(PLANNERS)]
+    cmd = [sys.executable, "-m", "followbench.cli.main", "bench", "quick", "--planners", ",".join(planners)]
     proc = subprocess.run(
         [*cmd, "--workers", "2", "--store", str(store), "--json"], capture_output=True, text=True, timeout=1200
     )
@@ -86,3 +99,10 @@ def test_quick_suite_outcome_matches_the_measured_table(
         assert abs(g - w) <= COUNT_TOL, (planner, got, want, collided)
     for g, w in zip(got[3:], want[3:], strict=True):
         assert abs(g - w) <= PCT_TOL, (planner, got, want, collided)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planner", SLOW_PLANNERS)
+def test_quick_suite_slow_planners(slow_quick_rows: dict[str, list[dict[str, Any]]], planner: str) -> None:
+    test_quick_suite_runs_every_episode_to_its_end(slow_quick_rows, planner)
+    test_quick_suite_outcome_matches_the_measured_table(slow_quick_rows, planner)

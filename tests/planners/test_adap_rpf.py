@@ -69,13 +69,13 @@ def test_mppi_converges_to_the_straight_line_control_in_an_empty_world(accel: bo
     m = _mppi(**cfg)
     ts = (np.arange(20) + 1) * DT
     cmds = []
-    for k in range(60):
+    for k in range(45):
         x0 = k * 0.1  # the robot drives along the line at 1 m/s
         goal = np.column_stack((x0 + ts, np.zeros(20)))
         res = m.solve(MPPIProblem(pose=(x0, 0.0, 0.0), velocity=(1.0, 0.0), goal_path=goal))
         cmds.append((res.v, res.w))
         assert res.path.shape == (21, 2) and res.path[0] == pytest.approx([x0, 0.0])
-    late = np.array(cmds[40:])
+    late = np.array(cmds[25:])
     assert late[:, 0].mean() == pytest.approx(1.0, abs=0.15)  # MPPI's lambda U.eps term pulls v a little low
     assert abs(late[:, 1].mean()) < 0.05
     assert np.abs(late[:, 1]).max() < 0.25
@@ -120,6 +120,7 @@ def test_mppi_goes_round_a_box_ahead() -> None:
     assert d_r.min() < 0.445
 
 
+@pytest.mark.slow
 def test_mppi_yields_to_a_person_crossing_ahead() -> None:
     """A person crossing the robot's way at 1 m/s, moving along their prediction: the robot never
     comes within contact distance (0.445 + 0.3 m) of them."""
