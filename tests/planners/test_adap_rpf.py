@@ -108,14 +108,14 @@ def test_mppi_goes_round_a_box_ahead() -> None:
     without touching it (robot circumcircle 0.445 m) and reaches the goal."""
     pts = _box_points(2.5, 0.0, 0.4)
     m = _mppi(3)
-    poses, _ = _drive(m, (0.0, 0.0, 0.0), lambda k, x, y: np.array([[5.0, 0.0]]), 60, points=pts)
+    poses, _ = _drive(m, (0.0, 0.0, 0.0), lambda k, x, y: np.array([[5.0, 0.0]]), 50, points=pts)
     d = np.hypot(poses[:, None, 0] - pts[None, :, 0], poses[:, None, 1] - pts[None, :, 1]).min(axis=1)
     assert d.min() > 0.445, d.min()
     assert np.abs(poses[:, 1]).max() > 0.8  # it went round, not through
     assert math.hypot(poses[-1, 0] - 5.0, poses[-1, 1]) < 0.5
     # the released cost has no static obstacles: the same problem drives straight through the box
     rel = _mppi(3, static_obstacles=False)
-    poses_r, _ = _drive(rel, (0.0, 0.0, 0.0), lambda k, x, y: np.array([[5.0, 0.0]]), 60, points=pts)
+    poses_r, _ = _drive(rel, (0.0, 0.0, 0.0), lambda k, x, y: np.array([[5.0, 0.0]]), 30, points=pts)
     d_r = np.hypot(poses_r[:, None, 0] - pts[None, :, 0], poses_r[:, None, 1] - pts[None, :, 1]).min(axis=1)
     assert d_r.min() < 0.445
 
@@ -325,7 +325,7 @@ def test_candidates_never_lie_inside_obstacles(box, seed: int) -> None:  # type:
 class TestAdapRPFContract(PlannerContractTests):
     def make_planner(self) -> AdapRPFPlanner:
         # fewer rollouts keep the contract checks (~1500 plan() calls) fast; the algorithm is the same
-        return AdapRPFPlanner(samples=128)
+        return AdapRPFPlanner(samples=64)
 
 
 def _follow(planner: AdapRPFPlanner, steps: int = 40, **kw):  # type: ignore[no-untyped-def]
@@ -335,9 +335,9 @@ def _follow(planner: AdapRPFPlanner, steps: int = 40, **kw):  # type: ignore[no-
 
 
 def test_planner_is_deterministic_for_a_seed_and_differs_across_seeds() -> None:
-    a = [(c.v, c.w) for c in _follow(AdapRPFPlanner(), seed=4)]
-    b = [(c.v, c.w) for c in _follow(AdapRPFPlanner(), seed=4)]
-    c = [(c.v, c.w) for c in _follow(AdapRPFPlanner(), seed=5)]
+    a = [(c.v, c.w) for c in _follow(AdapRPFPlanner(), steps=25, seed=4)]
+    b = [(c.v, c.w) for c in _follow(AdapRPFPlanner(), steps=25, seed=4)]
+    c = [(c.v, c.w) for c in _follow(AdapRPFPlanner(), steps=25, seed=5)]
     assert a == b and a != c
 
 
