@@ -142,6 +142,17 @@ def slow(session: nox.Session) -> None:
     session.run("pytest", "tests", "-m", "slow", *session.posargs)
 
 
+#: benchmarks/ scripts the bench session runs, in this order (one per line: each family adds its own)
+BENCH_SCRIPTS = (
+    "bench_simulator.py",
+    "bench_crowd.py",
+    "bench_planners.py",
+    "bench_sweep.py",
+    "bench_render.py",
+    "bench_adap_rpf.py",
+)
+
+
 @nox.session
 def bench(session: nox.Session) -> None:
     """Benchmarks: simulator, crowd, planners, sweeps. Prints ours beside the reference.
@@ -151,9 +162,11 @@ def bench(session: nox.Session) -> None:
     and bench_simulator.py times it on the same world in the same run."""
     _install(session, *ALL_DISTS, "examples/followbench-myplanner")
     session.install("pyrvo", "pytest-benchmark")
+    # bench_adap_rpf.py times our batched MPPI against pytorch-mppi's (the released Adap-RPF's solver)
+    session.install(*CONSTRAINTS, "pytorch-mppi==0.9.1")
     irsim = _irsim_python(session)
     session.install(*CONSTRAINTS, "imageio>=2.31", "imageio-ffmpeg>=0.4")  # followbench-core[render]: MP4 replays
-    for script in ("bench_simulator.py", "bench_crowd.py", "bench_planners.py", "bench_sweep.py", "bench_render.py"):
+    for script in BENCH_SCRIPTS:
         extra = ("--irsim-python", irsim) if script == "bench_simulator.py" else ()
         session.run("python", f"benchmarks/{script}", *extra, *session.posargs)
 
