@@ -23,3 +23,10 @@ def followbench_register_planners(registry: Any) -> None:
         "followbench_planners.reactive.dwa_traj:DWATrajPlanner",
         summary="DWA w/ Traj.: 2 s rollouts tracking the CVKF-predicted target path",
     )
+    registry.register(
+        "rl",
+        "followbench_planners.rl.planner:RLPlanner",
+        summary="RL-based: MCTS with A2C value networks and an LSTM human-action prior (Leisiazar et al. 2025)",
+        requires=("torch",),
+        install_hint="pip install 'followbench-planners[torch]'",
+    )

@@ -1,0 +1,554 @@
+"""``rl``: the RL-based planner (paper Appendix, Alg. rl; Leisiazar et al. 2025, extended
+to back and side following), MCTS with learned value networks and a human-action prior.
+
+Per control step (10 Hz) the shared modules give the target (visible, or lost); every
+``replan_period_s`` (0.2 s, the release's 5 Hz) the planner:
+
+1. appends the target's position to its 15-point history and evaluates the LSTM prior
+   (left / straight / right) on it (:mod:`~followbench_planners.rl.models`);
+2. builds the costmap from the scan and the visible people (:mod:`~followbench_planners.rl.costmap`);
+3. searches a fixed number of simulations over robot and target moves
+   (:func:`~followbench_planners.rl.mcts.search`), scoring nodes with the follow reward and
+   the value network of the follow mode and (nearest trained) distance;
+4. commands the most visited root action (held until the next replanning).
+
+While the target is not visible its state is propagated every step from the last sighting
+along the prior-blended direction at the last seen speed (the paper: "propagated from
+motion history using an LSTM-based human-action prior"; released ``runtime/strict_visible.py``).
+
+Sources: *paper* = Appendix Alg. rl and Tab. appendixHyperparams; *released* =
+MedlarTea/follow-bench ``socialRPF/follow_ahead_reaction/`` (``runtime/base.py``,
+``runtime/plan_a.py``, ``runtime/fixed_speed.py``, ``runtime/fair_adapter.py``,
+``mcts/*.py``); docs/planners-rl.md lists every parameter and fix.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from followbench.errors import FollowbenchError
+from followbench.params import ParamSpec
+from followbench.types import FloatArray, Observation
+from followbench_planners.common.base import COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception
+from followbench_planners.rl.costmap import Costmap, CostmapConfig
+from followbench_planners.rl.mcts import ROBOT_ACTIONS, TreeConfig, action_command, search
+from followbench_planners.rl.models import HISTORY, ActionPrior, ValueNet, load_prior, load_value
+from followbench_planners.rl.task import mirror_right, task_mode, value_features
+
+__all__ = ["RL_PARAMS", "RLPlanner"]
+
+_REL = "released MedlarTea/follow-bench follow_ahead_reaction"
+
+RL_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec(
+        name="simulations",
+        type="int",
+        default=200,
+        low=1,
+        high=100000,
+        help="MCTS simulations (leaf expansions) per replanning, a fixed budget (ours: the release searched "
+        "0.15 s of wall time, paper Tab. appendixHyperparams tau, so its decisions depended on the machine)",
+    ),
+    ParamSpec(
+        name="wave",
+        type="int",
+        default=8,
+        low=1,
+        high=256,
+        help="leaves expanded per vectorised batch (ours; 1 = the sequential search)",
+    ),
+    ParamSpec(
+        name="replan_period_s",
+        type="float",
+        default=0.2,
+        low=0.01,
+        high=5.0,
+        help=f"s; replanning period, the action is held in between ({_REL} runtime/base.py: 5 Hz)",
+    ),
+    ParamSpec(
+        name="tree_dt_s",
+        type="float",
+        default=0.2,
+        low=0.01,
+        high=2.0,
+        help="s; duration of one robot or target move in the tree (paper Tab. appendixHyperparams dt)",
+    ),
+    ParamSpec(
+        name="gamma",
+        type="float",
+        default=0.9,
+        low=0.0,
+        high=1.0,
+        help="discount of the backed-up values and of the value term (paper Tab. appendixHyperparams)",
+    ),
+    ParamSpec(
+        name="ucb_c",
+        type="float",
+        default=2.0,
+        low=0.0,
+        high=100.0,
+        help=f"UCB exploration constant ({_REL} mcts/search.py c_param)",
+    ),
+    ParamSpec(
+        name="value_scale",
+        type="float",
+        default=0.1,
+        low=0.0,
+        high=10.0,
+        help=f"leaf score r + gamma * value_scale * V ({_REL} mcts/search.py: V / 10)",
+    ),
+    ParamSpec(
+        name="v_mps",
+        type="float",
+        default=1.0,
+        low=0.05,
+        high=5.0,
+        help=f"m/s; speed of the straight/left/right actions ({_REL} runtime/fixed_speed.py)",
+    ),
+    ParamSpec(
+        name="fast_factor",
+        type="float",
+        default=1.5,
+        low=1.0,
+        high=5.0,
+        help=f"speed factor of the fast actions ({_REL} runtime/fixed_speed.py: 1.5 m/s)",
+    ),
+    ParamSpec(
+        name="w_degps",
+        type="float",
+        default=45.0,
+        low=1.0,
+        high=360.0,
+        help=f"deg/s; turn rate of the left/right actions ({_REL} runtime/base.py command_from_action)",
+    ),
+    ParamSpec(
+        name="tree_motion",
+        type="str",
+        default="unicycle",
+        choices=("unicycle", "released"),
+        help="robot moves in the tree: unicycle = the executed command (w_degps * dt, acceleration limit; ours); "
+        "released = the heading jumps by the action's 45 deg every move while the robot turns at 45 deg/s",
+        released="released",
+    ),
+    ParamSpec(
+        name="stop_action",
+        type="bool",
+        default=True,
+        help="stop is one of the searched actions (ours, the paper's 7 actions); false = released: 6 moving "
+        "actions, stop only when nothing is admissible",
+        released=False,
+    ),
+    ParamSpec(
+        name="human_turn_deg",
+        type="float",
+        default=10.0,
+        low=0.0,
+        high=90.0,
+        help=f"deg; heading change of the target's left/right move per tree step ({_REL} human_angle)",
+    ),
+    ParamSpec(
+        name="human_speed",
+        type="str",
+        default="observed",
+        choices=("observed", "fixed"),
+        help="target speed in the tree: its last measured speed (ours) or human_speed_mps (released plan_a.py)",
+        released="fixed",
+    ),
+    ParamSpec(
+        name="human_speed_mps",
+        type="float",
+        default=0.6,
+        low=0.0,
+        high=5.0,
+        help=f"m/s; target speed in the tree with human_speed=fixed ({_REL} runtime/plan_a.py)",
+    ),
+    ParamSpec(
+        name="human_selection",
+        type="str",
+        default="expectation",
+        choices=("expectation", "ucb_prior"),
+        help="target nodes: visit moves in proportion to the prior, an expectation (ours); ucb_prior = UCB x "
+        "prior (released mcts/search.py), which favours unlikely moves when values are negative",
+        released="ucb_prior",
+    ),
+    ParamSpec(
+        name="value_input",
+        type="str",
+        default="human_frame",
+        choices=("human_frame", "world_frame"),
+        help="value network input: target-frame errors (paper: human-centred frame; released task_error) or "
+        "the world-frame relative vector (released default relative_pose)",
+        released="world_frame",
+    ),
+    ParamSpec(
+        name="safety_back_m",
+        type="float",
+        default=0.8,
+        low=0.0,
+        high=5.0,
+        help=f"m; safety-zone radius, back following ({_REL} runtime/base.py)",
+    ),
+    ParamSpec(
+        name="safety_back_offset_m",
+        type="float",
+        default=0.35,
+        low=0.0,
+        high=5.0,
+        help=f"m; safety-zone centre ahead of the target, back following ({_REL} runtime/base.py)",
+    ),
+    ParamSpec(
+        name="safety_side_m",
+        type="float",
+        default=0.5,
+        low=0.0,
+        high=5.0,
+        help=f"m; safety-zone radius, side following ({_REL} runtime/base.py)",
+    ),
+    ParamSpec(
+        name="safety_side_offset_m",
+        type="float",
+        default=0.25,
+        low=0.0,
+        high=5.0,
+        help=f"m; safety-zone centre ahead of the target, side following ({_REL} runtime/base.py)",
+    ),
+    ParamSpec(
+        name="reaction_back_m",
+        type="float",
+        default=1.05,
+        low=0.0,
+        high=5.0,
+        help=f"m; reaction-zone radius, back following ({_REL} runtime/base.py)",
+    ),
+    ParamSpec(
+        name="reaction_back_offset_m",
+        type="float",
+        default=0.40,
+        low=0.0,
+        high=5.0,
+        help=f"m; reaction-zone centre ahead of the target, back following ({_REL} runtime/base.py)",
+    ),
+    ParamSpec(
+        name="reaction_side_m",
+        type="float",
+        default=0.8,
+        low=0.0,
+        high=5.0,
+        help=f"m; reaction-zone radius, side following ({_REL} runtime/base.py)",
+    ),
+    ParamSpec(
+        name="reaction_side_offset_m",
+        type="float",
+        default=0.3,
+        low=0.0,
+        high=5.0,
+        help=f"m; reaction-zone centre ahead of the target, side following ({_REL} runtime/base.py)",
+    ),
+    ParamSpec(
+        name="reaction_penalty",
+        type="float",
+        default=0.5,
+        low=0.0,
+        high=100.0,
+        help="score subtracted from a node whose robot is inside the reaction zone (ours; the release "
+        "declares the zone but never reads it)",
+        released=0.0,
+    ),
+    ParamSpec(
+        name="escape",
+        type="bool",
+        default=True,
+        help="a robot inside the safety zone or an occupied cell may take the moves that get it out (ours); "
+        "false = released: every such move is inadmissible",
+        released=False,
+    ),
+    ParamSpec(
+        name="costmap_resolution_m",
+        type="float",
+        default=0.1,
+        low=0.02,
+        high=1.0,
+        help=f"m; costmap cell ({_REL} runtime/framework.py)",
+    ),
+    ParamSpec(
+        name="inflation_m",
+        type="float",
+        default=0.55,
+        low=0.0,
+        high=3.0,
+        help=f"m; costmap inflation ({_REL} runtime/framework.py)",
+    ),
+    ParamSpec(
+        name="probe_lookahead",
+        type="float",
+        default=7.0,
+        low=1.0,
+        high=20.0,
+        help=f"a move is probed along this many times its length ({_REL} mcts/nodes.py any_obs)",
+    ),
+    ParamSpec(
+        name="yaw_rate_limit_degps",
+        type="float",
+        default=100.0,
+        low=1.0,
+        high=10000.0,
+        help=f"deg/s; the target heading used follows the measured one at most this fast ({_REL} "
+        "runtime/base.py: 10 deg per 0.1 s step)",
+    ),
+    ParamSpec(
+        name="yaw_quantization_deg",
+        type="float",
+        default=0.0,
+        low=0.0,
+        high=90.0,
+        help="deg; the target heading is rounded toward zero to this step, 0 = off (ours; released "
+        "quantize_human_yaw 20 deg moves the following pose by up to 0.5 m at 1.5 m)",
+        released=20.0,
+    ),
+    ParamSpec(
+        name="prior_min_history",
+        type="int",
+        default=4,
+        low=2,
+        high=HISTORY,
+        help=f"positions needed before the prior is evaluated (shorter histories are padded; {_REL} "
+        "history_bootstrap_min_points); before that the target goes straight",
+    ),
+    ParamSpec(
+        name="weights",
+        type="str",
+        default="",
+        help="folder of retrained models (python -m followbench_planners.rl.train --out DIR); empty = the "
+        "shipped ones (followbench_planners/rl/weights)",
+    ),
+    ParamSpec(
+        name="execute",
+        type="str",
+        default="planned",
+        choices=("planned", "previous"),
+        help="command of a replanning step: the action just planned (ours) or the previous plan's "
+        "(released: the command is taken before the search, one step late)",
+        released="previous",
+    ),
+)
+
+
+def _single_threaded() -> None:
+    """One intra-op thread for torch and for numpy's BLAS in this (worker) process: the
+    search's small matrix products are 8-30x slower with two BLAS threads on a 2-core
+    machine that is busy with other workers."""
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - the registry requires torch
+        pass
+    try:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1, user_api="blas")
+    except ImportError:  # pragma: no cover - scikit-learn brings threadpoolctl
+        pass
+
+
+class RLPlanner(FollowingPlanner):
+    """MCTS over 7 discrete actions with A2C value networks and an LSTM target-move prior."""
+
+    name: ClassVar[str] = "rl"
+    version: ClassVar[int] = 1
+    summary: ClassVar[str] = "RL-based: MCTS with A2C value networks and an LSTM human-action prior"
+    params: ClassVar[tuple[ParamSpec, ...]] = COMMON_PARAMS + RL_PARAMS
+
+    def on_reset(self) -> None:
+        assert self.context is not None
+        follow = self.context.follow
+        if follow.mode == "front":
+            raise FollowbenchError("rl: value networks exist for back and side following only (not front)")
+        _single_threaded()
+        p = self.p
+        self._weights: Path | None = None
+        if p["weights"]:
+            self._weights = Path(p["weights"]).expanduser()
+            if not self._weights.is_dir():
+                raise FollowbenchError(f"rl: weights folder {p['weights']!r} does not exist")
+        self._prior_net: ActionPrior = load_prior(self._weights)
+        self._values: dict[str, ValueNet] = {}
+        rs = self.context.robot
+        self._tree_base = dict(
+            simulations=p["simulations"],
+            wave=p["wave"],
+            dt_s=p["tree_dt_s"],
+            gamma=p["gamma"],
+            ucb_c=p["ucb_c"],
+            value_scale=p["value_scale"],
+            v_mps=p["v_mps"],
+            fast_factor=p["fast_factor"],
+            w_radps=math.radians(p["w_degps"]),
+            a_max_mps2=rs.a_max_mps2,
+            motion=p["tree_motion"],
+            stop_action=p["stop_action"],
+            human_turn_rad=math.radians(p["human_turn_deg"]),
+            human_selection=p["human_selection"],
+            reaction_penalty=p["reaction_penalty"],
+            escape=p["escape"],
+            probe_lookahead=p["probe_lookahead"],
+        )
+        self._cmd_cfg = TreeConfig(**self._tree_base)  # type: ignore[arg-type]
+        self._costmap_cfg = CostmapConfig(resolution_m=p["costmap_resolution_m"], inflation_m=p["inflation_m"])
+        self._history: deque[tuple[float, float]] = deque(maxlen=HISTORY)
+        self._last_plan_t: float | None = None
+        self._action: int | None = None  # the held action (None: stop)
+        self._est: list[float] | None = None  # target x, y, heading used (m, m, rad)
+        self._speed = 0.0
+        self._path: FloatArray | None = None
+        self._info: dict[str, float] = {}
+
+    # ------------------------------------------------------------------ target state
+
+    def _heading(self, measured: float, dt: float) -> float:
+        """The heading used: rate-limited toward the measured one, optionally quantised."""
+        prev = self._est[2] if self._est is not None else measured
+        lim = math.radians(self.p["yaw_rate_limit_degps"]) * dt
+        d = (measured - prev + math.pi) % (2.0 * math.pi) - math.pi
+        return self._quantize(prev + max(-lim, min(lim, d)))
+
+    def _quantize(self, yaw: float) -> float:
+        yaw = (yaw + math.pi) % (2.0 * math.pi) - math.pi
+        q = math.radians(self.p["yaw_quantization_deg"])
+        if q <= 0.0:
+            return yaw
+        return math.copysign((abs(yaw) // q) * q, yaw)
+
+    def prior(self) -> FloatArray:
+        """The target-move prior (left, straight, right) of the current history."""
+        h = list(self._history)
+        if len(h) < self.p["prior_min_history"]:
+            return np.array([0.0, 1.0, 0.0])
+        hist = np.array(h)
+        if len(hist) < HISTORY:
+            # released bootstrap: extend backwards at the mean step
+            step = (hist[-1] - hist[0]) / (len(hist) - 1)
+            pad = hist[0] - step * np.arange(HISTORY - len(hist), 0, -1)[:, None]
+            hist = np.vstack((pad, hist))
+        return self._prior_net(hist)
+
+    def _propagate(self, dt: float) -> None:
+        """Advance the estimate of a target out of sight by one control step."""
+        assert self._est is not None
+        p = self.prior()
+        turn = math.radians(self.p["human_turn_deg"]) * dt / self.p["tree_dt_s"]
+        x, y, psi = self._est
+        bx = p[0] * math.cos(psi + turn) + p[1] * math.cos(psi) + p[2] * math.cos(psi - turn)
+        by = p[0] * math.sin(psi + turn) + p[1] * math.sin(psi) + p[2] * math.sin(psi - turn)
+        if math.hypot(bx, by) < 1e-9:
+            bx, by = math.cos(psi), math.sin(psi)
+        yaw = math.atan2(by, bx)
+        step = self._speed * dt
+        self._est = [x + step * math.cos(yaw), y + step * math.sin(yaw), self._quantize(yaw)]
+
+    # ------------------------------------------------------------------ control
+
+    def _value_fn(self, mode: str, distance_m: float) -> Any:
+        right = mode == "right_side"
+        vmode = "left_side" if right else mode
+        kind = self.p["value_input"]
+        key = f"{kind}/{vmode}/{distance_m}"
+        net = self._values.get(key)
+        if net is None:
+            net = self._values[key] = load_value(kind, vmode, distance_m, self._weights)
+
+        def value(six: FloatArray) -> FloatArray:
+            s = mirror_right(six) if right else six
+            out: FloatArray = net(value_features(s, vmode, distance_m, kind))
+            return out
+
+        return value
+
+    def control(self, obs: Observation, per: Perception) -> ControlOutput:
+        assert self.context is not None
+        dt = obs.dt_s
+        if per.target_visible and per.target_position is not None:
+            tvel = per.target_velocity if per.target_velocity is not None else np.zeros(2)
+            self._speed = float(math.hypot(tvel[0], tvel[1]))
+            measured = per.target_heading if per.target_heading is not None else 0.0
+            self._est = [float(per.target_position[0]), float(per.target_position[1]), self._heading(measured, dt)]
+        elif self._est is not None:
+            self._propagate(dt)
+        elif per.target_position is not None:
+            self._est = [float(per.target_position[0]), float(per.target_position[1]), per.target_heading or 0.0]
+        else:
+            return ControlOutput(0.0, 0.0)
+        t = obs.t_s
+        replan = self._last_plan_t is None or t - self._last_plan_t >= self.p["replan_period_s"] - 1e-6
+        if replan:
+            self._last_plan_t = t
+            previous = self._action
+            planned = self._plan(obs, per)
+            self._action = planned
+            act = previous if self.p["execute"] == "previous" else planned
+        else:
+            act = self._action
+        v, w = action_command(self._cmd_cfg, act) if act is not None else (0.0, 0.0)
+        info = dict(self._info)
+        info["replanned"] = 1.0 if replan else 0.0
+        return ControlOutput(v, w, path=self._path, info=info)
+
+    def _plan(self, obs: Observation, per: Perception) -> int | None:
+        assert self._est is not None and self.context is not None
+        p = self.p
+        self._history.append((self._est[0], self._est[1]))
+        prior = self.prior()
+        follow = obs.follow
+        side = per.goal.side if per.goal is not None else None
+        mode = task_mode(follow.mode, side if follow.mode == "side" else None)
+        back = mode == "back"
+        rb = obs.robot
+        cm = Costmap.build(
+            np.array([rb.x, rb.y]),
+            per.points,
+            np.asarray(per.humans.positions, float),
+            np.asarray(per.humans.radii, float),
+            range_max_m=obs.scan.range_max_m,
+            config=self._costmap_cfg,
+        )
+        cfg = TreeConfig(
+            **self._tree_base,  # type: ignore[arg-type]
+            human_speed_mps=self._speed if p["human_speed"] == "observed" else p["human_speed_mps"],
+            safety_r_m=p["safety_back_m"] if back else p["safety_side_m"],
+            safety_a_m=p["safety_back_offset_m"] if back else p["safety_side_offset_m"],
+            reaction_r_m=p["reaction_back_m"] if back else p["reaction_side_m"],
+            reaction_a_m=p["reaction_back_offset_m"] if back else p["reaction_side_offset_m"],
+        )
+        root = np.array([rb.x, rb.y, rb.theta, rb.v, *self._est])
+        res = search(
+            root,
+            cfg,
+            mode=mode,
+            distance_m=follow.distance_m,
+            value_fn=self._value_fn(mode, follow.distance_m),
+            prior=prior,
+            costmap=cm,
+        )
+        self._path = res.path if len(res.path) > 1 else None
+        chosen = res.action
+        self._info = {
+            "simulations": float(res.simulations),
+            "nodes": float(res.nodes),
+            "dead_ends": float(res.dead_ends),
+            "depth": float(res.depth),
+            "no_admissible": 0.0 if chosen is not None else 1.0,
+            "action": float(chosen if chosen is not None else -1),
+            "prior_left": float(prior[0]),
+            "prior_straight": float(prior[1]),
+            "prior_right": float(prior[2]),
+        }
+        if chosen is None:
+            return None
+        if not p["stop_action"] and ROBOT_ACTIONS[chosen] == "stop":  # pragma: no cover - not in the tree
+            return None
+        return chosen

@@ -1,0 +1,333 @@
+"""The RL-based planner (``rl``): task geometry, costmap, MCTS, learned models, training, contract."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from followbench.testing import PlannerContractTests  # noqa: E402
+from followbench.types import FollowConfig, Person, RobotState  # noqa: E402
+from followbench_planners.rl import models  # noqa: E402
+from followbench_planners.rl.costmap import Costmap, disc_offsets  # noqa: E402
+from followbench_planners.rl.mcts import ROBOT_ACTIONS, TreeConfig, action_command, search  # noqa: E402
+from followbench_planners.rl.planner import RLPlanner  # noqa: E402
+from followbench_planners.rl.task import (  # noqa: E402
+    follow_reward,
+    local_errors,
+    mirror_right,
+    value_features,
+    zone_margin,
+)
+from followbench_planners.rl.training import prior_dataset, train_prior  # noqa: E402
+
+from .helpers import context, observation, scan_of_segments  # noqa: E402
+
+# ----------------------------------------------------------------------------- task geometry
+
+
+def test_follow_reward_at_the_desired_back_pose_is_hand_worked() -> None:
+    # target at the origin heading +x, robot 1.5 m behind facing the same way: r_d = 0.5 * 0.5,
+    # halved + 0.5; bearing error 0 -> r_o = 1; yaw bonus 0.08; inside the success box +0.25
+    s = np.array([-1.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert float(follow_reward(s, "back", 1.5)) == pytest.approx(0.625000001 + 1.0 + 0.08 + 0.25)
+    # 0.5 m too close, beside the desired line: worse
+    assert follow_reward(np.array([-1.0, 0.3, 0.0, 0.0, 0.0, 0.0]), "back", 1.5) < follow_reward(s, "back", 1.5)
+
+
+def test_local_errors_and_features_are_in_the_target_frame() -> None:
+    # target at (2, 1) heading +y; robot 1.5 m to its left, i.e. at (0.5, 1)
+    s = np.array([0.5, 1.0, math.pi / 2, 2.0, 1.0, math.pi / 2])
+    dist, diff, lon_err, lat_err, yaw_err = local_errors(s, "left_side", 1.5)
+    assert (float(dist), float(diff), float(lon_err), float(lat_err), float(yaw_err)) == pytest.approx(
+        (1.5, 0.0, 0.0, 0.0, 0.0), abs=1e-12
+    )
+    assert value_features(s, "left_side", 1.5, "human_frame") == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
+    assert value_features(s, "left_side", 1.5, "world_frame") == pytest.approx([-1.5, 0.0, 0.0], abs=1e-12)
+    # the mirrored right-side pose has the same (zero) errors
+    right = np.array([3.5, 1.0, math.pi / 2 + 0.2, 2.0, 1.0, math.pi / 2])
+    m = mirror_right(right)
+    assert m[:2] == pytest.approx([0.5, 1.0]) and m[2] == pytest.approx(math.pi / 2 - 0.2)
+    assert value_features(m, "left_side", 1.5, "human_frame") == pytest.approx([0.0, 0.0, -0.2], abs=1e-12)
+
+
+def test_zone_margin_is_the_offset_circle() -> None:
+    # back zone r 0.8 centred 0.35 ahead: behind the target the boundary is 0.8 - 0.35 = 0.45 m
+    # away, beside it sqrt(0.8^2 - 0.35^2), ahead 0.8 + 0.35
+    t = [0.0, 0.0, 0.0]
+    states = np.array([[-1.0, 0.0, 0.0, *t], [0.0, 1.0, 0.0, *t], [1.0, 0.0, 0.0, *t]])
+    got = zone_margin(states, 0.8, 0.35)
+    assert got == pytest.approx([1.0 - 0.45, 1.0 - math.sqrt(0.64 - 0.1225), 1.0 - 1.15])
+
+
+# ----------------------------------------------------------------------------- costmap
+
+
+def test_costmap_inflates_points_and_probes_moves() -> None:
+    assert disc_offsets(2, 6).max() == 8 and len(disc_offsets(1, 0)) == 5
+    wall = np.column_stack((np.full(41, 2.0), np.linspace(-2.0, 2.0, 41)))
+    cm = Costmap.build(np.zeros(2), wall, np.zeros((0, 2)), np.zeros(0), range_max_m=5.0)
+    # 0.2 m point discs + 0.6 m inflation (the release's ceil(0.15 / 0.1), ceil(0.55 / 0.1) cells)
+    assert cm.occupied(np.array([[1.2, 0.0], [1.1, 0.0], [2.8, 0.0], [2.9, 0.0]])).tolist() == [
+        True,
+        False,
+        True,
+        False,
+    ]
+    start = np.zeros((3, 2))
+    end = np.array([[0.2, 0.0], [-0.2, 0.0], [0.0, 0.2]])
+    # the probe reaches 7 x 0.2 = 1.4 m ahead: toward the wall it is blocked
+    assert cm.blocked(start, end).tolist() == [True, False, False]
+    # inside the margin: only the move that gets out is admissible (escape), none without it
+    inside = np.full((2, 2), [1.5, 0.0])
+    out = inside + np.array([[-0.2, 0.0], [0.0, 0.2]])
+    assert cm.blocked(inside, out).tolist() == [False, True]
+    assert cm.blocked(inside, out, escape=False).tolist() == [True, True]
+    # a visible human is a disc of r + 0.15 m, inflated
+    cm2 = Costmap.build(np.zeros(2), np.zeros((0, 2)), np.array([[0.0, 2.0]]), np.array([0.3]), range_max_m=5.0)
+    assert cm2.occupied(np.array([[0.0, 0.95], [0.0, 0.8]])).tolist() == [True, False]
+
+
+# ----------------------------------------------------------------------------- MCTS
+
+
+def _search(value, *, motion="unicycle", simulations=120, root=None, costmap=None, prior=(0.1, 0.8, 0.1), **kw):
+    cfg = TreeConfig(simulations=simulations, value_scale=1.0, motion=motion, reaction_penalty=0.0, **kw)
+    root = np.array([0.0, 0.0, 0.0, 1.0, 5.0, 0.0, 0.0]) if root is None else root
+    return search(root, cfg, mode="back", distance_m=1.5, value_fn=value, prior=np.array(prior), costmap=costmap), cfg
+
+
+@pytest.mark.parametrize("motion", ["unicycle", "released"])
+def test_mcts_with_a_known_value_picks_the_obviously_best_action(motion: str) -> None:
+    # V rewards the robot's y (left of its heading) a hundred times more than the follow reward
+    res, _ = _search(lambda s: 100.0 * s[:, 1], motion=motion)
+    assert ROBOT_ACTIONS[res.action] == "fast_left", res.visits
+    res, _ = _search(lambda s: -100.0 * s[:, 1], motion=motion)
+    assert ROBOT_ACTIONS[res.action] == "fast_right", res.visits
+    # V punishes any forward motion: stopping (the robot is at rest) is best
+    rest = np.array([0.0, 0.0, 0.0, 0.0, 5.0, 0.0, 0.0])
+    res, _ = _search(lambda s: -100.0 * np.abs(s[:, 0]) - 100.0 * np.abs(s[:, 1]), motion=motion, root=rest)
+    assert ROBOT_ACTIONS[res.action] == "stop", res.visits
+    assert res.simulations == 120 and res.visits.sum() > 0
+
+
+def test_mcts_is_deterministic_and_spends_exactly_its_budget() -> None:
+    def value(s: np.ndarray) -> np.ndarray:
+        return np.sin(3.0 * s[:, 0]) + np.cos(2.0 * s[:, 1])
+
+    a, _ = _search(value, simulations=77, wave=5)
+    b, _ = _search(value, simulations=77, wave=5)
+    assert a.simulations == b.simulations == 77
+    assert a.action == b.action and np.array_equal(a.visits, b.visits) and a.nodes == b.nodes
+    seq, _ = _search(value, simulations=77, wave=1)
+    assert seq.simulations == 77
+
+
+def test_mcts_never_enters_the_safety_zone_or_an_obstacle() -> None:
+    # the robot at rest, the target 0.48 m ahead (back zone: its boundary is 0.45 m behind it): every
+    # move (0.04 m in the first 0.2 s at 2 m/s^2) enters the zone, so only stopping is admissible,
+    # however much V likes going forward
+    root = np.array([0.0, 0.0, 0.0, 0.0, 0.48, 0.0, 0.0])
+    res, _ = _search(lambda s: 100.0 * s[:, 0], root=root, human_speed_mps=0.0)
+    assert ROBOT_ACTIONS[res.action] == "stop"
+    assert res.visits[:6].sum() == 0 and np.all(np.isnan(res.values[:6]))
+    # ... and a robot too fast to stop outside it has no admissible move at all
+    fast = np.array([0.0, 0.0, 0.0, 1.5, 0.7, 0.0, 0.0])
+    res, _ = _search(lambda s: 100.0 * s[:, 0], root=fast, human_speed_mps=0.0)
+    assert res.action is None and res.dead_ends == 1
+    # a wall 2 m ahead of a robot at 1 m/s (inflated from 1.2 m): the probes of the moving actions
+    # (7 x 0.2-0.26 m) hit it, stopping (0.12 m) does not
+    wall = np.column_stack((np.full(41, 2.0), np.linspace(-2.0, 2.0, 41)))
+    cm = Costmap.build(np.zeros(2), wall, np.zeros((0, 2)), np.zeros(0), range_max_m=5.0)
+    far = np.array([0.0, 0.0, 0.0, 1.0, -3.0, 0.0, math.pi])
+    res, _ = _search(lambda s: 100.0 * s[:, 0], root=far, costmap=cm)
+    assert ROBOT_ACTIONS[res.action] == "stop", res.visits
+
+
+def test_mcts_dead_end_when_boxed_in() -> None:
+    # walls all around at 0.7 m: every move (and standing) is inside the inflated margin
+    ang = np.linspace(-math.pi, math.pi, 200, endpoint=False)
+    ring = 0.7 * np.column_stack((np.cos(ang), np.sin(ang)))
+    cm = Costmap.build(np.zeros(2), ring, np.zeros((0, 2)), np.zeros(0), range_max_m=5.0)
+    res, _ = _search(lambda s: 0.0 * s[:, 0], costmap=cm, escape=False, simulations=10)
+    assert res.action is None and res.dead_ends >= 1
+
+
+def test_action_commands() -> None:
+    cfg = TreeConfig()
+    assert action_command(cfg, ROBOT_ACTIONS.index("fast_left")) == pytest.approx((1.5, math.radians(45)))
+    assert action_command(cfg, ROBOT_ACTIONS.index("right")) == pytest.approx((1.0, -math.radians(45)))
+    assert action_command(cfg, ROBOT_ACTIONS.index("stop")) == (0.0, 0.0)
+    assert TreeConfig(stop_action=False).n_actions == 6
+
+
+# ----------------------------------------------------------------------------- learned models
+
+
+def _walker(turn_degps: float, speed: float = 1.2, n: int = models.HISTORY, heading: float = 0.7) -> np.ndarray:
+    pts, x, y, h = [], 3.0, -2.0, heading
+    for _ in range(n):
+        pts.append((x, y))
+        h += math.radians(turn_degps) * 0.2
+        x, y = x + speed * 0.2 * math.cos(h), y + speed * 0.2 * math.sin(h)
+    return np.array(pts)
+
+
+def test_the_prior_sums_to_one_and_prefers_the_observed_turn() -> None:
+    prior = models.load_prior()
+    rng = np.random.default_rng(0)
+    hist = np.cumsum(rng.normal(0.0, 0.2, (50, models.HISTORY, 2)), axis=1)
+    p = prior(hist)
+    assert p.shape == (50, 3) and np.all(p >= 0) and np.allclose(p.sum(axis=1), 1.0)
+    for heading in (0.0, 2.0, -2.5):  # wherever the walker heads (canonical frame)
+        left, straight, right = (prior(_walker(t, heading=heading)) for t in (40.0, 0.0, -40.0))
+        assert np.argmax(left) == 0 and np.argmax(right) == 2 and np.argmax(straight) == 1, (left, straight, right)
+
+
+def test_numpy_forward_equals_torch() -> None:
+    state = torch.load(models.weights_dir() / models.PRIOR_FILE, weights_only=True)
+    net = models.PriorLSTM()
+    net.load_state_dict(state)
+    hist = np.stack([_walker(t) for t in (-30.0, 0.0, 25.0)])
+    x = models.canonical_history(hist)
+    with torch.no_grad():
+        want = torch.softmax(net(torch.tensor(x, dtype=torch.float32)), dim=1).numpy()
+    assert models.load_prior()(hist) == pytest.approx(want, abs=1e-5)
+    name = models.value_file("human_frame", "back", 1.5)
+    crit = models.ValueMLP()
+    crit.load_state_dict(torch.load(models.weights_dir() / name, weights_only=True))
+    f = np.random.default_rng(1).normal(0.0, 1.0, (9, 3))
+    with torch.no_grad():
+        want_v = crit(torch.tensor(f, dtype=torch.float32)).numpy()[:, 0]
+    assert models.load_value("human_frame", "back", 1.5)(f) == pytest.approx(want_v, rel=1e-5, abs=1e-4)
+
+
+def test_every_shipped_value_network_loads_and_gives_finite_values() -> None:
+    man = models.manifest()
+    feats = np.random.default_rng(2).normal(0.0, 2.0, (64, 3))
+    names = []
+    for value_input in ("human_frame", "world_frame"):
+        for mode in models.VALUE_MODES:
+            for d in models.DISTANCES:
+                net = models.load_value(value_input, mode, d)
+                v = net(feats)
+                assert v.shape == (64,) and np.all(np.isfinite(v)), net.name
+                assert float(np.std(v)) > 0.0, net.name  # a trained network, not a constant
+                names.append(net.name)
+                assert net.name in man["values"], net.name
+                rec = man["values"][net.name]
+                assert math.isfinite(rec["final_value_loss"]) and rec["steps"] > 0
+    assert len(set(names)) == 16
+    assert man["prior"]["final_val_loss"] < man["prior"]["initial_loss"]
+    assert man["runs"] and "python -m followbench_planners.rl.train" in man["runs"][-1]["command"]
+    assert "torch" in man["runs"][-1]["versions"]
+    # the nearest trained distance serves the others
+    assert models.load_value("human_frame", "back", 1.7).name == models.value_file("human_frame", "back", 1.5)
+
+
+def test_a_tiny_prior_training_run_lowers_its_loss() -> None:
+    trajs = [_walker(t, n=32, heading=h) for t in (-40.0, -10.0, 0.0, 10.0, 40.0) for h in (0.0, 1.5, 3.0)]
+    x, y = prior_dataset(trajs, rng=np.random.default_rng(0))
+    assert set(np.unique(y)) == {0, 1, 2} and x.shape[1:] == (models.HISTORY, 2)
+    state, rec = train_prior(x, y, seed=0, epochs=5, batch=64, lr=1e-2)
+    assert rec["final_train_loss"] < 0.8 * rec["initial_loss"], rec
+    assert set(state) >= {"lstm.weight_ih_l0", "fc.weight"}
+
+
+@pytest.mark.slow
+def test_a_tiny_value_training_run_lowers_its_loss() -> None:
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("gymnasium")
+    from followbench_planners.rl.training import train_value
+
+    state, rec = train_value("abstract", "back", 1.5, steps=3000, seed=0, gamma=0.5, learning_rate=1e-3)
+    assert rec["final_value_loss"] < rec["initial_value_loss"], rec
+    net = models.ValueNet({k: v.double().numpy() for k, v in state.items()})
+    assert np.all(np.isfinite(net(np.zeros((2, 3)))))
+
+
+# ----------------------------------------------------------------------------- planner
+
+
+def _plan(planner: RLPlanner, observations, follow: FollowConfig | None = None):  # type: ignore[no-untyped-def]
+    planner.reset(context(follow), np.random.default_rng(0))
+    return [planner.plan(o) for o in observations]
+
+
+def test_planner_replans_at_5_hz_and_holds_the_action() -> None:
+    robot = RobotState(x=0.0, y=0.0, theta=0.0, v=1.0)
+    obs = [observation(robot, Person(id=0, x=1.5 + 0.1 * k, y=0.0, vx=1.0), step=k) for k in range(6)]
+    cmds = _plan(RLPlanner(simulations=30), obs)
+    flags = [c.debug.info["replanned"] for c in cmds]
+    assert flags == [1.0, 0.0, 1.0, 0.0, 1.0, 0.0]
+    assert (cmds[1].v, cmds[1].w) == (cmds[0].v, cmds[0].w)
+    assert cmds[0].debug.info["simulations"] == 30.0
+
+
+def test_planner_drives_after_a_target_walking_away_and_avoids_a_wall() -> None:
+    robot = RobotState(x=0.0, y=0.0, theta=0.0, v=1.0)
+    cmd = _plan(RLPlanner(), [observation(robot, Person(id=0, x=3.0, y=0.0, vx=1.2))])[0]
+    assert ROBOT_ACTIONS[int(cmd.debug.info["action"])] in ("fast_straight", "straight")
+    assert cmd.debug.path is not None and cmd.debug.path[-1, 0] > 0.0
+    # a wall ahead blocks straight moves (its probe reaches 7 x the move)
+    scan = scan_of_segments(robot, [((1.2, -3.0), (1.2, 3.0))])
+    cmd = _plan(RLPlanner(), [observation(robot, Person(id=0, x=3.0, y=0.5, vx=0.0), scan=scan)])[0]
+    assert ROBOT_ACTIONS[int(cmd.debug.info["action"])] not in ("fast_straight", "straight")
+
+
+def test_planner_right_side_mirrors_left_side() -> None:
+    robot_l = RobotState(x=0.0, y=2.0, theta=0.0, v=1.0)
+    robot_r = RobotState(x=0.0, y=-2.0, theta=0.0, v=1.0)
+    tgt = Person(id=0, x=0.5, y=0.0, vx=1.0)
+    left = _plan(RLPlanner(), [observation(robot_l, tgt, follow=FollowConfig(mode="side"))], FollowConfig(mode="side"))
+    fr = FollowConfig(mode="side", side="right")
+    right = _plan(RLPlanner(), [observation(robot_r, tgt, follow=fr)], fr)
+    assert right[0].v == pytest.approx(left[0].v) and right[0].w == pytest.approx(-left[0].w)
+
+
+def test_planner_rejects_front_following_and_a_missing_weights_folder() -> None:
+    from followbench.errors import FollowbenchError
+
+    with pytest.raises(FollowbenchError, match="front"):
+        RLPlanner().reset(context(FollowConfig(mode="front")), np.random.default_rng(0))
+    with pytest.raises(FollowbenchError, match="does not exist"):
+        RLPlanner(weights="/nonexistent/rl-weights").reset(context(), np.random.default_rng(0))
+
+
+def test_compat_released_values_are_valid() -> None:
+    from followbench.params import compat_values
+
+    rel = compat_values(RLPlanner.params, "released")
+    assert rel["tree_motion"] == "released" and rel["human_selection"] == "ucb_prior" and rel["stop_action"] is False
+    planner = RLPlanner(**rel, simulations=20)
+    robot = RobotState(x=0.0, y=0.0, theta=0.0, v=1.0)
+    cmds = _plan(planner, [observation(robot, Person(id=0, x=2.0, y=0.0, vx=1.0), step=k) for k in range(3)])
+    assert (cmds[0].v, cmds[0].w) == (0.0, 0.0)  # released: the first command precedes the first plan
+
+
+class TestRLContract(PlannerContractTests):
+    def make_planner(self):  # type: ignore[no-untyped-def]
+        return RLPlanner(simulations=20)
+
+
+def test_without_torch_the_planner_is_listed_unavailable_with_its_install_hint() -> None:
+    # torch import blocked: the registry lists rl as unavailable with the hint, `fb list planners` too
+    code = (
+        "import sys, json; sys.modules['torch'] = None\n"
+        "from followbench.plugins import get_registry\n"
+        "print(json.dumps(get_registry().get('planner', 'rl').unavailable_reason()))\n"
+        "from followbench.cli.main import main\n"
+        "main(['list', 'planners'])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    lines = out.stdout.strip().splitlines()
+    reason = json.loads(lines[0])
+    assert reason is not None and "torch" in reason and "pip install 'followbench-planners[torch]'" in reason
+    line = next(ln for ln in lines if ln.startswith("rl "))
+    assert "unavailable" in line, out.stdout
