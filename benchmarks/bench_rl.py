@@ -1,0 +1,97 @@
+"""Per-call timings of the RL-based planner (``rl``) at its default budget, beside the paper's.
+
+The observations of closed-loop episodes in the reference simulator (the planner driving)
+are replayed through fresh planners, ``--rounds`` times; every ``plan()`` call is timed. The
+planner replans every 0.2 s (every other 0.1 s step) and holds its action in between, like
+the release, so we report the median of all calls (the issue's measure), the mean +- std of
+all calls (the paper's 73.3 +- 75.4 ms is that: a 0.15 s search every other step), and the
+median and p95 of the replanning calls alone (a search of ``simulations`` leaf expansions).
+
+    python benchmarks/bench_rl.py [--rounds 3] [--steps 300] [--simulations 200]
+
+Paper (i9-12900K, released code, 0.15 s wall-time budget): 73.3 +- 75.4 ms per step.
+Target (2-core CI machine): <= 10 ms median per plan() at the default budget.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from followbench.runner import make_world
+from followbench.sim.simulator import ReferenceSimulator
+from followbench.types import Observation
+from followbench_planners.rl.planner import RLPlanner
+
+PAPER = (73.3, 75.4)
+TARGET_MS = 10.0
+SCENES = (
+    ("corridor", {"humans": 12, "follow": "back"}),
+    ("random", {"humans": 10, "follow": "side"}),
+    ("figure-eight", {"follow": "back"}),
+)
+
+
+def record(name: str, params: dict, steps: int, simulations: int) -> tuple[list[Observation], object]:
+    world = make_world(name, params, 0).obj
+    sim = ReferenceSimulator()
+    res = sim.reset(world, 0)
+    planner = RLPlanner(simulations=simulations)
+    planner.reset(sim.context, np.random.default_rng(0))
+    obs = []
+    for _ in range(steps):
+        obs.append(res.observation)
+        cmd = planner.plan(res.observation)
+        res = sim.step(cmd.v, cmd.w)
+        if res.state.collisions:
+            break
+    return obs, sim.context
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--simulations", type=int, default=None, help="default: the planner's default budget")
+    args = ap.parse_args()
+    default = next(p.default for p in RLPlanner.params if p.name == "simulations")
+    sims = args.simulations if args.simulations is not None else default
+    episodes = [record(n, p, args.steps, sims) for n, p in SCENES]
+    all_ms: list[float] = []
+    replan_ms: list[float] = []
+    round_medians: list[float] = []
+    n_sims: list[float] = []
+    for _ in range(args.rounds):
+        this: list[float] = []
+        for obs, ctx in episodes:
+            planner = RLPlanner(simulations=sims)
+            planner.reset(ctx, np.random.default_rng(0))  # type: ignore[arg-type]
+            for o in obs:
+                t0 = time.perf_counter()
+                cmd = planner.plan(o)
+                dt = 1e3 * (time.perf_counter() - t0)
+                this.append(dt)
+                info = cmd.debug.info if cmd.debug is not None else {}
+                if info.get("replanned"):
+                    replan_ms.append(dt)
+                    n_sims.append(info.get("simulations", 0.0))
+        all_ms.extend(this)
+        round_medians.append(statistics.median(this))
+    med = statistics.median(all_ms)
+    mean, std = statistics.fmean(all_ms), statistics.pstdev(all_ms)
+    rmed = statistics.median(replan_ms)
+    p95 = float(np.percentile(replan_ms, 95))
+    print(f"rl planner, {sims} simulations per replanning, {len(all_ms)} plan() calls over {args.rounds} rounds")
+    print(f"  scenes: {', '.join(n + ' ' + p['follow'] for n, p in SCENES)}")
+    lo, hi = min(round_medians), max(round_medians)
+    print(f"  plan(), all calls:   median {med:.2f} ms (round medians {lo:.2f}-{hi:.2f})")
+    print(f"                       mean +- std {mean:.1f} +- {std:.1f} ms   paper {PAPER[0]} +- {PAPER[1]} ms")
+    print(f"  replanning calls:    median {rmed:.2f} ms, p95 {p95:.2f} ms, {statistics.fmean(n_sims):.0f} simulations")
+    print(f"  target: median plan() <= {TARGET_MS} ms -> {'met' if med <= TARGET_MS else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()
