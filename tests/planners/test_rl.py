@@ -25,7 +25,7 @@ from followbench_planners.rl.task import (  # noqa: E402
     value_features,
     zone_margin,
 )
-from followbench_planners.rl.training import prior_dataset, train_prior  # noqa: E402
+from followbench_planners.rl.training import prior_dataset, train_prior, train_value_a2c  # noqa: E402
 
 from .helpers import context, observation, scan_of_segments  # noqa: E402
 
@@ -186,7 +186,8 @@ def test_the_prior_sums_to_one_and_prefers_the_observed_turn() -> None:
     p = prior(hist)
     assert p.shape == (50, 3) and np.all(p >= 0) and np.allclose(p.sum(axis=1), 1.0)
     for heading in (0.0, 2.0, -2.5):  # wherever the walker heads (canonical frame)
-        left, straight, right = (prior(_walker(t, heading=heading)) for t in (40.0, 0.0, -40.0))
+        # turning at 60 deg/s = 12 deg per 0.2 s step (the labels' threshold is 5 deg)
+        left, straight, right = (prior(_walker(t, heading=heading)) for t in (60.0, 0.0, -60.0))
         assert np.argmax(left) == 0 and np.argmax(right) == 2 and np.argmax(straight) == 1, (left, straight, right)
 
 
@@ -240,8 +241,23 @@ def test_a_tiny_prior_training_run_lowers_its_loss() -> None:
     assert set(state) >= {"lstm.weight_ih_l0", "fc.weight"}
 
 
+def test_a_tiny_a2c_run_lowers_its_value_loss() -> None:
+    # our vectorised A2C on the abstract task: 100 updates of 16 x 5 steps (a short horizon,
+    # gamma 0.9, so that the returns settle within the run)
+    state, rec = train_value_a2c("back", 1.5, steps=8000, seed=0, n_envs=16, gamma=0.9, learning_rate=1e-3)
+    curve = rec["value_loss_curve"]
+    assert rec["updates"] == 100 and len(curve) == 20
+    assert np.mean(curve[-3:]) < 0.8 * np.mean(curve[:3]), curve
+    net = models.ValueNet({k: v.double().numpy() for k, v in state.items()})
+    assert np.all(np.isfinite(net(np.zeros((2, 3)))))
+    # the same seed gives the same critic
+    again, _ = train_value_a2c("back", 1.5, steps=800, seed=0, n_envs=16, gamma=0.9, learning_rate=1e-3)
+    once, _ = train_value_a2c("back", 1.5, steps=800, seed=0, n_envs=16, gamma=0.9, learning_rate=1e-3)
+    assert all(torch.equal(again[k], once[k]) for k in once)
+
+
 @pytest.mark.slow
-def test_a_tiny_value_training_run_lowers_its_loss() -> None:
+def test_a_tiny_sb3_value_training_run_lowers_its_loss() -> None:
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("gymnasium")
     from followbench_planners.rl.training import train_value

@@ -39,7 +39,7 @@ except ImportError as exc:  # pragma: no cover - depends on the environment
         "training the rl planner's value networks needs gymnasium: pip install 'followbench-planners[train]'"
     ) from exc
 
-__all__ = ["TRAJECTORY_SCENARIOS", "AbstractFollowEnv", "SimFollowEnv", "sim_state_from_obs"]
+__all__ = ["TRAJECTORY_SCENARIOS", "AbstractFollowEnv", "SimFollowEnv", "abstract_vec_env", "sim_state_from_obs"]
 
 ObsArray = np.ndarray
 
@@ -109,6 +109,88 @@ class AbstractFollowEnv(gym.Env[ObsArray, np.int64]):
         s[3:5] = np.clip(s[3:5] + 0.5 * np.array([math.cos(psi), math.sin(psi)]), 0.0, self.world_m)
         self._k += 1
         return self._obs(), reward, False, self._k >= self.max_steps, {}
+
+
+def abstract_vec_env(
+    mode: str, distance_m: float, n_envs: int, *, value_input: str = "human_frame", seed: int = 0
+) -> Any:
+    """``n_envs`` copies of :class:`AbstractFollowEnv` stepped together in numpy, as a
+    stable-baselines3 ``VecEnv`` (auto-reset, ``terminal_observation`` and
+    ``TimeLimit.truncated`` in the infos, episode statistics from ``VecMonitor``): the same
+    task, one vectorised step instead of ``n_envs`` Python ones."""
+    from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+
+    class _Vec(VecEnv):  # type: ignore[misc]
+        def __init__(self) -> None:
+            self.proto = AbstractFollowEnv(mode, distance_m, value_input=value_input)
+            super().__init__(n_envs, self.proto.observation_space, self.proto.action_space)
+            self.rng = np.random.default_rng(seed)
+            self.s = np.zeros((n_envs, 6))
+            self.k = np.zeros(n_envs, np.int64)
+            self._actions = np.zeros(n_envs, np.int64)
+
+        def _reset_rows(self, rows: Any) -> None:
+            p, rng, m = self.proto, self.rng, int(np.count_nonzero(rows)) if rows.dtype == bool else len(rows)
+            margin = p.init_max + 1.0 + 0.5
+            lo, hi = margin, max(p.world_m - margin, margin + 1e-6)
+            h = rng.uniform(lo, hi, size=(m, 2))
+            dlon, dlat = desired_local_point(p.mode, p.distance_m)
+            radius = rng.uniform(0.0, max(0.6, p.init_max - p.init_min), size=m)
+            ang = rng.uniform(-math.pi, math.pi, size=m)
+            r = np.clip(h + np.column_stack((dlon + radius * np.cos(ang), dlat + radius * np.sin(ang))), 0.0, p.world_m)
+            th = rng.choice(p._START_HEADINGS, size=m)
+            self.s[rows] = np.column_stack((r, th, h, np.zeros(m)))
+            self.k[rows] = 0
+
+        def _obs(self) -> Any:
+            return value_features(self.s, mode, distance_m, value_input).astype(np.float32)
+
+        def reset(self) -> Any:
+            self._reset_rows(np.ones(n_envs, dtype=bool))
+            return self._obs()
+
+        def step_async(self, actions: Any) -> None:
+            self._actions = np.asarray(actions, np.int64).reshape(n_envs)
+
+        def step_wait(self) -> Any:
+            p, s, a = self.proto, self.s, self._actions
+            head = p._HEADINGS[a % 8]
+            step = np.where(a < 8, 0.5, 1.0)
+            s[:, 2] = head
+            s[:, 0:2] = np.clip(
+                s[:, 0:2] + step[:, None] * np.column_stack((np.cos(head), np.sin(head))), 0.0, p.world_m
+            )
+            reward = follow_reward(s, mode, distance_m).astype(np.float32)
+            psi = (s[:, 5] + self.rng.choice(p._HUMAN_TURNS, size=n_envs) + math.pi) % (2 * math.pi) - math.pi
+            s[:, 5] = psi
+            s[:, 3:5] = np.clip(s[:, 3:5] + 0.5 * np.column_stack((np.cos(psi), np.sin(psi))), 0.0, p.world_m)
+            self.k += 1
+            done = self.k >= p.max_steps
+            obs = self._obs()
+            infos: list[dict[str, Any]] = [{} for _ in range(n_envs)]
+            if done.any():
+                for i in np.flatnonzero(done):
+                    infos[i] = {"terminal_observation": obs[i].copy(), "TimeLimit.truncated": True}
+                self._reset_rows(done)
+                obs = self._obs()
+            return obs, reward, done, infos
+
+        def close(self) -> None:
+            pass
+
+        def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+            return [getattr(self.proto, attr_name)] * n_envs
+
+        def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+            setattr(self.proto, attr_name, value)
+
+        def env_method(self, method_name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
+            return [getattr(self.proto, method_name)(*args, **kwargs)] * n_envs
+
+        def env_is_wrapped(self, wrapper_class: Any, indices: Any = None) -> list[bool]:
+            return [False] * n_envs
+
+    return VecMonitor(_Vec())
 
 
 def sim_state_from_obs(vec: FloatArray, beams: int, range_m: float, v_max: float) -> tuple[FloatArray, bool]:

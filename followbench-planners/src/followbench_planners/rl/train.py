@@ -17,6 +17,7 @@ import argparse
 import json
 import multiprocessing as mp
 import platform
+import signal
 import sys
 import time
 from importlib import metadata
@@ -37,22 +38,54 @@ def _init(counters: Any) -> None:
     _COUNTERS = counters
 
 
-def _value_job(job: tuple[int, str, str, str, float, int, int]) -> tuple[str, dict[str, Any], dict[str, Any]]:
+Job = tuple[int, str, str, str, float, int, int, int, float, str]
+
+
+def _value_job(job: Job) -> tuple[str, dict[str, Any], dict[str, Any]]:
     import torch
 
-    from followbench_planners.rl.training import train_value
+    from followbench_planners.rl.training import train_value, train_value_a2c
 
     torch.set_num_threads(1)
-    j, kind, value_input, mode, distance, steps, seed = job
+    j, kind, value_input, mode, distance, steps, seed, n_envs, lr, trainer = job
+    cpu0, wall0 = time.process_time(), time.monotonic()
 
     def on_steps(n: int) -> None:
         if _COUNTERS is not None:
             _COUNTERS[j] = n
 
-    state, record = train_value(
-        kind, mode, distance, value_input=value_input, steps=steps, seed=seed, on_steps=on_steps
-    )
-    record = {"value_input": value_input, "mode": mode, "distance_m": distance, "seed": seed, **record}
+    if kind == "abstract" and trainer == "followbench":
+        state, record = train_value_a2c(
+            mode,
+            distance,
+            value_input=value_input,
+            steps=steps,
+            seed=seed,
+            n_envs=n_envs,
+            learning_rate=lr,
+            on_steps=on_steps,
+        )
+    else:
+        state, record = train_value(
+            kind,
+            mode,
+            distance,
+            value_input=value_input,
+            steps=steps,
+            seed=seed,
+            n_envs=n_envs,
+            learning_rate=lr,
+            on_steps=on_steps,
+        )
+    record = {
+        "value_input": value_input,
+        "mode": mode,
+        "distance_m": distance,
+        "seed": seed,
+        **record,
+        "cpu_seconds": round(time.process_time() - cpu0, 1),
+        "wall_seconds": round(time.monotonic() - wall0, 1),
+    }
     return value_file(value_input, mode, distance), state, record
 
 
@@ -80,7 +113,23 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--value-inputs", default="human_frame,world_frame")
     ap.add_argument("--modes", default=",".join(VALUE_MODES))
     ap.add_argument("--distances", default=",".join(str(d) for d in DISTANCES))
-    ap.add_argument("--steps", type=int, default=100_000, help="A2C steps per value network (release: 100000)")
+    ap.add_argument(
+        "--steps",
+        type=int,
+        default=200_000,
+        help="A2C steps per human-frame value network (release: 100000 in one environment)",
+    )
+    ap.add_argument(
+        "--world-frame-steps", type=int, default=100_000, help="A2C steps per world-frame (compat) value network"
+    )
+    ap.add_argument("--n-envs", type=int, default=32, help="abstract-task copies stepped together (release: 1)")
+    ap.add_argument(
+        "--trainer",
+        choices=("followbench", "sb3"),
+        default="followbench",
+        help="A2C of the abstract task: ours (vectorised torch) or stable-baselines3's (the sim env always uses sb3)",
+    )
+    ap.add_argument("--learning-rate", type=float, default=7e-4, help="A2C learning rate (release: 3e-4)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--prior-seeds", type=int, default=4, help="episodes per scenario recorded for the prior")
     ap.add_argument("--prior-steps", type=int, default=600, help="simulator steps per recorded episode")
@@ -93,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     args = _parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # so that the worker pool is terminated too
     argv_used = sys.argv[1:] if argv is None else argv
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -140,32 +190,54 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
     if args.only in ("all", "value"):
-        jobs: list[tuple[int, str, str, str, float, int, int]] = []
+        jobs: list[Job] = []
         for value_input in args.value_inputs.split(","):
             kind = args.value_env if value_input == "human_frame" else "abstract"
             for mode in args.modes.split(","):
                 for dist in args.distances.split(","):
-                    jobs.append((len(jobs), kind, value_input, mode, float(dist), args.steps, args.seed))
+                    jobs.append(
+                        (
+                            len(jobs),
+                            kind,
+                            value_input,
+                            mode,
+                            float(dist),
+                            args.steps if value_input == "human_frame" else args.world_frame_steps,
+                            args.seed,
+                            args.n_envs,
+                            args.learning_rate,
+                            args.trainer,
+                        )
+                    )
         ctx = mp.get_context("spawn")
         counters = ctx.Array("q", len(jobs), lock=False)
-        bar = Progress(args.steps * len(jobs), f"value networks ({len(jobs)}): A2C steps")
+        total = sum(j[5] for j in jobs)
+        bar = Progress(total, f"value networks ({len(jobs)}): A2C steps")
+        lines: list[str] = []
         with ctx.Pool(max(1, args.workers), initializer=_init, initargs=(counters,)) as pool:
-            pending = pool.map_async(_value_job, jobs, chunksize=1)
-            while not pending.ready():
-                pending.wait(0.5)
-                bar.update(sum(counters[:]))
-            results = pending.get()
-        bar.update(args.steps * len(jobs), force=True)
+            results = pool.imap_unordered(_value_job, jobs, chunksize=1)
+            left = len(jobs)
+            while left:
+                try:
+                    name, state, record = results.next(timeout=0.5)
+                except mp.TimeoutError:
+                    bar.update(sum(counters[:]))
+                    continue
+                left -= 1
+                # saved as soon as each network is done, so an interrupted run keeps what it made
+                torch.save(state, out / name)
+                manifest["values"][name] = record
+                path.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+                lines.append(
+                    f"{name}: value loss {record['initial_value_loss']:.3f} -> {record['final_value_loss']:.3f}, "
+                    f"episode reward {record['final_episode_reward']:.1f}, {record['cpu_seconds']} s CPU"
+                )
+        bar.update(total, force=True)
         bar.close()
-        for name, state, record in results:
-            torch.save(state, out / name)
-            manifest["values"][name] = record
-            print(
-                f"{name}: value loss {record['initial_value_loss']:.3f} -> {record['final_value_loss']:.3f}, "
-                f"episode reward {record['final_episode_reward']:.1f}",
-                file=sys.stderr,
-            )
+        for line in sorted(lines):
+            print(line, file=sys.stderr)
     run["seconds"] = round(time.monotonic() - t0, 1)
+    run["cpu_seconds_main"] = round(time.process_time(), 1)
     runs.append(run)
     path.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     print(f"wrote {out} in {run['seconds']} s", file=sys.stderr)

@@ -262,6 +262,202 @@ def train_prior(
 # --------------------------------------------------------------------------- value
 
 
+class AbstractBatch:
+    """``n`` copies of the release's abstract follow task stepped together in numpy (the
+    dynamics of :class:`~followbench_planners.rl.envs.AbstractFollowEnv`, which needs
+    gymnasium; this does not). ``reset()`` / ``step(actions)`` return observations ``(n, 3)``,
+    rewards, and whether each copy's episode just ended (it is then reset; the observation
+    it ended in is ``last_obs``)."""
+
+    HEADINGS = np.array([0.0, 7, 2, 3, 4, 5, 6, 1]) * (math.pi / 4)
+    START_HEADINGS = np.arange(8) * (math.pi / 4)
+    HUMAN_TURNS = np.array([0.0, math.pi / 8, -math.pi / 8, math.pi / 4, -math.pi / 4])
+    n_actions = 16
+
+    def __init__(
+        self,
+        mode: str,
+        distance_m: float,
+        n: int,
+        *,
+        value_input: str = "human_frame",
+        seed: int = 0,
+        max_steps: int = 100,
+    ) -> None:
+        self.mode, self.distance_m, self.value_input, self.n = mode, float(distance_m), value_input, int(n)
+        self.max_steps = int(max_steps)
+        self.world_m = 10.0
+        self.init_min = max(0.5, self.distance_m - 0.5)
+        self.init_max = self.distance_m + 1.0
+        self.rng = np.random.default_rng(seed)
+        self.s = np.zeros((self.n, 6))
+        self.k = np.zeros(self.n, np.int64)
+        self.last_obs = np.zeros((self.n, 3))
+
+    def _obs(self) -> FloatArray:
+        from followbench_planners.rl.task import value_features
+
+        return value_features(self.s, self.mode, self.distance_m, self.value_input)
+
+    def _reset_rows(self, rows: Any) -> None:
+        from followbench_planners.rl.task import desired_local_point
+
+        m = int(np.count_nonzero(rows))
+        rng = self.rng
+        margin = self.init_max + 1.0 + 0.5
+        lo, hi = margin, max(self.world_m - margin, margin + 1e-6)
+        h = rng.uniform(lo, hi, size=(m, 2))
+        dlon, dlat = desired_local_point(self.mode, self.distance_m)
+        radius = rng.uniform(0.0, max(0.6, self.init_max - self.init_min), size=m)
+        ang = rng.uniform(-math.pi, math.pi, size=m)
+        off = np.column_stack((dlon + radius * np.cos(ang), dlat + radius * np.sin(ang)))
+        r = np.clip(h + off, 0.0, self.world_m)
+        th = rng.choice(self.START_HEADINGS, size=m)
+        self.s[rows] = np.column_stack((r, th, h, np.zeros(m)))
+        self.k[rows] = 0
+
+    def reset(self) -> FloatArray:
+        self._reset_rows(np.ones(self.n, dtype=bool))
+        return self._obs()
+
+    def step(self, actions: IntArray) -> tuple[FloatArray, FloatArray, Any]:
+        from followbench_planners.rl.task import follow_reward
+
+        s, a = self.s, np.asarray(actions, np.int64)
+        head = self.HEADINGS[a % 8]
+        step = np.where(a < 8, 0.5, 1.0)
+        s[:, 2] = head
+        s[:, 0:2] = np.clip(
+            s[:, 0:2] + step[:, None] * np.column_stack((np.cos(head), np.sin(head))), 0.0, self.world_m
+        )
+        reward = follow_reward(s, self.mode, self.distance_m)
+        psi = (s[:, 5] + self.rng.choice(self.HUMAN_TURNS, size=self.n) + math.pi) % (2 * math.pi) - math.pi
+        s[:, 5] = psi
+        s[:, 3:5] = np.clip(s[:, 3:5] + 0.5 * np.column_stack((np.cos(psi), np.sin(psi))), 0.0, self.world_m)
+        self.k += 1
+        done = self.k >= self.max_steps
+        obs = self._obs()
+        self.last_obs = obs.copy()
+        if done.any():
+            self._reset_rows(done)
+            obs = self._obs()
+        return obs, reward, done
+
+
+def train_value_a2c(
+    mode: str,
+    distance_m: float,
+    *,
+    value_input: str = "human_frame",
+    steps: int = 400_000,
+    seed: int = 0,
+    n_envs: int = 16,
+    n_steps: int = 5,
+    learning_rate: float = 7e-4,
+    gamma: float = 0.99,
+    vf_coef: float = 0.5,
+    ent_coef: float = 0.0,
+    max_grad_norm: float = 0.5,
+    on_steps: Callable[[int], None] | None = None,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A2C on :class:`AbstractBatch`, in torch, written after stable-baselines3's ``A2C``
+    with ``MlpPolicy`` (separate policy and value MLPs 3 -> 128 -> 128, tanh, orthogonal
+    initialisation with gains sqrt(2) / 0.01 / 1, RMSprop alpha 0.99 eps 1e-5, gradient norm
+    clipped to 0.5, returns bootstrapped through time-limit ends, no advantage
+    normalisation): one update per ``n_steps`` x ``n_envs`` steps, all of them vectorised.
+    Returns the critic as a :func:`ValueMLP` state dict and a record like
+    :func:`train_value`'s."""
+    import torch
+    from torch import nn
+
+    torch.set_num_threads(1)
+    torch.manual_seed(seed)
+    gen = torch.Generator().manual_seed(seed)
+    env = AbstractBatch(mode, distance_m, n_envs, value_input=value_input, seed=seed)
+    critic = ValueMLP()
+    actor = nn.Sequential(nn.Linear(3, 128), nn.Tanh(), nn.Linear(128, 128), nn.Tanh(), nn.Linear(128, env.n_actions))
+    for net, last_gain in ((critic.net, 1.0), (actor, 0.01)):
+        layers = [m for m in net if isinstance(m, nn.Linear)]
+        for i, lin in enumerate(layers):
+            nn.init.orthogonal_(lin.weight, gain=last_gain if i == len(layers) - 1 else math.sqrt(2))
+            nn.init.zeros_(lin.bias)
+    params = list(actor.parameters()) + list(critic.parameters())
+    opt = torch.optim.RMSprop(params, lr=learning_rate, alpha=0.99, eps=1e-5, weight_decay=0)
+    obs = torch.tensor(env.reset(), dtype=torch.float32)
+    n_updates = max(1, int(steps) // (n_envs * n_steps))
+    value_losses: list[float] = []
+    ep_return = np.zeros(n_envs)
+    episode_rewards: list[float] = []
+    done_steps = 0
+    for _ in range(n_updates):
+        obs_b, act_b, rew_b, done_b = [], [], [], []
+        for _t in range(n_steps):
+            with torch.no_grad():
+                logits = actor(obs)
+                act = torch.multinomial(torch.softmax(logits, -1), 1, generator=gen)[:, 0]
+            nobs, rew, done = env.step(act.numpy())
+            rew_t = torch.tensor(rew, dtype=torch.float32)
+            if done.any():  # time-limit ends: bootstrap with the value of the observation reached
+                with torch.no_grad():
+                    term = critic(torch.tensor(env.last_obs[done], dtype=torch.float32))[:, 0]
+                rew_t[torch.from_numpy(done)] += gamma * term
+            ep_return += rew
+            for row in np.flatnonzero(done).tolist():
+                episode_rewards.append(float(ep_return[row]))
+                ep_return[row] = 0.0
+            obs_b.append(obs)
+            act_b.append(act)
+            rew_b.append(rew_t)
+            done_b.append(torch.from_numpy(done.astype(np.float32)))
+            obs = torch.tensor(nobs, dtype=torch.float32)
+        with torch.no_grad():
+            ret = critic(obs)[:, 0]
+        returns = []
+        for t in reversed(range(n_steps)):
+            ret = rew_b[t] + gamma * ret * (1.0 - done_b[t])
+            returns.append(ret)
+        returns.reverse()
+        o = torch.cat(obs_b)
+        a = torch.cat(act_b)
+        r = torch.cat(returns)
+        values = critic(o)[:, 0]
+        logp = torch.log_softmax(actor(o), -1)
+        adv = (r - values).detach()
+        policy_loss = -(logp.gather(1, a[:, None])[:, 0] * adv).mean()
+        value_loss = torch.nn.functional.mse_loss(r, values)
+        entropy = -(logp.exp() * logp).sum(-1).mean()
+        loss = policy_loss + vf_coef * value_loss - ent_coef * entropy
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(params, max_grad_norm)
+        opt.step()
+        value_losses.append(float(value_loss.item()))
+        done_steps += n_envs * n_steps
+        if on_steps is not None and len(value_losses) % 50 == 0:
+            on_steps(done_steps)
+    if on_steps is not None:
+        on_steps(int(steps))
+    k = max(1, len(value_losses) // 100)
+    last = episode_rewards[-20:]
+    record = {
+        "env": "abstract",
+        "trainer": "followbench A2C (stable-baselines3 A2C semantics)",
+        "steps": int(n_updates * n_envs * n_steps),
+        "n_envs": int(n_envs),
+        "n_steps": int(n_steps),
+        "learning_rate": float(learning_rate),
+        "gamma": float(gamma),
+        "updates": len(value_losses),
+        "initial_value_loss": float(np.mean(value_losses[:k])),
+        "final_value_loss": float(np.mean(value_losses[-k:])),
+        "final_episode_reward": float(np.mean(last)) if last else float("nan"),
+        # the value loss in 20 equal blocks of updates (means), for a glance at the learning curve
+        "value_loss_curve": [float(np.mean(b)) for b in np.array_split(np.array(value_losses), 20) if len(b)],
+    }
+    state = {k2: v.detach().clone() for k2, v in critic.state_dict().items()}
+    return state, record
+
+
 def make_env(kind: str, mode: str, distance_m: float, value_input: str) -> Any:
     """A training environment: ``abstract`` (the release's task) or ``sim`` (Follow-v0)."""
     from followbench_planners.rl.envs import AbstractFollowEnv, SimFollowEnv
@@ -281,8 +477,9 @@ def train_value(
     distance_m: float,
     *,
     value_input: str = "human_frame",
-    steps: int = 100_000,
+    steps: int = 400_000,
     seed: int = 0,
+    n_envs: int = 8,
     learning_rate: float = 3e-4,
     n_steps: int = 5,
     gamma: float = 0.99,
@@ -290,15 +487,25 @@ def train_value(
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Train an A2C actor-critic (stable-baselines3) and return its critic as a
     :func:`ValueMLP` state dict, plus a record (value losses of the first and last 1 % of
-    the updates, the mean episode reward of the last 20 episodes)."""
+    the updates, the mean episode reward of the last 20 episodes).
+
+    ``abstract`` runs ``n_envs`` copies of the task in one numpy step
+    (:func:`~followbench_planners.rl.envs.abstract_vec_env`): an update every ``n_steps`` x
+    ``n_envs`` steps (the release: one environment, an update every 5 steps, 100k steps =
+    20k updates; here 400k steps = 10k updates of 40 samples). ``sim`` steps one simulator."""
     import torch
     from stable_baselines3 import A2C
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.monitor import Monitor
 
     torch.set_num_threads(1)
-    env = Monitor(make_env(kind, mode, distance_m, value_input))
-    env.reset(seed=seed)
+    if kind == "abstract":
+        from followbench_planners.rl.envs import abstract_vec_env
+
+        env: Any = abstract_vec_env(mode, distance_m, n_envs, value_input=value_input, seed=seed)
+    else:
+        env = Monitor(make_env(kind, mode, distance_m, value_input))
+        env.reset(seed=seed)
     model = A2C(
         "MlpPolicy",
         env,
@@ -317,6 +524,8 @@ def train_value(
         def __init__(self) -> None:
             super().__init__()
             self.value_losses: list[float] = []
+            self.episode_rewards: list[float] = []
+            self._next = 500
 
         def _on_rollout_start(self) -> None:
             v = self.logger.name_to_value.get("train/value_loss")
@@ -324,7 +533,12 @@ def train_value(
                 self.value_losses.append(float(v))
 
         def _on_step(self) -> bool:
-            if on_steps is not None and self.num_timesteps % 500 == 0:
+            for info in self.locals.get("infos", ()):
+                ep = info.get("episode")
+                if ep is not None:
+                    self.episode_rewards.append(float(ep["r"]))
+            if on_steps is not None and self.num_timesteps >= self._next:
+                self._next += 500
                 on_steps(self.num_timesteps)
             return True
 
@@ -349,10 +563,14 @@ def train_value(
     critic.load_state_dict({k: v.detach().clone().float() for k, v in sd.items()})
     losses = cb.value_losses
     k = max(1, len(losses) // 100)
-    rewards = [float(r) for r in env.get_episode_rewards()[-20:]]
+    rewards = cb.episode_rewards[-20:]
     record = {
         "env": kind,
         "steps": int(steps),
+        "n_envs": int(n_envs) if kind == "abstract" else 1,
+        "n_steps": int(n_steps),
+        "learning_rate": float(learning_rate),
+        "gamma": float(gamma),
         "updates": len(losses),
         "initial_value_loss": float(np.mean(losses[:k])) if losses else float("nan"),
         "final_value_loss": float(np.mean(losses[-k:])) if losses else float("nan"),
