@@ -209,6 +209,18 @@ def test_numpy_forward_equals_torch() -> None:
     assert models.load_value("human_frame", "back", 1.5)(f) == pytest.approx(want_v, rel=1e-5, abs=1e-4)
 
 
+def test_the_search_shortcut_equals_the_value_of_the_states() -> None:
+    # the planner feeds the search's own target-frame errors to the network; right side mirrored
+    from followbench_planners.rl.planner import _TaskValue
+
+    net = models.load_value("human_frame", "left_side", 1.5)
+    s = np.random.default_rng(0).normal(0.0, 2.0, (50, 6))
+    for right, mode in ((False, "left_side"), (True, "right_side")):
+        tv = _TaskValue(net, "left_side", 1.5, "human_frame", right)
+        assert tv.from_errors is not None
+        assert tv.from_errors(local_errors(s, mode, 1.5)) == pytest.approx(tv(s), abs=1e-9)
+
+
 def test_every_shipped_value_network_loads_and_gives_finite_values() -> None:
     man = models.manifest()
     feats = np.random.default_rng(2).normal(0.0, 2.0, (64, 3))

@@ -4,7 +4,8 @@
   ``socialRPF/follow_ahead_reaction/training/nav_env_follow.py``, ``FollowTaskEnv``): a 10 m
   obstacle-free square, a target that steps 0.5 m per step and turns by 0, +-22.5 or
   +-45 deg at random, a robot that steps 0.5 or 1.0 m along one of 8 headings (16
-  actions), 100 steps, starting near the desired pose; reward
+  actions; relative to the target's heading with target-frame observations, which carry
+  nothing else), 100 steps, starting near the desired pose; reward
   :func:`~followbench_planners.rl.task.follow_reward` of the pose after the robot's step.
 * :class:`SimFollowEnv`: the follow task on followbench's own simulator through the
   Gymnasium environment ``followbench/Follow-v0`` (:mod:`followbench.rl`): the target
@@ -100,6 +101,10 @@ class AbstractFollowEnv(gym.Env[ObsArray, np.int64]):
         a = int(action)
         s = self._s
         head = float(self._HEADINGS[a % 8])
+        if self.value_input == "human_frame":
+            # the observation is in the target's frame, so the step directions are too (ours;
+            # the release's 8 world headings cannot be chosen from target-frame errors)
+            head += float(s[5])
         step = 0.5 if a < 8 else 1.0
         s[2] = head
         s[0:2] = np.clip(s[0:2] + step * np.array([math.cos(head), math.sin(head)]), 0.0, self.world_m)
@@ -155,6 +160,8 @@ def abstract_vec_env(
         def step_wait(self) -> Any:
             p, s, a = self.proto, self.s, self._actions
             head = p._HEADINGS[a % 8]
+            if value_input == "human_frame":
+                head = head + s[:, 5]
             step = np.where(a < 8, 0.5, 1.0)
             s[:, 2] = head
             s[:, 0:2] = np.clip(

@@ -42,7 +42,7 @@ import numpy as np
 
 from followbench.types import BoolArray, FloatArray
 from followbench_planners.rl.costmap import Costmap
-from followbench_planners.rl.task import follow_reward, zone_margin
+from followbench_planners.rl.task import local_errors, reward_of_errors, zone_margin
 
 __all__ = ["HUMAN_ACTIONS", "ROBOT_ACTIONS", "SearchResult", "TreeConfig", "action_command", "search"]
 
@@ -159,7 +159,9 @@ def search(
     """Search from ``root_state`` ``[rx, ry, rθ, rv, hx, hy, hψ]`` with the robot to move.
 
     ``mode``/``distance_m``: the task (:mod:`~followbench_planners.rl.task`); ``value_fn``:
-    states ``(B, 6)`` ``[rx, ry, rθ, hx, hy, hψ]`` -> values ``(B,)``; ``prior``: the target's
+    states ``(B, 6)`` ``[rx, ry, rθ, hx, hy, hψ]`` -> values ``(B,)`` (if it has a method
+    ``from_errors``, that is called with :func:`~followbench_planners.rl.task.local_errors` of
+    the states instead, which the search computes anyway); ``prior``: the target's
     move probabilities (left, straight, right); ``costmap``: obstacles (``None``: none)."""
     na = cfg.n_actions
     cap = 1 + cfg.simulations * max(na, 3)
@@ -298,7 +300,10 @@ def _expand(
     allx = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
     allok = np.concatenate(oks) if len(oks) > 1 else oks[0]
     six = allx[:, [0, 1, 2, 4, 5, 6]]
-    score: FloatArray = follow_reward(six, mode, distance_m) + (cfg.gamma * cfg.value_scale) * value_fn(six)
+    errors = local_errors(six, mode, distance_m)
+    from_errors = getattr(value_fn, "from_errors", None)
+    value = from_errors(errors) if from_errors is not None else value_fn(six)
+    score: FloatArray = reward_of_errors(errors, distance_m) + (cfg.gamma * cfg.value_scale) * value
     if cfg.reaction_penalty > 0.0:
         inside = zone_margin(six, cfg.reaction_r_m, cfg.reaction_a_m) <= 0.0
         score = score - cfg.reaction_penalty * inside.astype(float)

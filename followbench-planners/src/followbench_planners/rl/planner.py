@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
@@ -338,6 +338,30 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 
+class _TaskValue:
+    """The value network of a task: ``__call__(states (B, 6))``; for human-frame inputs also
+    ``from_errors`` (the search's :func:`~followbench_planners.rl.task.local_errors`; the right
+    side's errors mirrored: lateral and yaw errors change sign)."""
+
+    __slots__ = ("distance_m", "from_errors", "kind", "mode", "net", "right")
+
+    def __init__(self, net: ValueNet, mode: str, distance_m: float, kind: str, right: bool) -> None:
+        self.net, self.mode, self.distance_m, self.kind, self.right = net, mode, distance_m, kind, right
+        self.from_errors = self._from_errors if kind == "human_frame" else None
+
+    def __call__(self, six: FloatArray) -> FloatArray:
+        s = mirror_right(six) if self.right else six
+        out: FloatArray = self.net(value_features(s, self.mode, self.distance_m, self.kind))
+        return out
+
+    def _from_errors(self, errors: tuple[FloatArray, ...]) -> FloatArray:
+        _, _, lon_err, lat_err, yaw_err = errors
+        if self.right:
+            lat_err, yaw_err = -lat_err, -yaw_err
+        out: FloatArray = self.net(np.stack((lon_err, lat_err, yaw_err), axis=-1))
+        return out
+
+
 def _single_threaded() -> None:
     """One intra-op thread for torch and for numpy's BLAS in this (worker) process: the
     search's small matrix products are 8-30x slower with two BLAS threads on a 2-core
@@ -453,7 +477,7 @@ class RLPlanner(FollowingPlanner):
 
     # ------------------------------------------------------------------ control
 
-    def _value_fn(self, mode: str, distance_m: float) -> Any:
+    def _value_fn(self, mode: str, distance_m: float) -> _TaskValue:
         right = mode == "right_side"
         vmode = "left_side" if right else mode
         kind = self.p["value_input"]
@@ -461,13 +485,7 @@ class RLPlanner(FollowingPlanner):
         net = self._values.get(key)
         if net is None:
             net = self._values[key] = load_value(kind, vmode, distance_m, self._weights)
-
-        def value(six: FloatArray) -> FloatArray:
-            s = mirror_right(six) if right else six
-            out: FloatArray = net(value_features(s, vmode, distance_m, kind))
-            return out
-
-        return value
+        return _TaskValue(net, vmode, distance_m, kind, right)
 
     def control(self, obs: Observation, per: Perception) -> ControlOutput:
         assert self.context is not None

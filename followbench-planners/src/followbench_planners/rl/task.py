@@ -38,6 +38,7 @@ __all__ = [
     "follow_reward",
     "local_errors",
     "mirror_right",
+    "reward_of_errors",
     "task_mode",
     "value_features",
     "wrap",
@@ -119,8 +120,13 @@ def follow_reward(state: FloatArray, mode: str, distance_m: float) -> FloatArray
     s, 2), -0.2 min(|lat_err| / s, 2), +0.08 (1 - min(|yaw_err| / (pi/2), 2)) with s = max(d,
     1); -0.55 min((n - dist) / n, 1.5) closer than n = max(0.5, d - 0.7); +0.25 inside the
     success box (|lon_err|, |lat_err| < 0.35 s, |dist - d| < 0.5, bearing error < 25 deg)."""
+    return reward_of_errors(local_errors(state, mode, distance_m), distance_m)
+
+
+def reward_of_errors(errors: tuple[FloatArray, ...], distance_m: float) -> FloatArray:
+    """:func:`follow_reward` of :func:`local_errors` already computed."""
     d = float(distance_m)
-    dist, diff, lon_err, lat_err, yaw_err = local_errors(state, mode, d)
+    dist, diff, lon_err, lat_err, yaw_err = errors
     r_d = _distance_reward(dist, d) / 2.0 + 0.500000001
     r_o = (25.0 - diff) / 25.0
     scale = max(d, 1.0)

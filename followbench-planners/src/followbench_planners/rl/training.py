@@ -265,7 +265,8 @@ def train_prior(
 class AbstractBatch:
     """``n`` copies of the release's abstract follow task stepped together in numpy (the
     dynamics of :class:`~followbench_planners.rl.envs.AbstractFollowEnv`, which needs
-    gymnasium; this does not). ``reset()`` / ``step(actions)`` return observations ``(n, 3)``,
+    gymnasium; this does not; with ``human_frame`` observations the 8 step directions are
+    relative to the target's heading, as there). ``reset()`` / ``step(actions)`` return observations ``(n, 3)``,
     rewards, and whether each copy's episode just ended (it is then reset; the observation
     it ended in is ``last_obs``)."""
 
@@ -325,6 +326,8 @@ class AbstractBatch:
 
         s, a = self.s, np.asarray(actions, np.int64)
         head = self.HEADINGS[a % 8]
+        if self.value_input == "human_frame":
+            head = head + s[:, 5]  # relative to the target's heading: all the observation knows
         step = np.where(a < 8, 0.5, 1.0)
         s[:, 2] = head
         s[:, 0:2] = np.clip(
