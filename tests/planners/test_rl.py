@@ -310,12 +310,14 @@ def test_planner_drives_after_a_target_walking_away_and_avoids_a_wall() -> None:
 
 
 def test_planner_right_side_mirrors_left_side() -> None:
-    robot_l = RobotState(x=0.0, y=2.0, theta=0.0, v=1.0)
-    robot_r = RobotState(x=0.0, y=-2.0, theta=0.0, v=1.0)
-    tgt = Person(id=0, x=0.5, y=0.0, vx=1.0)
+    # the robot 1.2 m too far out to the side, level with the target walking +x at 1 m/s
+    robot_l = RobotState(x=0.0, y=2.7, theta=0.0, v=1.0)
+    robot_r = RobotState(x=0.0, y=-2.7, theta=0.0, v=1.0)
+    tgt = Person(id=0, x=0.0, y=0.0, vx=1.0)
     left = _plan(RLPlanner(), [observation(robot_l, tgt, follow=FollowConfig(mode="side"))], FollowConfig(mode="side"))
     fr = FollowConfig(mode="side", side="right")
     right = _plan(RLPlanner(), [observation(robot_r, tgt, follow=fr)], fr)
+    # the mirrored situation gets the mirrored command
     assert right[0].v == pytest.approx(left[0].v) and right[0].w == pytest.approx(-left[0].w)
 
 

@@ -65,7 +65,7 @@ class TreeConfig:
     """Search parameters (see the planner's parameters for their sources)."""
 
     simulations: int = 200
-    wave: int = 8
+    wave: int = 32
     dt_s: float = 0.2
     gamma: float = 0.9
     ucb_c: float = 2.0

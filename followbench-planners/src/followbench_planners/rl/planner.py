@@ -57,7 +57,7 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         name="wave",
         type="int",
-        default=8,
+        default=32,
         low=1,
         high=256,
         help="leaves expanded per vectorised batch (ours; 1 = the sequential search)",

@@ -163,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.only in ("all", "prior"):
         from followbench_planners.rl.training import PRIOR_SCENARIOS
 
+        cpu0 = time.process_time()
         seeds = range(args.seed, args.seed + args.prior_seeds)
         bar = Progress(len(PRIOR_SCENARIOS) * len(seeds), "prior: recording episodes")
         trajs = record_trajectories(PRIOR_SCENARIOS, seeds, steps=args.prior_steps, on_episode=bar.update)
@@ -182,6 +183,7 @@ def main(argv: list[str] | None = None) -> int:
                 "steps": args.prior_steps,
             }
         )
+        record["cpu_seconds"] = round(time.process_time() - cpu0, 1)
         manifest["prior"] = {"file": PRIOR_FILE, "seed": args.seed, **record}
         print(
             f"prior: {record['samples']} samples, loss {record['initial_loss']:.4f} -> "
