@@ -16,6 +16,7 @@ Target (2-core CI machine): <= 10 ms median per plan() at the default budget.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -62,6 +63,7 @@ def main() -> None:
     episodes = [record(n, p, args.steps, sims) for n, p in SCENES]
     all_ms: list[float] = []
     replan_ms: list[float] = []
+    replan_cpu_ms: list[float] = []
     round_medians: list[float] = []
     n_sims: list[float] = []
     for _ in range(args.rounds):
@@ -70,13 +72,16 @@ def main() -> None:
             planner = RLPlanner(simulations=sims)
             planner.reset(ctx, np.random.default_rng(0))  # type: ignore[arg-type]
             for o in obs:
+                c0 = time.process_time()
                 t0 = time.perf_counter()
                 cmd = planner.plan(o)
                 dt = 1e3 * (time.perf_counter() - t0)
+                dc = 1e3 * (time.process_time() - c0)
                 this.append(dt)
                 info = cmd.debug.info if cmd.debug is not None else {}
                 if info.get("replanned"):
                     replan_ms.append(dt)
+                    replan_cpu_ms.append(dc)
                     n_sims.append(info.get("simulations", 0.0))
         all_ms.extend(this)
         round_medians.append(statistics.median(this))
@@ -90,6 +95,9 @@ def main() -> None:
     print(f"  plan(), all calls:   median {med:.2f} ms (round medians {lo:.2f}-{hi:.2f})")
     print(f"                       mean +- std {mean:.1f} +- {std:.1f} ms   paper {PAPER[0]} +- {PAPER[1]} ms")
     print(f"  replanning calls:    median {rmed:.2f} ms, p95 {p95:.2f} ms, {statistics.fmean(n_sims):.0f} simulations")
+    cpu = statistics.median(replan_cpu_ms)
+    print(f"                       median CPU time {cpu:.2f} ms (less sensitive to a busy machine)")
+    print(f"  load average at the end: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     print(f"  target: median plan() <= {TARGET_MS} ms -> {'met' if med <= TARGET_MS else 'NOT met'}")
 
 
