@@ -8,6 +8,11 @@ all calls (the paper's 73.3 +- 75.4 ms is that: a 0.15 s search every other step
 median and p95 of the replanning calls alone (a search of ``simulations`` leaf expansions).
 
     python benchmarks/bench_rl.py [--rounds 3] [--steps 300] [--simulations 200]
+    python benchmarks/bench_rl.py --training     # CPU per step of the value-network trainers
+
+``--training`` times (process time) our vectorised A2C on the abstract task, and, where
+stable-baselines3 and gymnasium are installed, stable-baselines3's A2C on the abstract task and
+on ``followbench/Follow-v0`` (docs/planners-rl.md, "Training environment").
 
 Paper (i9-12900K, released code, 0.15 s wall-time budget): 73.3 +- 75.4 ms per step.
 Target (2-core CI machine): <= 10 ms median per plan() at the default budget.
@@ -52,12 +57,53 @@ def record(name: str, params: dict, steps: int, simulations: int) -> tuple[list[
     return obs, sim.context
 
 
+def training_costs() -> None:
+    import torch
+
+    from followbench_planners.rl.training import train_value_a2c
+
+    torch.set_num_threads(1)
+    c = time.process_time()
+    train_value_a2c("back", 1.5, steps=32000, seed=0)
+    print(f"ours, abstract task, 32 copies:        {(time.process_time() - c) / 32000 * 1e3:.3f} ms CPU per step")
+    try:
+        from stable_baselines3 import A2C
+        from stable_baselines3.common.monitor import Monitor
+
+        from followbench_planners.rl.envs import AbstractFollowEnv, SimFollowEnv
+    except ImportError:
+        print("stable-baselines3 / gymnasium not installed: pip install './followbench-planners[train]'")
+        return
+    for label, env in (
+        ("stable-baselines3, abstract task, 1 env", AbstractFollowEnv("back", 1.5)),
+        ("stable-baselines3, Follow-v0, 1 env", SimFollowEnv("back", 1.5)),
+    ):
+        kw = {"net_arch": [128, 128]}
+        model = A2C("MlpPolicy", Monitor(env), n_steps=5, learning_rate=3e-4, seed=0, device="cpu", policy_kwargs=kw)
+        model.learn(300)
+        c = time.process_time()
+        model.learn(2000)
+        print(f"{label + ':':39s}{(time.process_time() - c) / 2000 * 1e3:.3f} ms CPU per step")
+    env = SimFollowEnv("back", 1.5)
+    env.reset(seed=0)
+    c = time.process_time()
+    for _ in range(1000):
+        _, _, term, trunc, _ = env.step(5)
+        if term or trunc:
+            env.reset()
+    print(f"{'Follow-v0 environment step alone:':39s}{(time.process_time() - c):.3f} ms CPU per step")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--simulations", type=int, default=None, help="default: the planner's default budget")
+    ap.add_argument("--training", action="store_true", help="time the value-network trainers instead")
     args = ap.parse_args()
+    if args.training:
+        training_costs()
+        return
     default = next(p.default for p in RLPlanner.params if p.name == "simulations")
     sims = args.simulations if args.simulations is not None else default
     episodes = [record(n, p, args.steps, sims) for n, p in SCENES]

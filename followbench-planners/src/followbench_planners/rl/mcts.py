@@ -5,9 +5,12 @@ straight), each ``dt_s`` (0.2 s) long. A node holds the state ``[rx, ry, rθ, rv
 hψ]``. One *simulation* selects a leaf from the root and expands it: all of its children at
 once, each scored by ``R = r + γ · value_scale · V`` (the immediate follow reward plus the
 discounted, scaled value network; released ``mcts/search.py``, ``evaluate_node``:
-``r + V / 10 · γ``) and backed up to every ancestor with ``γ^k`` at distance ``k``
-(released ``nodes.py``, ``backpropagate``: a node's visits count the evaluations below it
-and its value sums them, discounted).
+``r + V / 10 · γ``) and backed up to every ancestor: a node's visits count the evaluations
+below it and its value sums, by default (``backup="return"``), their discounted returns
+``r(node) + γ r(child) + ... + γ^k R`` (so its mean estimates its own return whatever the
+depth below it), or (``backup="released"``, ``nodes.py``, ``backpropagate``) the
+evaluations alone, ``γ^k R``: the mean of a much-explored node then falls with the depth of
+its subtree, and the most visited root move is often the worst valued.
 
 Selection (released ``compute_UCB``): at a robot node, the child with the highest
 ``Q + c sqrt(ln N / n)`` (``c = 2``); at a target node either the same UCB *times the
@@ -65,7 +68,7 @@ class TreeConfig:
     """Search parameters (see the planner's parameters for their sources)."""
 
     simulations: int = 200
-    wave: int = 32
+    wave: int = 8
     dt_s: float = 0.2
     gamma: float = 0.9
     ucb_c: float = 2.0
@@ -89,6 +92,7 @@ class TreeConfig:
     probe_lookahead: float = 7.0
     probe_samples: int = 5
     dead_end_value: float = -5.0
+    backup: str = "weighted"
 
     @property
     def n_actions(self) -> int:
@@ -144,6 +148,9 @@ class _Tree:
         self.prior = [1.0]
         self.action = [-1]
         self.depth = [0]
+        self.reward = [0.0]  # the node's immediate reward (score without the value term)
+        self.weight = [1.0]  # sum of the discount weights of the evaluations counted (backup="weighted")
+        self.norm = self.visits  # what a node's value sum is divided by: visits, or weight (weighted)
 
 
 def search(
@@ -166,6 +173,7 @@ def search(
     na = cfg.n_actions
     cap = 1 + cfg.simulations * max(na, 3)
     t = _Tree(np.asarray(root_state, float), cap)
+    t.norm = t.weight if cfg.backup == "weighted" else t.visits
     p = np.asarray(prior, float)
     hprior = [float(p[0]), float(p[2]), float(p[1])]  # HUMAN_ACTIONS order: left, right, straight
     speeds, turns = _speeds(cfg), _TURN[:na]
@@ -212,11 +220,12 @@ def _select(t: _Tree, pending: set[int], blocked: set[int], c_ucb: float, ucb_pr
                     best, best_score = ch, score
         else:
             log_n = math.log(visits[node])
+            norm = t.norm
             for ch in range(f, f + count[node]):
                 if not ok[ch] or dead[ch] or ch in pending or ch in blocked:
                     continue
                 n = visits[ch]
-                score = value[ch] / n + c_ucb * math.sqrt(log_n / n)
+                score = value[ch] / norm[ch] + c_ucb * math.sqrt(log_n / n)
                 if ucb_prior:
                     score *= t.prior[ch]
                 if score > best_score:
@@ -303,18 +312,21 @@ def _expand(
     errors = local_errors(six, mode, distance_m)
     from_errors = getattr(value_fn, "from_errors", None)
     value = from_errors(errors) if from_errors is not None else value_fn(six)
-    score: FloatArray = reward_of_errors(errors, distance_m) + (cfg.gamma * cfg.value_scale) * value
+    reward: FloatArray = reward_of_errors(errors, distance_m)
     if cfg.reaction_penalty > 0.0:
         inside = zone_margin(six, cfg.reaction_r_m, cfg.reaction_a_m) <= 0.0
-        score = score - cfg.reaction_penalty * inside.astype(float)
+        reward = reward - cfg.reaction_penalty * inside.astype(float)
+    score: FloatArray = reward + (cfg.gamma * cfg.value_scale) * value
     # write the children, leaf by leaf, and back the evaluations up
     n0 = t.n
     m = len(allx)
     t.x[n0 : n0 + m] = allx
     t.n = n0 + m
     scores = score.tolist()
+    rewards = reward.tolist()
     okl = allok.tolist()
     gamma = cfg.gamma
+    backup = {"return": _backup_return, "weighted": _backup_weighted}.get(cfg.backup, _backup)
     dead_ends = 0
     pos = 0
     for leaf, k, mover_next in [(leaf, na, 1) for leaf in robot] + [(leaf, 3, 0) for leaf in human]:
@@ -335,17 +347,20 @@ def _expand(
         t.prior.extend(hprior if mover_next == 0 else [1.0] * k)
         t.action.extend(range(k))
         t.depth.extend([d] * k)
+        t.reward.extend(rewards[pos : pos + k])
+        t.weight.extend([1.0] * k)
         pos += k
         n_ok = sum(ch_ok)
         if n_ok:
             total = sum(sc for sc, o in zip(ch_score, ch_ok, strict=True) if o)
-            _backup(t, leaf, float(n_ok), total, gamma)
+            backup(t, leaf, float(n_ok), total, gamma)
         else:
             dead_ends += 1
             t.dead[leaf] = True
             t.visits[leaf] += 1.0
             t.value[leaf] += cfg.dead_end_value
-            _backup(t, t.parent[leaf], 1.0, cfg.dead_end_value, gamma)
+            t.weight[leaf] += 1.0
+            backup(t, t.parent[leaf], 1.0, cfg.dead_end_value, gamma)
     return dead_ends
 
 
@@ -358,6 +373,31 @@ def _backup(t: _Tree, node: int, n: float, total: float, gamma: float) -> None:
         visits[node] += n
         value[node] += total * g
         g *= gamma
+        node = parent[node]
+
+
+def _backup_weighted(t: _Tree, node: int, n: float, total: float, gamma: float) -> None:
+    """The released discounted sums, with the discount weights summed beside them: a node's
+    mean (value / weight) is then the discount-weighted average of the scores in its subtree."""
+    g = gamma
+    visits, value, weight, parent = t.visits, t.value, t.weight, t.parent
+    while node >= 0:
+        visits[node] += n
+        value[node] += total * g
+        weight[node] += n * g
+        g *= gamma
+        node = parent[node]
+
+
+def _backup_return(t: _Tree, node: int, n: float, total: float, gamma: float) -> None:
+    """Returns: each of the ``n`` evaluations below ``node`` (their scores sum to ``total``)
+    gives every ancestor the discounted return of the path, ``r(ancestor) + γ r(next) + ... +
+    γ^k score``, so a node's mean is an estimate of its own return whatever the depth below it."""
+    visits, value, parent, reward = t.visits, t.value, t.parent, t.reward
+    while node >= 0:
+        total = n * reward[node] + gamma * total
+        visits[node] += n
+        value[node] += total
         node = parent[node]
 
 
@@ -374,7 +414,7 @@ def _result(t: _Tree, cfg: TreeConfig, sims: int, dead_ends: int) -> SearchResul
             if not t.ok[ch]:
                 continue
             visits[i] = t.visits[ch]
-            values[i] = t.value[ch] / t.visits[ch]
+            values[i] = t.value[ch] / t.norm[ch]
             if t.dead[ch]:
                 continue
             key = (visits[i], values[i], -_PREFERENCE[ROBOT_ACTIONS[i]])

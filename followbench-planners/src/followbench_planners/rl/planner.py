@@ -57,7 +57,7 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         name="wave",
         type="int",
-        default=32,
+        default=8,
         low=1,
         high=256,
         help="leaves expanded per vectorised batch (ours; 1 = the sequential search)",
@@ -184,6 +184,15 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
         help="value network input: target-frame errors (paper: human-centred frame; released task_error) or "
         "the world-frame relative vector (released default relative_pose)",
         released="world_frame",
+    ),
+    ParamSpec(
+        name="backup",
+        type="str",
+        default="weighted",
+        choices=("weighted", "return", "released"),
+        help="node value: the discount-weighted mean of the scores below it (ours), the mean discounted return "
+        "of the paths to them, or released mcts/nodes.py: discounted sums / visits, which falls with depth",
+        released="released",
     ),
     ParamSpec(
         name="safety_back_m",
@@ -418,6 +427,7 @@ class RLPlanner(FollowingPlanner):
             stop_action=p["stop_action"],
             human_turn_rad=math.radians(p["human_turn_deg"]),
             human_selection=p["human_selection"],
+            backup=p["backup"],
             reaction_penalty=p["reaction_penalty"],
             escape=p["escape"],
             probe_lookahead=p["probe_lookahead"],
