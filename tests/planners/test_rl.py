@@ -159,6 +159,32 @@ def test_mcts_dead_end_when_boxed_in() -> None:
     assert res.action is None and res.dead_ends >= 1
 
 
+def test_backups_on_a_hand_built_chain() -> None:
+    from followbench_planners.rl import mcts
+
+    def chain() -> mcts._Tree:
+        # root (reward 0) -> a (own score 4, reward 1): a's two children scored 3 and 5 (total 8)
+        t = mcts._Tree(np.zeros(7), 4)
+        t.parent.append(0)
+        t.visits.append(1.0)
+        t.value.append(4.0)
+        t.weight.append(1.0)
+        t.reward.append(1.0)
+        return t
+
+    g = 0.5
+    t = chain()
+    mcts._backup(t, 1, 2.0, 8.0, g)  # released: discounted sums over visits
+    assert (t.visits[1], t.value[1], t.visits[0], t.value[0]) == (3.0, 4.0 + 4.0, 3.0, 2.0)
+    t = chain()
+    mcts._backup_weighted(t, 1, 2.0, 8.0, g)  # mean = (4 + 0.5 * 8) / (1 + 0.5 * 2)
+    assert t.value[1] / t.weight[1] == pytest.approx(8.0 / 2.0)
+    assert t.value[0] / t.weight[0] == pytest.approx((0.25 * 8.0) / (1.0 + 0.25 * 2.0))
+    t = chain()
+    mcts._backup_return(t, 1, 2.0, 8.0, g)  # a: 2 * 1 + 0.5 * 8 = 6 added; root: 0 + 0.5 * 6
+    assert (t.value[1], t.value[0]) == (4.0 + 6.0, 3.0)
+
+
 def test_action_commands() -> None:
     cfg = TreeConfig()
     assert action_command(cfg, ROBOT_ACTIONS.index("fast_left")) == pytest.approx((1.5, math.radians(45)))
