@@ -2,8 +2,9 @@
 
 ``fb bench quick --planners sfm,dwa,dwa-traj,rl --workers 2``: all 16 paper scenario types,
 small crowds, 2 seeds, back and side following at 1.5 m, 64 episodes per planner (about a
-minute on 2 cores for the reactive planners; rl's 64 episodes took 443 s of CPU). Every episode must run to its end or to a collision (no planner error,
-no crash, no timeout), and the per-planner outcome must match ``MEASURED``: how many
+minute on 2 cores for the reactive planners; rl's 64 episodes took 443 s of CPU on a busy
+machine). Every episode must run to its end or to a collision (no planner error, no crash, no
+timeout), and the per-planner outcome must match ``MEASURED``: how many
 episodes ended in a collision (by kind) and the mean ASR and TVR. The crowd and layout
 scenes do make the planners collide sometimes (the benchmark's point); a change in those
 counts beyond the tolerance is a regression, or an improvement (then update the table).
