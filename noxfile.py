@@ -150,6 +150,7 @@ BENCH_SCRIPTS = (
     "bench_sweep.py",
     "bench_render.py",
     "bench_adap_rpf.py",
+    "bench_rl.py",
 )
 
 

@@ -1,9 +1,11 @@
 """The bundled ``quick`` suite, run to the end by every built-in planner (issue 7, "Done when").
 
-``fb bench quick --planners sfm,dwa,dwa-traj --workers 2``: all 16 paper scenario types,
+``fb bench quick --planners sfm,dwa,dwa-traj --workers 2`` (and, under ``-m slow``, the slower
+planners): all 16 paper scenario types,
 small crowds, 2 seeds, back and side following at 1.5 m, 64 episodes per planner (about a
-minute on 2 cores). Every episode must run to its end or to a collision (no planner error,
-no crash, no timeout), and the per-planner outcome must match ``MEASURED``: how many
+minute on 2 cores for the reactive planners; rl's 64 episodes took 443 s of CPU on a busy
+machine). Every episode must run to its end or to a collision (no planner error, no crash, no
+timeout), and the per-planner outcome must match ``MEASURED``: how many
 episodes ended in a collision (by kind) and the mean ASR and TVR. The crowd and layout
 scenes do make the planners collide sometimes (the benchmark's point); a change in those
 counts beyond the tolerance is a regression, or an improvement (then update the table).
@@ -27,7 +29,7 @@ from followbench.bench.store import ResultStore  # noqa: E402
 
 PLANNERS = ("sfm", "dwa", "dwa-traj")
 #: Planners whose 64 episodes take minutes on 2 cores: checked by ``nox -s slow`` (``-m slow``) only.
-SLOW_PLANNERS = ("adap-rpf",) if importlib.util.find_spec("torch") is not None else ()
+SLOW_PLANNERS = ("adap-rpf", "rl") if importlib.util.find_spec("torch") is not None else ()
 
 #: planner -> (episodes ended by a collision with an obstacle, a human, the target;
 #: mean ASR %, mean TVR %), profile ``paper``, this version
@@ -36,6 +38,7 @@ MEASURED: dict[str, tuple[int, int, int, float, float]] = {
     "dwa": (0, 2, 0, 96.9, 84.5),
     "dwa-traj": (0, 0, 1, 98.4, 89.7),
     "adap-rpf": (0, 0, 0, 100.0, 99.3),
+    "rl": (0, 0, 14, 78.1, 66.4),
 }
 COUNT_TOL = 2  # episodes, per kind
 PCT_TOL = 3.0  # percentage points

@@ -30,3 +30,10 @@ def followbench_register_planners(registry: Any) -> None:
         requires=("torch",),
         install_hint="pip install 'followbench-planners[torch]'",
     )
+    registry.register(
+        "rl",
+        "followbench_planners.rl.planner:RLPlanner",
+        summary="RL-based: MCTS with A2C value networks and an LSTM human-action prior (Leisiazar et al. 2025)",
+        requires=("torch",),
+        install_hint="pip install 'followbench-planners[torch]'",
+    )
