@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import importlib.metadata as md
 import json
 
 import pytest
 from click.testing import CliRunner
 
 from followbench.cli.main import cli
+from followbench.plugins import registry as registry_mod
 
 from .conftest import BROKEN_IMPORT, GOOD_PLUGIN
 
@@ -46,9 +48,17 @@ def followbench_register_scenarios(registry):
 
 
 @pytest.fixture
-def site(fake_site):  # type: ignore[no-untyped-def]
+def site(fake_site, monkeypatch):  # type: ignore[no-untyped-def]
     fake_site("fb-good", "1.2.0", {"good": "fb_good_plugin"}, {"fb_good_plugin": GOOD_PLUGIN})
-    fake_site("fb-scen", "0.3", {"scen": "fb_scen_plugin"}, {"fb_scen_plugin": SCENARIO_PLUGIN})
+    path = fake_site("fb-scen", "0.3", {"scen": "fb_scen_plugin"}, {"fb_scen_plugin": SCENARIO_PLUGIN})
+
+    def fake_and_core(group: str):  # type: ignore[no-untyped-def]
+        # the fake distributions and core (its simulator), whatever else is installed here
+        dists = [*md.distributions(path=[str(path)]), md.distribution("followbench-core")]
+        return [ep for d in dists for ep in d.entry_points if ep.group == group]
+
+    monkeypatch.setattr(registry_mod.md, "entry_points", fake_and_core)
+    registry_mod.reset_registry()
     return fake_site
 
 
@@ -163,5 +173,5 @@ def test_doctor_json(site) -> None:  # type: ignore[no-untyped-def]
     assert out.exit_code == 0
     info = json.loads(out.stdout)
     assert info["followbench-core"] == "0.1.0"
-    assert {p["name"] for p in info["plugins"]} == {"good", "scen"}
+    assert {p["name"] for p in info["plugins"]} == {"core", "good", "scen"}
     assert any(o["module"] == "imageio" for o in info["optional"])

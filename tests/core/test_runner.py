@@ -87,11 +87,14 @@ def test_wrong_return_type_is_a_planner_error() -> None:
 
 
 def test_time_cap() -> None:
+    t0 = time.perf_counter()
     log = run_episode(
-        Pursue(sleep_s=0.02), tiny_world(), 0, simulator=FakeSimulator(), options=RunOptions(plan_time_cap_s=0.005)
+        Pursue(sleep_s=10.0), tiny_world(), 0, simulator=FakeSimulator(), options=RunOptions(plan_time_cap_s=0.05)
     )
-    assert log.termination == "planner_error"
-    assert "over the per-call cap of 0.005 s" in log.header["error"]
+    assert time.perf_counter() - t0 < 5.0  # the call was interrupted at the limit, not waited for
+    assert log.termination == "planner_error" and log.n_steps == 0
+    assert log.header["error"] == "plan() did not return within the per-call limit of 0.05 s"
+    assert log.header["limits"] == {"call_s": 0.05, "episode_s": 600.0}
 
 
 def test_collision_ends_episode() -> None:

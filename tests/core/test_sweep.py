@@ -298,8 +298,12 @@ def test_process_pool_survives_a_dying_worker(toy: Path, tmp_path: Path) -> None
         s = run_sweep(jobs, store, ProcessExecutor(2, chunksize=2))
         rows = {r["key"]: r for r in store.rows()}
     assert s.done == 5 and len(rows) == 5
-    assert rows[deadly.key]["termination"] == "error" and "worker process died" in rows[deadly.key]["error"]
-    assert all(rows[j.key]["termination"] != "error" for j in good)
+    # the heartbeat says the worker died inside the planner's plan(): the planner's failure, counted in SR
+    dead = rows[deadly.key]
+    assert dead["termination"] == "planner_error" and dead["success"] == 0
+    assert dead["error"] == "the worker process died during plan() (exit code 3)" and dead["steps"] == 1
+    assert dead["metrics"] == {"sr": 0.0, "termination": "planner_error"}
+    assert all(rows[j.key]["termination"] not in ("error", "planner_error") for j in good)
 
 
 def test_make_executor_errors() -> None:

@@ -81,7 +81,7 @@ def test_suite_file_and_overrides(tmp_path: Path) -> None:
         (
             "name: x\nseeds: 2\nscenario: []",
             "suite bad.yaml: scenario: unknown key; did you mean 'scenarios'? "
-            "(known: name, description, planners, seeds, follow, scenarios)",
+            "(known: name, description, planners, seeds, follow, scenarios, timeouts)",
         ),
         ("seeds: 2\nscenarios: [corridor]", "suite bad.yaml: name: expected a non-empty string, got None"),
         (

@@ -39,6 +39,9 @@ class _NotReleased:
 
 NOT_RELEASED: Any = _NotReleased()
 
+#: The largest seed: a results store keeps seeds as SQLite INTEGER (signed 64-bit).
+MAX_SEED = 2**63 - 1
+
 _TRUE = {"1", "true", "yes", "on"}
 _FALSE = {"0", "false", "no", "off"}
 
@@ -188,6 +191,14 @@ def compat_values(specs: Sequence[ParamSpec], compat: str) -> dict[str, Any]:
     if compat == "followbench":
         return {}
     return {s.name: s.released for s in specs if s.has_released}
+
+
+def check_seed(seed: Any, what: str = "seed") -> int:
+    """``seed`` as an int in ``[0, MAX_SEED]``, else :class:`ParamError` naming ``what``."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        shown = repr(seed) if len(repr(seed)) <= 40 else repr(seed)[:37] + "..."
+        raise ParamError(f"{what} must be an integer in [0, 2^63 - 1] (a results store keeps 64-bit seeds), got {shown}")
+    return int(seed)
 
 
 def unknown_param_message(key: str, known: Iterable[str], owner: str) -> str:

@@ -27,15 +27,23 @@ import numpy as np
 from followbench import __version__
 from followbench.episode import COLLISION_KINDS, EpisodeLog
 from followbench.errors import FollowbenchError, ParamError
+from followbench.guard import (
+    DEFAULT_CALL_LIMIT_S,
+    DEFAULT_EPISODE_LIMIT_S,
+    CallGuard,
+    LimitExceeded,
+    is_user_interrupt,
+)
 from followbench.params import ParamSpec, resolve_params
 from followbench.protocols import Planner
 from followbench.seeding import streams
 from followbench.serialize import to_jsonable
-from followbench.types import Command, StepResult, WorldSpec
+from followbench.types import Command, PlanDebug, StepResult, WorldSpec
 
-#: Default per-call wall-time cap (s). Generous: it catches hung planners, it does not
-#: judge speed (use real-time mode for that).
-DEFAULT_PLAN_TIME_CAP_S = 5.0
+DEFAULT_PLAN_TIME_CAP_S = DEFAULT_CALL_LIMIT_S  # the earlier name of the per-call limit
+#: The most steps an episode may have (``max_steps``, a world's time limit): 10^6 steps are
+#: 27.8 simulated hours at 0.1 s.
+MAX_STEPS = 1_000_000
 
 
 class PlannerFailure(Exception):
@@ -47,27 +55,46 @@ class RunOptions:
     """How to run an episode.
 
     ``max_steps`` overrides the protocol's N_max; ``plan_time_cap_s`` is the per-call
-    cap; ``episode_time_cap_s`` caps the episode's total wall time (termination
-    ``timeout``); ``stop_on_lost`` ends the episode once the target has been invisible
-    for longer than the search timeout (0.5 N_min); ``record_paths`` stores the
-    planner's planned paths for replays.
+    limit of each ``plan()`` (termination ``planner_error``); ``episode_time_cap_s`` limits
+    the episode's total wall time (termination ``timeout``); ``None`` or 0 turns a limit
+    off; ``stop_on_lost`` ends the episode once the target has been invisible for longer
+    than the search timeout (0.5 N_min); ``record_paths`` stores the planner's planned
+    paths for replays.
     """
 
     max_steps: int | None = None
-    plan_time_cap_s: float = DEFAULT_PLAN_TIME_CAP_S
-    episode_time_cap_s: float | None = None
+    plan_time_cap_s: float | None = DEFAULT_CALL_LIMIT_S
+    episode_time_cap_s: float | None = DEFAULT_EPISODE_LIMIT_S
     realtime: bool = False
     stop_on_lost: bool = False
     record_paths: bool = True
 
 
 class _Recorder:
-    """Preallocated arrays for an episode of at most ``n`` steps and ``H`` humans."""
+    """Arrays for an episode of at most ``n`` steps and ``H`` humans, grown on demand (an
+    episode that ends early, or a huge ``max_steps``, costs only the steps it runs)."""
+
+    _STATE = (
+        "t_s",
+        "robot_pose",
+        "robot_vel",
+        "target_pos",
+        "target_vel",
+        "target_visible",
+        "target_visible_frac",
+        "humans_pos",
+        "humans_vel",
+        "humans_visible",
+        "collision",
+        "collision_kind",
+        "collision_index",
+    )
+    _STEP = ("cmd", "cmd_clipped", "plan_time_s", "path_offsets")
 
     def __init__(self, n: int, ids: np.ndarray, radii: np.ndarray) -> None:
         self.n, self.H = n, len(ids)
         self._ids, self._radii = ids, radii
-        T, H = n + 1, self.H
+        T, H = min(n, 1024) + 1, self.H
         self.t_s = np.zeros(T)
         self.robot_pose = np.zeros((T, 3))
         self.robot_vel = np.zeros((T, 2))
@@ -81,15 +108,34 @@ class _Recorder:
         self.collision = np.zeros(T, bool)
         self.collision_kind = np.zeros(T, np.int8)
         self.collision_index = np.full(T, -1, np.int64)
-        self.cmd = np.zeros((n, 2))
-        self.cmd_clipped = np.zeros(n, bool)
-        self.plan_time_s = np.zeros(n)
+        self.cmd = np.zeros((T - 1, 2))
+        self.cmd_clipped = np.zeros(T - 1, bool)
+        self.plan_time_s = np.zeros(T - 1)
         self.planner_mode: list[str] = []
-        self.path_offsets = np.zeros(n + 1, np.int64)
+        self.path_offsets = np.zeros(T, np.int64)
         self.paths: list[np.ndarray] = []
         self.n_paths_pts = 0
 
+    def _ensure(self, k: int) -> None:
+        """Room for state sample ``k`` (and step ``k - 1``)."""
+        T = self.t_s.shape[0]
+        if k < T:
+            return
+        new_T = min(self.n, 2 * (T - 1)) + 1
+        for name in self._STATE:
+            a = getattr(self, name)
+            grown = np.full((new_T, *a.shape[1:]), -1 if name == "collision_index" else 0, a.dtype)
+            grown[:T] = a
+            setattr(self, name, grown)
+        for name in self._STEP:
+            a = getattr(self, name)
+            rows = new_T if name == "path_offsets" else new_T - 1
+            grown = np.zeros((rows, *a.shape[1:]), a.dtype)
+            grown[: a.shape[0]] = a
+            setattr(self, name, grown)
+
     def state(self, k: int, res: StepResult) -> None:
+        self._ensure(k)
         s = res.state
         self.t_s[k] = s.t_s
         r = s.robot
@@ -112,12 +158,13 @@ class _Recorder:
     def action(
         self, i: int, cmd: tuple[float, float], clipped: bool, wall: float, mode: str, path: np.ndarray | None
     ) -> None:
+        self._ensure(i + 1)
         self.cmd[i] = cmd
         self.cmd_clipped[i] = clipped
         self.plan_time_s[i] = wall
         self.planner_mode.append(mode)
-        if path is not None and path.ndim == 2 and path.shape[1] == 2 and len(path):
-            self.paths.append(np.asarray(path, float))
+        if path is not None and len(path):
+            self.paths.append(path)
             self.n_paths_pts += len(path)
         self.path_offsets[i + 1] = self.n_paths_pts
 
@@ -173,22 +220,86 @@ def episode_length(world: WorldSpec, seed: int, max_steps: int | None = None) ->
     return protocol_max_steps(world, n_min), n_min
 
 
-def _check_command(cmd: Any) -> tuple[float, float]:
+def _finite_array(value: Any, what: str, cols: int | None = 2) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except Exception as exc:  # noqa: BLE001 - whatever the planner put there
+        raise PlannerFailure(f"{what} is not numeric ({type(exc).__name__}: {exc})") from None
+    if cols is not None and (arr.ndim != 2 or arr.shape[1] != cols):
+        raise PlannerFailure(f"{what} has shape {arr.shape}, expected (K, {cols})")
+    if arr.size and not np.isfinite(arr).all():
+        raise PlannerFailure(f"{what} is not finite")
+    return arr
+
+
+def _check_command(cmd: Any, record_path: bool = True) -> tuple[float, float, str, np.ndarray | None]:
+    """Validate everything ``plan()`` returned, ``debug`` included, and convert it to what
+    the log records: ``(v, w, mode, path)``. Raises :class:`PlannerFailure` naming the field."""
     if not isinstance(cmd, Command):
         raise PlannerFailure(f"plan() returned {type(cmd).__name__}, expected followbench.types.Command")
     try:
         v, w = float(cmd.v), float(cmd.w)
-    except (TypeError, ValueError):
-        raise PlannerFailure(f"plan() returned a command with non-numeric v/w ({cmd.v!r}, {cmd.w!r})") from None
+    except Exception:  # noqa: BLE001 - TypeError, ValueError, or whatever a custom __float__ raises
+        raise PlannerFailure(
+            f"plan() returned a command with non-numeric v/w ({_short_repr(cmd.v)}, {_short_repr(cmd.w)})"
+        ) from None
     if not (math.isfinite(v) and math.isfinite(w)):
         raise PlannerFailure(f"plan() returned a non-finite command (v={v}, w={w})")
-    return v, w
+    dbg = cmd.debug
+    if dbg is None:
+        return v, w, "", None
+    if not isinstance(dbg, PlanDebug):
+        raise PlannerFailure(f"plan() returned Command.debug of type {type(dbg).__name__}, expected PlanDebug or None")
+    if not isinstance(dbg.mode, str):
+        raise PlannerFailure(f"plan() returned PlanDebug.mode of type {type(dbg.mode).__name__}, expected str")
+    path = None
+    if dbg.path is not None:
+        path = _finite_array(dbg.path, "plan() returned PlanDebug.path that")
+        if not record_path:
+            path = None
+    if dbg.goal is not None:
+        goal = _finite_array(dbg.goal, "plan() returned PlanDebug.goal that", cols=None)
+        if goal.shape != (2,):
+            raise PlannerFailure(f"plan() returned PlanDebug.goal of shape {goal.shape}, expected (2,)")
+    if not isinstance(dbg.obstacles, (tuple, list)):
+        raise PlannerFailure(
+            f"plan() returned PlanDebug.obstacles of type {type(dbg.obstacles).__name__}, expected a tuple of arrays"
+        )
+    for i, ob in enumerate(dbg.obstacles):
+        _finite_array(ob, f"plan() returned PlanDebug.obstacles[{i}] that")
+    if not isinstance(dbg.info, dict):
+        raise PlannerFailure(f"plan() returned PlanDebug.info of type {type(dbg.info).__name__}, expected dict")
+    for key, value in dbg.info.items():
+        if not isinstance(key, str) or isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+            raise PlannerFailure(
+                f"plan() returned PlanDebug.info[{_short_repr(key)}] = {_short_repr(value)}, expected str -> float"
+            )
+    return v, w, dbg.mode, path
+
+
+def _short_repr(x: Any, n: int = 60) -> str:
+    try:
+        r = repr(x)
+    except Exception:  # noqa: BLE001
+        r = f"<{type(x).__name__}>"
+    return r if len(r) <= n else r[: n - 3] + "..."
 
 
 def _error_text(exc: BaseException) -> str:
     tb = traceback.extract_tb(exc.__traceback__)
     where = f" at {tb[-1].filename}:{tb[-1].lineno}" if tb else ""
-    return f"{type(exc).__name__}: {exc}{where}"
+    try:
+        text = str(exc)
+    except Exception:  # noqa: BLE001 - a planner's exception whose __str__ raises
+        text = "<unprintable>"
+    line = " ".join(f"{type(exc).__name__}: {text}".split())
+    return f"{line[:500]}{where}"
+
+
+def _limit_outcome(exc: LimitExceeded, what: str) -> tuple[str, str]:
+    if exc.kind == "call":
+        return "planner_error", f"{what} did not return within the per-call limit of {exc.limit_s:g} s"
+    return "timeout", f"the episode exceeded its wall-time limit of {exc.limit_s:g} s (in {what})"
 
 
 def run_episode(
@@ -200,22 +311,43 @@ def run_episode(
     simulator: Any = None,
     header: Mapping[str, Any] | None = None,
     on_step: Callable[[int, StepResult], None] | None = None,
+    guard: CallGuard | None = None,
 ) -> EpisodeLog:
     """Run one episode and return its log. Never raises for planner misbehaviour.
 
     ``world.n_min_steps`` (or ``options.max_steps``) fixes the episode length; without
     either, N_min is computed by running the scenario without the robot
     (:func:`followbench.nmin.compute_n_min`, cached).
+
+    Whatever ``reset``/``plan`` raise (any ``BaseException`` except this process being
+    interrupted, see :func:`followbench.guard.is_user_interrupt`) and whatever malformed
+    command ``plan`` returns end the episode as ``planner_error``. The per-call limit
+    (``options.plan_time_cap_s``, each ``plan()``) and the episode limit
+    (``options.episode_time_cap_s``) are enforced by ``guard``
+    (:class:`~followbench.guard.CallGuard`; by default one built from ``options``).
     """
     options = options or RunOptions()
+    if guard is None:
+        with CallGuard(options.plan_time_cap_s, options.episode_time_cap_s) as own:
+            return run_episode(
+                planner,
+                world,
+                seed,
+                options=options,
+                simulator=simulator,
+                header=header,
+                on_step=on_step,
+                guard=own,
+            )
     if simulator is None:
         from followbench.sim.simulator import ReferenceSimulator
 
         simulator = ReferenceSimulator()
     max_steps, n_min = episode_length(world, seed, options.max_steps)
-    if max_steps < 1:
-        raise ParamError(f"max_steps must be >= 1, got {max_steps}")
+    if not 1 <= max_steps <= MAX_STEPS:
+        raise ParamError(f"max_steps must be in [1, {MAX_STEPS}], got {max_steps}")
     search_timeout = int(0.5 * n_min) if n_min else None
+    call_cap = options.plan_time_cap_s if options.plan_time_cap_s and options.plan_time_cap_s > 0 else math.inf
 
     wall0 = time.perf_counter()
     res = simulator.reset(world, seed)
@@ -224,13 +356,23 @@ def run_episode(
     )
     rec.state(0, res)
 
-    termination, error = "completed", None
+    termination: str = "completed"
+    error: str | None = None
     n_max = max_steps
     steps = 0
     invisible_run = 0 if res.state.target_visible else 1
+    guard.enter("reset()", 0, per_call=False)
     try:
         planner.reset(simulator.context, streams(seed).planner)
-    except Exception as exc:  # noqa: BLE001 - planner code is untrusted
+        guard.exit()
+    except LimitExceeded as exc:
+        guard.exit()
+        termination, error = _limit_outcome(exc, "reset()")
+        max_steps = 0
+    except BaseException as exc:
+        guard.exit()
+        if is_user_interrupt(exc):
+            raise
         termination, error = "planner_error", f"reset() raised {_error_text(exc)}"
         max_steps = 0
     obs = res.observation
@@ -246,20 +388,30 @@ def run_episode(
             if overrun == 0 and pending is not None:
                 held, pending = pending, None
         else:
+            guard.enter("plan()", k)
             t0 = time.perf_counter()
             try:
                 cmd = planner.plan(obs)
                 wall = time.perf_counter() - t0
-                v, w = _check_command(cmd)
+                v, w, mode, path = _check_command(cmd, options.record_paths)
+                guard.exit()
+            except LimitExceeded as exc:
+                guard.exit()
+                termination, error = _limit_outcome(exc, "plan()")
+                break
             except PlannerFailure as exc:
+                guard.exit()
                 termination, error = "planner_error", str(exc)
                 break
-            except Exception as exc:  # noqa: BLE001
+            except BaseException as exc:
+                guard.exit()
+                if is_user_interrupt(exc):
+                    raise
                 termination, error = "planner_error", f"plan() raised {_error_text(exc)}"
                 break
-            if wall > options.plan_time_cap_s:
+            if wall > call_cap:
                 termination = "planner_error"
-                error = f"plan() took {wall:.3f} s, over the per-call cap of {options.plan_time_cap_s:g} s"
+                error = f"plan() took {wall:.3f} s, over the per-call limit of {call_cap:g} s"
                 break
             if options.realtime and wall > world.dt_s:
                 overrun = math.ceil(wall / world.dt_s) - 1
@@ -270,15 +422,7 @@ def run_episode(
             else:
                 res = simulator.step(v, w)
                 held, pending = (v, w), None
-            dbg = cmd.debug
-            rec.action(
-                k,
-                (v, w),
-                res.clipped,
-                wall,
-                dbg.mode if dbg is not None else "",
-                dbg.path if (dbg is not None and options.record_paths and dbg.path is not None) else None,
-            )
+            rec.action(k, (v, w), res.clipped, wall, mode, path)
         k += 1
         steps = k
         rec.state(k, res)
@@ -292,9 +436,9 @@ def run_episode(
         if options.stop_on_lost and search_timeout is not None and invisible_run > search_timeout:
             termination = "lost"
             break
-        if options.episode_time_cap_s is not None and time.perf_counter() - wall0 > options.episode_time_cap_s:
+        if guard.episode_over():
             termination = "timeout"
-            error = f"episode exceeded its wall-time cap of {options.episode_time_cap_s:g} s"
+            error = f"the episode exceeded its wall-time limit of {guard.episode_s:g} s"
             break
 
     hdr: dict[str, Any] = dict(header or {})
@@ -314,6 +458,7 @@ def run_episode(
             "robot": to_jsonable(world.robot),
             "world": to_jsonable(world),
             "realtime": options.realtime,
+            "limits": {"call_s": guard.call_s, "episode_s": guard.episode_s},
             "clipped_count": int(rec.cmd_clipped[:steps].sum()),
             "wall_s": time.perf_counter() - wall0,
         }

@@ -15,6 +15,7 @@ A suite is a YAML file (read with ``yaml.safe_load``)::
         grid: {humans: [5, 10, 15]}     # every combination of these values (optional)
         follow: [...]                   # optional: overrides the suite's follow list for this entry
         seeds: 10                       # optional: overrides the suite's seeds for this entry
+    timeouts: {call_s: 5, episode_s: 600}   # optional wall-time limits, s (0: none; fb bench flags win)
 
 :meth:`Suite.episodes` expands entries x grid combinations x follow configurations x seeds
 into :class:`EpisodeSpec` objects (in that nesting order). The following mode, distance
@@ -23,7 +24,8 @@ suites (the paper's experiments and ``quick``) are found by name, e.g.
 ``load_suite("quick")``; :func:`bundled_suites` lists them.
 
 Errors are :class:`SuiteError` with the file and the key path, e.g.
-``suite quick.yaml: scenarios[3].grid.humans: expected a list, got 5``.
+``suite quick.yaml: scenarios[3].grid.humans: expected a list, got 5``; any YAML document,
+of any shape, either parses or raises one.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from followbench.errors import FollowbenchError
+from followbench.params import MAX_SEED
 from followbench.types import FollowConfig
 
 __all__ = [
@@ -57,7 +60,8 @@ BUNDLED_PACKAGES: tuple[str, ...] = ("followbench_scenarios.suites",)
 SUITE_PATH_ENV = "FB_SUITE_PATH"
 
 _FOLLOW_KEYS = ("follow", "distance", "side")
-_TOP_KEYS = ("name", "description", "planners", "seeds", "follow", "scenarios")
+_TOP_KEYS = ("name", "description", "planners", "seeds", "follow", "scenarios", "timeouts")
+_TIMEOUT_KEYS = ("call_s", "episode_s")
 _ENTRY_KEYS = ("scenario", "params", "grid", "follow", "seeds")
 DEFAULT_FOLLOW = (FollowConfig(mode="back", distance_m=1.5), FollowConfig(mode="side", distance_m=1.5))
 
@@ -108,7 +112,7 @@ class ScenarioEntry:
     params: tuple[tuple[str, Any], ...] = ()
     grid: tuple[tuple[str, tuple[Any, ...]], ...] = ()
     follow: tuple[FollowConfig, ...] | None = None
-    seeds: tuple[int, ...] | None = None
+    seeds: Sequence[int] | None = None  # a tuple, or a range for a count / {start, count}
 
     def combinations(self) -> Iterator[tuple[tuple[str, Any], ...]]:
         """Every parameter combination: ``params`` plus one value per grid key."""
@@ -130,17 +134,22 @@ class Suite:
 
     name: str
     scenarios: tuple[ScenarioEntry, ...]
-    seeds: tuple[int, ...]
+    seeds: Sequence[int]  # a tuple, or a range for a count / {start, count}
     follow: tuple[FollowConfig, ...] = DEFAULT_FOLLOW
     description: str = ""
     planners: tuple[str, ...] | None = None
     source: str = field(default="<suite>", compare=False)
+    #: ``timeouts:`` of the file: {"call_s": ..., "episode_s": ...} as given (0: no limit).
+    timeouts: tuple[tuple[str, float], ...] = ()
 
-    def episodes(self) -> Iterator[EpisodeSpec]:
-        """Entries x grid combinations x follow configurations x seeds."""
+    def episodes(self, first_seeds: int | None = None) -> Iterator[EpisodeSpec]:
+        """Entries x grid combinations x follow configurations x seeds (only the first
+        ``first_seeds`` seeds of each entry, when given). Lazy: nothing is built ahead."""
         for entry in self.scenarios:
             follows = entry.follow if entry.follow is not None else self.follow
             seeds = entry.seeds if entry.seeds is not None else self.seeds
+            if first_seeds is not None:
+                seeds = seeds[:first_seeds]
             for params in entry.combinations():
                 # seed outside follow: back and side episodes of one seed share the crowd (and
                 # so its routes and N_min), and stay next to each other for the sweep's chunks
@@ -148,13 +157,19 @@ class Suite:
                     for f in follows:
                         yield EpisodeSpec(entry.scenario, params, f, seed)
 
-    def __len__(self) -> int:
+    def n_episodes(self, first_seeds: int | None = None) -> int:
+        """How many episodes :meth:`episodes` yields, counted without building them."""
         n = 0
         for e in self.scenarios:
             nf = len(e.follow if e.follow is not None else self.follow)
             ns = len(e.seeds if e.seeds is not None else self.seeds)
+            if first_seeds is not None:
+                ns = min(ns, first_seeds)
             n += e.n_combinations * nf * ns
         return n
+
+    def __len__(self) -> int:
+        return self.n_episodes()
 
     def validate(self, registry: Any = None) -> None:
         """Check every scenario name and parameter combination against the registered
@@ -212,33 +227,44 @@ class _Ctx:
         return SuiteError(f"suite {self.source}: {path}: {msg}" if path else f"suite {self.source}: {msg}")
 
 
-def _parse_seeds(ctx: _Ctx, path: str, v: Any) -> tuple[int, ...]:
+def _short(v: Any, n: int = 40) -> str:
+    r = repr(v)
+    return r if len(r) <= n else r[: n - 3] + "..."
+
+
+def _parse_seeds(ctx: _Ctx, path: str, v: Any) -> Sequence[int]:
     if isinstance(v, bool):
         raise ctx.err(path, f"expected a seed count, a list of seeds or {{start, count}}, got {v!r}")
     if isinstance(v, int):
         if v < 1:
             raise ctx.err(path, f"seed count must be >= 1, got {v}")
-        return tuple(range(v))
+        if v > MAX_SEED:
+            raise ctx.err(path, f"seed count must be at most 2^63 - 1 (a results store keeps 64-bit seeds), got {_short(v)}")
+        return range(v)
     if isinstance(v, list):
         if not v:
             raise ctx.err(path, "expected a non-empty list of seeds")
         out = []
         for j, s in enumerate(v):
             if isinstance(s, bool) or not isinstance(s, int) or s < 0:
-                raise ctx.err(f"{path}[{j}]", f"expected a non-negative integer seed, got {s!r}")
+                raise ctx.err(f"{path}[{j}]", f"expected a non-negative integer seed, got {_short(s)}")
+            if s > MAX_SEED:
+                raise ctx.err(f"{path}[{j}]", f"seed above 2^63 - 1 (a results store keeps 64-bit seeds): {_short(s)}")
             out.append(s)
         if len(set(out)) != len(out):
             raise ctx.err(path, "seeds must be distinct")
         return tuple(out)
     if isinstance(v, dict):
-        unknown = set(v) - {"start", "count"}
+        unknown = sorted(str(k) for k in set(v) - {"start", "count"})
         if unknown:
-            raise ctx.err(path, f"unknown key(s) {sorted(unknown)} (known: start, count)")
+            raise ctx.err(path, f"unknown key(s) {unknown} (known: start, count)")
         start, count = v.get("start", 0), v.get("count")
         for key, val, low in (("start", start, 0), ("count", count, 1)):
-            if isinstance(val, bool) or not isinstance(val, int) or val < low:
-                raise ctx.err(f"{path}.{key}", f"expected an integer >= {low}, got {val!r}")
-        return tuple(range(start, start + count))
+            if isinstance(val, bool) or not isinstance(val, int) or not low <= val <= MAX_SEED:
+                raise ctx.err(f"{path}.{key}", f"expected an integer in [{low}, 2^63 - 1], got {_short(val)}")
+        if start + count - 1 > MAX_SEED:
+            raise ctx.err(path, f"the last seed {start + count - 1} is above 2^63 - 1 (a results store keeps 64-bit seeds)")
+        return range(start, start + count)
     raise ctx.err(path, f"expected a seed count, a list of seeds or {{start, count}}, got {_type_name(v)}")
 
 
@@ -250,18 +276,19 @@ def _parse_follow(ctx: _Ctx, path: str, v: Any) -> tuple[FollowConfig, ...]:
         p = f"{path}[{j}]"
         if not isinstance(item, dict):
             raise ctx.err(p, f"expected a mapping {{mode, distance}}, got {_type_name(item)}")
+        _string_keys(ctx, p, item)
         unknown = set(item) - {"mode", "distance", "side"}
         if unknown:
             raise ctx.err(p, f"unknown key(s) {sorted(unknown)} (known: mode, distance, side)")
         mode = item.get("mode", "back")
-        if mode not in ("back", "side", "front"):
-            raise ctx.err(f"{p}.mode", f"must be one of back, side, front, got {mode!r}")
+        if not isinstance(mode, str) or mode not in ("back", "side", "front"):
+            raise ctx.err(f"{p}.mode", f"must be one of back, side, front, got {_short(mode)}")
         dist = item.get("distance", 1.5)
         if isinstance(dist, bool) or not isinstance(dist, (int, float)) or not (0.0 < dist <= 10.0):
-            raise ctx.err(f"{p}.distance", f"must be a number in (0, 10] m, got {dist!r}")
+            raise ctx.err(f"{p}.distance", f"must be a number in (0, 10] m, got {_short(dist)}")
         side = item.get("side", "left")
-        if side not in ("left", "right", "adaptive"):
-            raise ctx.err(f"{p}.side", f"must be one of left, right, adaptive, got {side!r}")
+        if not isinstance(side, str) or side not in ("left", "right", "adaptive"):
+            raise ctx.err(f"{p}.side", f"must be one of left, right, adaptive, got {_short(side)}")
         out.append(FollowConfig(mode=mode, distance_m=float(dist), side=side))
     return tuple(out)
 
@@ -271,6 +298,7 @@ def _parse_entry(ctx: _Ctx, path: str, v: Any) -> ScenarioEntry:
         v = {"scenario": v}
     if not isinstance(v, dict):
         raise ctx.err(path, f"expected a mapping with a 'scenario' key, got {_type_name(v)}")
+    _string_keys(ctx, path, v)
     unknown = sorted(set(v) - set(_ENTRY_KEYS))
     if unknown:
         close = difflib.get_close_matches(str(unknown[0]), _ENTRY_KEYS, n=1)
@@ -282,6 +310,7 @@ def _parse_entry(ctx: _Ctx, path: str, v: Any) -> ScenarioEntry:
     params = v.get("params") or {}
     if not isinstance(params, dict):
         raise ctx.err(f"{path}.params", f"expected a mapping, got {_type_name(params)}")
+    _string_keys(ctx, f"{path}.params", params)
     for k, val in params.items():
         if k in _FOLLOW_KEYS:
             raise ctx.err(f"{path}.params.{k}", "set the following mode, distance and side with 'follow'")
@@ -290,6 +319,7 @@ def _parse_entry(ctx: _Ctx, path: str, v: Any) -> ScenarioEntry:
     grid = v.get("grid") or {}
     if not isinstance(grid, dict):
         raise ctx.err(f"{path}.grid", f"expected a mapping of parameter: [values], got {_type_name(grid)}")
+    _string_keys(ctx, f"{path}.grid", grid)
     grid_items = []
     for k, vals in grid.items():
         p = f"{path}.grid.{k}"
@@ -298,7 +328,7 @@ def _parse_entry(ctx: _Ctx, path: str, v: Any) -> ScenarioEntry:
         if k in params:
             raise ctx.err(p, "is also set in params")
         if not isinstance(vals, list):
-            raise ctx.err(p, f"expected a list, got {vals!r}")
+            raise ctx.err(p, f"expected a list, got {_short(vals)}")
         if not vals:
             raise ctx.err(p, "expected a non-empty list")
         for j, val in enumerate(vals):
@@ -321,6 +351,7 @@ def parse_suite(data: Any, source: str = "<suite>") -> Suite:
     ctx = _Ctx(source)
     if not isinstance(data, dict):
         raise ctx.err("", f"expected a mapping at the top level, got {_type_name(data)}")
+    _string_keys(ctx, "", data)
     unknown = sorted(set(data) - set(_TOP_KEYS))
     if unknown:
         close = difflib.get_close_matches(str(unknown[0]), _TOP_KEYS, n=1)
@@ -328,14 +359,14 @@ def parse_suite(data: Any, source: str = "<suite>") -> Suite:
         raise ctx.err(str(unknown[0]), f"unknown key{hint} (known: {', '.join(_TOP_KEYS)})")
     name = data.get("name")
     if not isinstance(name, str) or not name.strip():
-        raise ctx.err("name", f"expected a non-empty string, got {name!r}")
+        raise ctx.err("name", f"expected a non-empty string, got {_short(name)}")
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise ctx.err("description", f"expected a string, got {_type_name(desc)}")
     planners = data.get("planners")
     if planners is not None:
         if not isinstance(planners, list) or not all(isinstance(p, str) and p for p in planners):
-            raise ctx.err("planners", f"expected a list of planner names, got {planners!r}")
+            raise ctx.err("planners", f"expected a list of planner names, got {_short(planners)}")
         planners = tuple(planners)
     if "seeds" not in data:
         raise ctx.err("seeds", "missing (a seed count, a list of seeds or {start, count})")
@@ -345,6 +376,7 @@ def parse_suite(data: Any, source: str = "<suite>") -> Suite:
     if not isinstance(scen, list) or not scen:
         raise ctx.err("scenarios", f"expected a non-empty list, got {_type_name(scen)}")
     entries = tuple(_parse_entry(ctx, f"scenarios[{i}]", e) for i, e in enumerate(scen))
+    timeouts = _parse_timeouts(ctx, data["timeouts"]) if "timeouts" in data else ()
     return Suite(
         name=name.strip(),
         scenarios=entries,
@@ -353,7 +385,29 @@ def parse_suite(data: Any, source: str = "<suite>") -> Suite:
         description=desc.strip(),
         planners=planners,
         source=source,
+        timeouts=timeouts,
     )
+
+
+def _string_keys(ctx: _Ctx, path: str, mapping: dict[Any, Any]) -> None:
+    for k in mapping:
+        if not isinstance(k, str):
+            where = f"{path}: " if path else ""
+            raise ctx.err("", f"{where}keys must be strings, got {_short(k)} ({_type_name(k)})")
+
+
+def _parse_timeouts(ctx: _Ctx, v: Any) -> tuple[tuple[str, float], ...]:
+    if not isinstance(v, dict):
+        raise ctx.err("timeouts", f"expected a mapping {{call_s, episode_s}}, got {_type_name(v)}")
+    _string_keys(ctx, "timeouts", v)
+    out = []
+    for k, val in v.items():
+        if k not in _TIMEOUT_KEYS:
+            raise ctx.err(f"timeouts.{k}", f"unknown key (known: {', '.join(_TIMEOUT_KEYS)})")
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not 0 <= val < float("inf"):
+            raise ctx.err(f"timeouts.{k}", f"expected a number of seconds >= 0 (0: no limit), got {_short(val)}")
+        out.append((k, float(val)))
+    return tuple(out)
 
 
 # --------------------------------------------------------------------------- loading
@@ -400,9 +454,11 @@ def load_suite(path_or_name: str | os.PathLike[str]) -> Suite:
             raise SuiteError(f"suite {p}: no such file")
         source = p.name
         try:
-            text = p.read_text(encoding="utf-8")
+            text = p.read_text(encoding="utf-8-sig")
         except OSError as exc:
             raise SuiteError(f"suite {p}: cannot read ({exc.strerror or exc})") from None
+        except UnicodeDecodeError as exc:
+            raise SuiteError(f"suite {p}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
     else:
         name = str(path_or_name)
         found = _bundled()
@@ -419,9 +475,16 @@ def load_suite(path_or_name: str | os.PathLike[str]) -> Suite:
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        problem = getattr(exc, "problem", None) or (str(exc).splitlines() or ["unreadable"])[0]
         raise SuiteError(f"suite {source}: invalid YAML{where}: {problem}") from None
-    return parse_suite(data, source)
+    except RecursionError:
+        raise SuiteError(f"suite {source}: invalid YAML: nested too deeply") from None
+    except (ValueError, TypeError, OverflowError) as exc:  # e.g. a timestamp out of range
+        raise SuiteError(f"suite {source}: invalid YAML: {type(exc).__name__}: {exc}") from None
+    try:
+        return parse_suite(data, source)
+    except RecursionError:
+        raise SuiteError(f"suite {source}: nested too deeply") from None
 
 
 def expand(suites: Sequence[Suite] | Mapping[str, Suite]) -> Iterator[EpisodeSpec]:

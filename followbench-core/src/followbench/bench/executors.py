@@ -2,18 +2,24 @@
 driver (:func:`followbench.bench.sweep.run_sweep`) writes them to the store.
 
 * ``inline``: in this process, one job at a time (debugging, profiling, tiny suites);
-* ``process`` (default): a :class:`concurrent.futures.ProcessPoolExecutor` with the
-  ``spawn`` start method, sized to the CPUs this process may use, jobs sent in chunks, at
-  most ``2 x workers`` chunks in flight. Every worker pins BLAS/OpenMP/torch to one thread
-  (:mod:`followbench.bench._worker`). A worker that dies (segfault, OOM kill) is replaced;
-  the jobs lost with it are rerun one at a time, and a job that kills its worker alone
-  becomes an ``error`` row;
+* ``process`` (default): a pool of supervised worker processes
+  (:class:`followbench.bench.pool.Pool`), sized to the CPUs this process may use, jobs sent
+  in chunks, one chunk per worker at a time, rows streamed back as each episode ends. Every
+  worker pins BLAS/OpenMP/torch to one thread (:mod:`followbench.bench._worker`). The time
+  limits are enforced in the worker and, from outside, by the driver (a worker stuck past
+  a limit is killed and replaced, its episode stored as ``planner_error`` / ``timeout``, its
+  chunk-mates run on); a worker that dies is replaced and its episode is stored with the
+  cause;
 * ``ray``: Ray tasks (``followbench-core[ray]``), on ``ray.init(address=...)`` or on a
-  local instance with ``num_cpus=workers`` (dashboard off, usage stats off); results are
-  streamed back with ``ray.wait`` as they finish.
+  local instance with ``num_cpus=workers`` (dashboard off, usage stats off); each task runs
+  its chunk in a supervised child process of its Ray worker (the same pool, of one), so the
+  time limits and crash attribution are the process executor's; results are streamed back
+  with ``ray.wait`` as they finish.
 
-Leaving the :meth:`Executor.map` generator early (Ctrl-C, a full disk) ends the workers at
-once: what is in flight is lost, what was yielded is the driver's to keep.
+``claim`` (from the driver) filters each chunk right before it is sent: two drivers on one
+store share the work. Leaving the :meth:`Executor.map` generator early (Ctrl-C, SIGTERM, a
+full disk) ends the workers at once: what is in flight is lost, what was yielded is the
+driver's to keep.
 """
 
 from __future__ import annotations
@@ -22,12 +28,13 @@ import contextlib
 import math
 import os
 from collections import deque
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from followbench.bench import _worker
-from followbench.bench.jobs import EpisodeJob, base_row, run_job
+from followbench.bench.jobs import EpisodeJob, run_job
 from followbench.errors import FollowbenchError, ParamError
+from followbench.guard import TimeLimits, stdout_to_stderr
 
 __all__ = [
     "EXECUTORS",
@@ -84,8 +91,11 @@ def _chunks(jobs: Sequence[EpisodeJob], size: int) -> list[list[EpisodeJob]]:
     return out
 
 
+Claim = Callable[[list[EpisodeJob]], list[EpisodeJob]]
+
+
 class Executor:
-    """Base class. ``map(jobs, log_dir)`` yields lists of result rows as they complete."""
+    """Base class. ``map(jobs, log_dir, limits=, claim=)`` yields lists of result rows as they complete."""
 
     name = "base"
     workers = 1
@@ -93,7 +103,14 @@ class Executor:
     def __init__(self, workers: int | None = None, **kw: Any) -> None:
         self.workers = int(workers) if workers else 1
 
-    def map(self, jobs: Sequence[EpisodeJob], log_dir: str | None = None) -> Iterator[Batch]:
+    def map(
+        self,
+        jobs: Sequence[EpisodeJob],
+        log_dir: str | None = None,
+        *,
+        limits: TimeLimits | None = None,
+        claim: Claim | None = None,
+    ) -> Iterator[Batch]:
         raise NotImplementedError
 
     def describe(self) -> str:
@@ -101,122 +118,57 @@ class Executor:
 
 
 class InlineExecutor(Executor):
-    """Runs every job in this process, in order."""
+    """Runs every job in this process, in order. The time limits interrupt a planner call
+    that runs Python code (``SIGALRM``), nothing more: see docs/architecture.md, "Errors"."""
 
     name = "inline"
 
     def __init__(self, workers: int | None = None, **_: Any) -> None:
         self.workers = 1
 
-    def map(self, jobs: Sequence[EpisodeJob], log_dir: str | None = None) -> Iterator[Batch]:
+    def map(
+        self,
+        jobs: Sequence[EpisodeJob],
+        log_dir: str | None = None,
+        *,
+        limits: TimeLimits | None = None,
+        claim: Claim | None = None,
+    ) -> Iterator[Batch]:
         for job in jobs:
-            yield [run_job(job, log_dir=log_dir)]
-
-
-@contextlib.contextmanager
-def _thread_env() -> Iterator[None]:
-    """Set the one-thread variables in this process's environment while workers start, so
-    that spawned children have them before any import (restored afterwards)."""
-    saved = {k: os.environ.get(k) for k in _worker.THREAD_ENV}
-    os.environ.update(_worker.THREAD_ENV)
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+            if claim is not None and not claim([job]):
+                continue
+            yield [run_job(job, log_dir=log_dir, limits=limits)]
 
 
 class ProcessExecutor(Executor):
-    """A local process pool (see the module docstring)."""
+    """A local pool of supervised worker processes (see the module docstring)."""
 
     name = "process"
 
-    def __init__(
-        self, workers: int | None = None, *, chunksize: int | None = None, start_method: str = "spawn", **_: Any
-    ) -> None:
+    def __init__(self, workers: int | None = None, *, chunksize: int | None = None, **_: Any) -> None:
         self.workers = int(workers) if workers else default_workers()
         if self.workers < 1:
             raise ParamError(f"--workers must be >= 1, got {workers}")
         self.chunksize = chunksize
-        self.start_method = start_method
 
-    def _pool(self) -> Any:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
-
-        ctx = mp.get_context(self.start_method)
-        return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker.init_worker)
-
-    def map(self, jobs: Sequence[EpisodeJob], log_dir: str | None = None) -> Iterator[Batch]:
-        from concurrent.futures import FIRST_COMPLETED, wait
-        from concurrent.futures.process import BrokenProcessPool
+    def map(
+        self,
+        jobs: Sequence[EpisodeJob],
+        log_dir: str | None = None,
+        *,
+        limits: TimeLimits | None = None,
+        claim: Claim | None = None,
+    ) -> Iterator[Batch]:
+        from followbench.bench.pool import Pool
 
         size = self.chunksize or auto_chunksize(len(jobs), self.workers)
-        queue: deque[list[EpisodeJob]] = deque(_chunks(jobs, size))
-        suspects: deque[EpisodeJob] = deque()  # jobs lost with a dead worker: rerun alone
-        max_in_flight = 2 * self.workers
-        with _thread_env():
-            pool = self._pool()
-            try:
-                in_flight: dict[Any, list[EpisodeJob]] = {}
-                while queue or in_flight or suspects:
-                    if suspects and not in_flight:
-                        # one at a time, so that a job that kills its worker again is the culprit
-                        job = suspects.popleft()
-                        try:
-                            yield pool.submit(_worker.run_chunk, [job], log_dir).result()
-                        except BrokenProcessPool:
-                            _kill(pool)
-                            pool = self._pool()
-                            yield [_crashed_row(job)]
-                        continue
-                    while queue and not suspects and len(in_flight) < max_in_flight:
-                        chunk = queue.popleft()
-                        in_flight[pool.submit(_worker.run_chunk, chunk, log_dir)] = chunk
-                    done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
-                    broken = False
-                    for fut in done:
-                        chunk = in_flight.pop(fut)
-                        try:
-                            rows = fut.result()
-                        except BrokenProcessPool:
-                            suspects.extend(chunk)
-                            broken = True
-                            continue
-                        yield rows
-                    if broken:  # every future still in flight is lost with the pool
-                        for chunk in in_flight.values():
-                            suspects.extend(chunk)
-                        in_flight.clear()
-                        _kill(pool)
-                        pool = self._pool()
-            finally:
-                _kill(pool)
-
-
-def _kill(pool: Any) -> None:
-    """End a pool now: cancel what is queued, kill the workers (their jobs are lost)."""
-    procs = list(getattr(pool, "_processes", {}).values()) if getattr(pool, "_processes", None) else []
-    for p in procs:
-        with contextlib.suppress(Exception):
-            p.kill()
-    with contextlib.suppress(Exception):
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _crashed_row(job: EpisodeJob) -> dict[str, Any]:
-    from datetime import UTC, datetime
-
-    row = base_row(job)
-    row.update(
-        termination="error",
-        error="the worker process died while running this episode",
-        finished_at=datetime.now(UTC).isoformat(timespec="seconds"),
-    )
-    return row
+        pool = Pool(min(self.workers, max(1, len(jobs))))
+        graceful = False
+        try:
+            yield from pool.run(jobs, log_dir=log_dir, limits=limits, chunksize=size, claim=claim)
+            graceful = True
+        finally:
+            pool.close(graceful=graceful)
 
 
 class RayExecutor(Executor):
@@ -246,20 +198,30 @@ class RayExecutor(Executor):
             return ray, False
         kw: dict[str, Any] = {"include_dashboard": False, "logging_level": "warning", "log_to_driver": True}
         try:
-            if self.address:
-                ray.init(address=self.address, **kw)
-            else:
-                ray.init(num_cpus=self.workers, **kw)
+            with stdout_to_stderr():
+                if self.address:
+                    ray.init(address=self.address, **kw)
+                else:
+                    ray.init(num_cpus=self.workers, **kw)
         except Exception as exc:  # noqa: BLE001 - connection errors come in many types
             where = self.address or "a local instance"
             raise FollowbenchError(f"cannot start Ray on {where}: {type(exc).__name__}: {exc}") from None
         return ray, True
 
-    def map(self, jobs: Sequence[EpisodeJob], log_dir: str | None = None) -> Iterator[Batch]:
+    def map(
+        self,
+        jobs: Sequence[EpisodeJob],
+        log_dir: str | None = None,
+        *,
+        limits: TimeLimits | None = None,
+        claim: Claim | None = None,
+    ) -> Iterator[Batch]:
         ray, started = self._init()
         try:
             cpus = int(ray.cluster_resources().get("CPU", self.workers))
             self.workers = max(1, cpus if self.address or not self.requested else min(cpus, self.workers))
+            # max_retries: a Ray worker lost with its node is retried; planner misbehaviour
+            # never kills the Ray worker (it runs the chunk in a supervised child process)
             task = ray.remote(num_cpus=1, max_retries=2)(_worker.run_chunk_ray).options(
                 runtime_env={"env_vars": dict(_worker.THREAD_ENV)}
             )
@@ -269,7 +231,13 @@ class RayExecutor(Executor):
             try:
                 while queue or in_flight:
                     while queue and len(in_flight) < 2 * self.workers:
-                        in_flight.append(task.remote(queue.popleft(), log_dir))
+                        chunk = queue.popleft()
+                        if claim is not None:
+                            chunk = claim(chunk)
+                        if chunk:
+                            in_flight.append(task.remote(chunk, log_dir, limits))
+                    if not in_flight:
+                        continue
                     ready, in_flight = ray.wait(in_flight, num_returns=1)
                     for ref in ready:
                         try:

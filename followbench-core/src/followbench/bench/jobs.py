@@ -27,7 +27,6 @@ import math
 import os
 import socket
 import time
-import traceback
 from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -159,19 +158,23 @@ class JobFactory:
         simulator: str = "reference",
     ) -> EpisodeJob:
         """A resolved job; its ``key`` is set."""
-        from followbench.params import resolve_params
+        from followbench.params import check_seed, resolve_params
         from followbench.runner import planner_params_spec
 
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ParamError(f"seed must be a non-negative integer, got {seed!r}")
+        check_seed(seed)
+        if max_steps is not None:
+            from followbench.runner import MAX_STEPS
+
+            if isinstance(max_steps, bool) or not isinstance(max_steps, int) or not 1 <= max_steps <= MAX_STEPS:
+                raise ParamError(f"max_steps must be an integer in [1, {MAX_STEPS}], got {max_steps!r}")
         p_entry, p_cls = self.planner(planner)
         s_entry, s_cls = self.scenario(scenario)
-        self.check_simulator(simulator)
         p_resolved = resolve_params(planner_params_spec(p_cls), planner_params, owner=f"planner {p_entry.name!r}")
         s_spec = tuple(getattr(s_cls, "params_spec", ()) or ())
         declared = {s.name for s in s_spec}
         values = {k: v for k, v in (scenario_params or {}).items() if k in declared or k not in _FOLLOW_KEYS}
         s_resolved = resolve_params(s_spec, values, owner=f"scenario {s_entry.name!r}")
+        self.check_simulator(simulator)
         job = EpisodeJob(
             planner=p_entry.name,
             planner_dist=p_entry.dist,
@@ -208,9 +211,9 @@ def make_job(planner: str, scenario: str, seed: int, *, registry: Any = None, **
 def _error_text(exc: BaseException) -> str:
     if isinstance(exc, FollowbenchError):
         return str(exc)
-    tb = traceback.extract_tb(exc.__traceback__)
-    where = f" at {tb[-1].filename}:{tb[-1].lineno}" if tb else ""
-    return f"{type(exc).__name__}: {exc}{where}"
+    from followbench.runner import _error_text as text
+
+    return text(exc)
 
 
 def _finite(x: Any) -> Any:
@@ -276,69 +279,148 @@ def _log_name(job: EpisodeJob) -> str:
     return f"{job.planner}/{job.scenario}_{follow}_s{job.seed}_{job.key[:10]}.npz"
 
 
+def no_log_metrics(profile: str, termination: str) -> dict[str, Any]:
+    """The metrics of an episode that has no log (the planner failed before or while it
+    ran, and its worker had to be stopped): SR 0 when the profile fails ``termination``
+    (so the failure counts in SR like any other), and the termination label."""
+    out: dict[str, Any] = {"termination": termination}
+    try:
+        from followbench.metrics.profiles import profile_constants
+
+        fails = termination in profile_constants(profile)["fail_terminations"]
+    except FollowbenchError:  # an unknown profile: the planner's failure still fails
+        fails = True
+    if fails:
+        out["sr"] = 0.0
+    return out
+
+
+def failed_row(job: EpisodeJob, termination: str, error: str, *, steps: int = 0) -> dict[str, Any]:
+    """The row of an episode stopped from outside or lost with its worker (no log):
+    ``planner_error`` / ``timeout`` count as the planner's failures; ``error`` is an
+    infrastructure failure (``--retry-errors`` reruns it)."""
+    row = base_row(job)
+    row.update(termination=termination, error=error, steps=int(steps))
+    if termination != "error":
+        metrics = no_log_metrics(job.profile, termination)
+        row["metrics"] = dumps(metrics)
+        row["success"] = 0 if "sr" in metrics else None
+    row["finished_at"] = datetime.now(UTC).isoformat(timespec="seconds")
+    return row
+
+
 def run_job(
-    job: EpisodeJob, log_dir: str | os.PathLike[str] | None = None, *, registry: Any = None, simulator: Any = None
+    job: EpisodeJob,
+    log_dir: str | os.PathLike[str] | None = None,
+    *,
+    registry: Any = None,
+    simulator: Any = None,
+    limits: Any = None,
+    log_path: str | os.PathLike[str] | None = None,
+    beat: Any = None,
+    started_at: float | None = None,
 ) -> dict[str, Any]:
     """Run ``job`` here and return its result row; never raises for planner/scenario/simulator failures.
 
-    ``log_dir``: write the episode log under it (path recorded in ``log_path``).
-    ``simulator``: a simulator instance to use instead of the job's registered one (tests).
+    ``log_dir``: write the episode log under it (path recorded in ``log_path``), or
+    ``log_path``: write it there. ``simulator``: a simulator instance to use instead of the
+    job's registered one (tests). ``limits``: the :class:`~followbench.guard.TimeLimits`
+    (default: the documented defaults), counted from ``started_at`` (``time.monotonic()``;
+    default: now); ``beat``: the worker's :class:`~followbench.guard.Heartbeat`.
+
+    Whatever planner or scenario code raises (any ``BaseException`` but an interrupt of
+    this process) becomes the row's termination and error; whatever it prints goes to
+    stderr; a failure to write the log leaves the row's outcome as it was and is noted in
+    ``error``.
     """
-    from followbench.runner import RunOptions, installed_versions, make_planner, make_world, run_episode
+    from followbench.guard import CallGuard, LimitExceeded, TimeLimits, is_user_interrupt, stdout_to_stderr
+    from followbench.runner import (
+        RunOptions,
+        _limit_outcome,
+        installed_versions,
+        make_planner,
+        make_world,
+        run_episode,
+    )
 
     t0, c0 = time.perf_counter(), time.process_time()
+    started = time.monotonic() if started_at is None else started_at
+    limits = limits if limits is not None else TimeLimits()
     row = base_row(job)
     if registry is None:
         from followbench.plugins import get_registry
 
         registry = get_registry()
     stage = "planner_error"
-    try:
-        planner = make_planner(f"{job.planner_dist}:{job.planner}", dict(job.planner_params), registry=registry)
-        stage = "scenario_error"
-        world = make_world(
-            f"{job.scenario_dist}:{job.scenario}", dict(job.scenario_params), job.seed, registry=registry
-        )
-        row["n_humans"] = len(world.obj.humans)
-        stage = "error"
-        if simulator is None:
-            simulator = registry.get("simulator", job.simulator).load()()
-        versions = installed_versions(registry)
-        header = {
-            "planner": planner.info,
-            "scenario": world.info,
-            "versions": versions,
-            "job": {"key": row["key"], "profile": job.profile, "simulator": job.simulator},
-        }
-        log = run_episode(
-            planner.obj,
-            world.obj,
-            job.seed,
-            simulator=simulator,
-            header=header,
-            options=RunOptions(realtime=job.realtime, max_steps=job.max_steps),
-        )
-        from followbench.metrics import results_dict
+    with stdout_to_stderr(), CallGuard(limits.call_s, limits.episode_s, started_at=started, beat=beat) as guard:
+        try:
+            guard.enter("the planner's constructor", 0, per_call=False)
+            planner = make_planner(f"{job.planner_dist}:{job.planner}", dict(job.planner_params), registry=registry)
+            guard.exit()
+            stage = "scenario_error"
+            world = make_world(
+                f"{job.scenario_dist}:{job.scenario}", dict(job.scenario_params), job.seed, registry=registry
+            )
+            row["n_humans"] = len(world.obj.humans)
+            stage = "error"
+            if simulator is None:
+                simulator = registry.get("simulator", job.simulator).load()()
+            versions = installed_versions(registry)
+            header = {
+                "planner": planner.info,
+                "scenario": world.info,
+                "versions": versions,
+                "job": {"key": row["key"], "profile": job.profile, "simulator": job.simulator},
+            }
+            log = run_episode(
+                planner.obj,
+                world.obj,
+                job.seed,
+                simulator=simulator,
+                header=header,
+                options=RunOptions(
+                    realtime=job.realtime,
+                    max_steps=job.max_steps,
+                    plan_time_cap_s=limits.call_s,
+                    episode_time_cap_s=limits.episode_s,
+                ),
+                guard=guard,
+            )
+            row.update(
+                termination=log.termination,
+                error=log.header.get("error"),
+                steps=log.n_steps,
+                max_steps=log.header.get("max_steps"),
+                versions=dumps(versions),
+            )
+            if log.plan_time_s is not None and len(log.plan_time_s):
+                row["plan_time_mean_ms"] = float(log.plan_time_s.mean() * 1e3)
+            if log_dir is not None or log_path is not None:
+                target = Path(log_path) if log_path is not None else Path(log_dir).absolute() / _log_name(job)  # type: ignore[arg-type]
+                try:
+                    row["log_path"] = str(log.save(target))
+                except Exception as exc:  # noqa: BLE001 - a full disk must not change the episode's outcome
+                    note = f"episode log not written to {target}: {_error_text(exc)}"
+                    row["error"] = f"{row['error']}; {note}" if row["error"] else note
+            from followbench.metrics import results_dict
 
-        res = results_dict(log, profile=job.profile)
-        metrics = res["metrics"]
-        row.update(
-            termination=log.termination,
-            error=log.header.get("error"),
-            steps=log.n_steps,
-            max_steps=log.header.get("max_steps"),
-            metrics=dumps(metrics),
-            not_available=dumps(res.get("not_available", {})),
-            versions=dumps(versions),
-        )
-        sr = metrics.get("sr")
-        row["success"] = None if sr is None else int(float(sr) >= 100.0 - 1e-9)
-        if log.plan_time_s is not None and len(log.plan_time_s):
-            row["plan_time_mean_ms"] = float(log.plan_time_s.mean() * 1e3)
-        if log_dir is not None:
-            row["log_path"] = str(log.save(Path(log_dir).absolute() / _log_name(job)))
-    except Exception as exc:  # noqa: BLE001 - one broken episode must not end a sweep
-        row.update(termination=stage, error=_error_text(exc), success=0 if stage == "planner_error" else None)
+            res = results_dict(log, profile=job.profile)
+            metrics = res["metrics"]
+            row.update(metrics=dumps(metrics), not_available=dumps(res.get("not_available", {})))
+            sr = metrics.get("sr")
+            row["success"] = None if sr is None else int(float(sr) >= 100.0 - 1e-9)
+        except BaseException as exc:  # one broken episode must not end a sweep
+            guard.exit()
+            if is_user_interrupt(exc):
+                raise
+            if isinstance(exc, LimitExceeded):
+                stage, text = _limit_outcome(exc, "the planner's constructor")
+            else:
+                text = _error_text(exc)
+            row.update(termination=stage, error=text, success=None)
+            if stage in ("planner_error", "timeout"):
+                metrics = no_log_metrics(job.profile, stage)
+                row.update(metrics=dumps(metrics), success=0 if "sr" in metrics else None)
     row["wall_s"] = time.perf_counter() - t0
     row["cpu_s"] = time.process_time() - c0
     row["finished_at"] = datetime.now(UTC).isoformat(timespec="seconds")

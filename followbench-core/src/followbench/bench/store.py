@@ -20,7 +20,20 @@ path first: a file that is not SQLite, a SQLite file that is not a followbench s
 store written by a newer followbench, a damaged file. A full disk raises
 :class:`StoreFullError`; the failed transaction is rolled back (the store is intact), the
 rows that could not be written stay in memory and are appended to ``<store>.unsaved.jsonl``,
-which the next :class:`ResultStore` opening that store imports first.
+which the next :class:`ResultStore` opening that store imports first (and if even that file
+cannot be written, a file of the same name in the system's temporary folder). Whatever
+goes wrong while a batch is written (an exception, Ctrl-C, SIGTERM), its rows end up in
+the store or in the side file.
+
+Sharing: two drivers (``fb bench`` processes) on one store *claim* the jobs they are about
+to run (table ``claims``, one row per key and owner; table ``owners``, one heartbeat per
+driver every 10 s): a job claimed by a live driver is left to it, so two drivers share a
+sweep instead of both running all of it. A claim whose owner stopped beating for 60 s, or
+whose process is gone (same host), is taken over. Both tables are optional: stores without
+them (older ones, read-only ones) read as before.
+
+Reading: ``ResultStore(path, readonly=True)`` opens the file read-only (``mode=ro``, and
+``immutable=1`` when its folder is read-only too), so a store on read-only media reports.
 """
 
 from __future__ import annotations
@@ -28,8 +41,13 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import socket
 import sqlite3
 import sys
+import tempfile
+import threading
+import time
+import uuid
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
@@ -82,6 +100,11 @@ COLUMN_NAMES: tuple[str, ...] = tuple(c for c, _ in COLUMNS)
 JSON_COLUMNS: tuple[str, ...] = ("planner_params", "scenario_params", "metrics", "not_available", "versions")
 
 _FULL_MARKERS = ("database or disk is full", "disk i/o error", "no space left")
+#: A driver's claims are taken over when it has not beaten for this long (s).
+CLAIM_STALE_S = 60.0
+#: How often (s) a driver holding claims refreshes its heartbeat.
+CLAIM_HEARTBEAT_S = 10.0
+_SQL_BATCH = 500
 
 
 class StoreError(FollowbenchError):
@@ -103,31 +126,39 @@ class ResultStore:
     Use as a context manager, or call :meth:`close`.
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, create: bool = True) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, create: bool = True, readonly: bool = False) -> None:
         self.path = Path(path)
         self.label = str(path)
+        self.readonly = readonly
         self.pending: list[dict[str, Any]] = []  # rows computed but not yet stored (full disk)
         self._side_written = 0  # how many of `pending` are already in the side file
         self.recovered = 0  # rows imported from a side file at opening
+        self.owner = f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+        self._claiming = False
+        self._beat_stop: threading.Event | None = None
+        self._conn: Any = None
         if not self.path.exists():
-            if not create:
+            if not create or readonly:
                 raise StoreError(f"{self.label}: no such results store")
             if self.path.parent and not self.path.parent.exists():
-                self.path.parent.mkdir(parents=True, exist_ok=True)
+                try:
+                    self.path.parent.mkdir(parents=True, exist_ok=True)
+                except OSError as exc:
+                    raise StoreError(f"{self.label}: cannot create its folder ({exc.strerror or exc})") from None
         elif self.path.is_dir():
             raise StoreError(f"{self.label}: is a directory, not a results store")
         else:
             self._check_magic()
+        if not readonly:
+            self._check_writable()
+        self._conn = self._connect()
         try:
-            self._conn: Any = sqlite3.connect(str(self.path), timeout=60.0, isolation_level=None)
-        except sqlite3.Error as exc:
-            raise StoreError(f"{self.label}: cannot open ({exc})") from None
-        try:
-            self._setup(create)
+            self._setup(create and not readonly)
         except BaseException:
             self._conn.close()
             raise
-        self._import_side_file()
+        if not readonly:
+            self._import_side_file()
 
     # ------------------------------------------------------------------ opening
     def _check_magic(self) -> None:
@@ -139,12 +170,37 @@ class ResultStore:
         if head and head != _SQLITE_MAGIC:
             raise StoreError(f"{self.label}: not a SQLite database")
 
+    def _check_writable(self) -> None:
+        """Up front: a store that cannot take results is refused before anything runs."""
+        folder = self.path.parent if str(self.path.parent) else Path(".")
+        if self.path.exists() and not os.access(self.path, os.W_OK):
+            raise StoreError(f"{self.label}: is read-only, results cannot be stored in it")
+        if not os.access(folder, os.W_OK):
+            raise StoreError(f"{self.label}: its folder {folder} is read-only, results cannot be stored there")
+
+    def _connect(self) -> Any:
+        try:
+            if not self.readonly:
+                return sqlite3.connect(str(self.path), timeout=60.0, isolation_level=None)
+            uri = f"file:{self.path.absolute().as_posix()}?mode=ro"
+            conn = sqlite3.connect(uri, uri=True, timeout=60.0, isolation_level=None)
+            try:
+                conn.execute("SELECT name FROM sqlite_master LIMIT 1").fetchall()
+                return conn
+            except sqlite3.OperationalError:  # a WAL store in a read-only folder: no -shm can be made
+                conn.close()
+                return sqlite3.connect(uri + "&immutable=1", uri=True, timeout=60.0, isolation_level=None)
+        except sqlite3.Error as exc:
+            raise StoreError(f"{self.label}: cannot open ({exc})") from None
+
     def _setup(self, create: bool) -> None:
         c = self._conn
         try:
             tables = {r[0] for r in c.execute("SELECT name FROM sqlite_master WHERE type='table'")}
         except sqlite3.DatabaseError as exc:
-            raise StoreError(f"{self.label}: not a SQLite database ({exc})") from None
+            if "not a database" in str(exc).lower() or "malformed" in str(exc).lower():
+                raise StoreError(f"{self.label}: not a SQLite database ({exc})") from None
+            raise StoreError(f"{self.label}: cannot open ({exc})") from None
         if not tables:
             if not create:
                 raise StoreError(f"{self.label}: empty file, not a followbench results store")
@@ -153,7 +209,7 @@ class ResultStore:
         if "meta" not in tables:
             raise StoreError(f"{self.label}: not a followbench results store (no followbench meta table)")
         try:
-            meta = dict(c.execute("SELECT key, value FROM meta").fetchall())
+            meta = {str(k): str(v) for k, v in c.execute("SELECT key, value FROM meta").fetchall()}
         except sqlite3.DatabaseError as exc:
             raise StoreError(f"{self.label}: not a followbench results store (unreadable meta table: {exc})") from None
         if meta.get("format") != STORE_FORMAT:
@@ -169,7 +225,18 @@ class ResultStore:
             )
         if version < 1 or "episodes" not in tables:
             raise StoreError(f"{self.label}: damaged results store (schema version {version}, tables {sorted(tables)})")
-        self._pragmas()
+        try:
+            have = {str(r[1]) for r in c.execute("PRAGMA table_info(episodes)").fetchall()}
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(f"{self.label}: damaged results store (unreadable episodes table: {exc})") from None
+        missing = [name for name in COLUMN_NAMES if name not in have]
+        if missing:
+            raise StoreError(
+                f"{self.label}: damaged results store (table episodes lacks column(s) {', '.join(missing)})"
+            )
+        self._claiming = "claims" in tables and "owners" in tables
+        if not self.readonly:
+            self._pragmas()
         self.meta = meta
 
     def _pragmas(self) -> None:
@@ -206,9 +273,17 @@ class ResultStore:
         return _Transaction(self._conn)
 
     def close(self) -> None:
-        """Close the connection (pending rows stay in the side file if there are any)."""
+        """Release this driver's claims and close the connection (pending rows stay in the
+        side file if there are any)."""
+        if self._beat_stop is not None:
+            self._beat_stop.set()
+            self._beat_stop = None
         if self._conn is not None:
             try:
+                if self._claiming and not self.readonly:
+                    with contextlib.suppress(sqlite3.Error), self._transaction():
+                        self._conn.execute("DELETE FROM claims WHERE owner = ?", (self.owner,))
+                        self._conn.execute("DELETE FROM owners WHERE owner = ?", (self.owner,))
                 self._conn.close()
             finally:
                 self._conn = None
@@ -227,10 +302,12 @@ class ResultStore:
 
     def insert(self, rows: Iterable[Mapping[str, Any]]) -> int:
         """Store ``rows`` (and any earlier unsaved ones) in one transaction; returns how many
-        were new. Existing keys are left as they are (``INSERT OR IGNORE``).
+        were new. Existing keys are left as they are (``INSERT OR IGNORE``); their claims
+        are released.
 
         On a full disk: rollback, keep the rows (in memory and in :attr:`side_file`), raise
-        :class:`StoreFullError`; the next call retries them first.
+        :class:`StoreFullError`; the next call retries them first. Any other failure, an
+        interrupt included, also keeps them in the side file before it propagates.
         """
         new = [dict(r) for r in rows]
         batch = self.pending + new
@@ -245,8 +322,16 @@ class ResultStore:
             if isinstance(exc, sqlite3.DatabaseError) and "malformed" in str(exc).lower():
                 raise StoreError(f"{self.label}: damaged results store ({exc}); {self._save_side()}") from None
             raise StoreError(f"{self.label}: cannot write ({exc}); {self._save_side()}") from None
+        except Exception as exc:
+            self.pending = batch
+            raise StoreError(f"{self.label}: cannot write ({type(exc).__name__}: {exc}); {self._save_side()}") from None
+        except BaseException:  # Ctrl-C / SIGTERM during the transaction: rolled back, rows kept
+            self.pending = batch
+            self._save_side()
+            raise
         if self._side_written and self.side_file.exists():
-            self.side_file.unlink()  # everything it held is stored now
+            with contextlib.suppress(OSError):
+                self.side_file.unlink()  # everything it held is stored now
         self.pending = []
         self._side_written = 0
         return n
@@ -258,22 +343,31 @@ class ResultStore:
         with self._transaction():
             before = self._conn.total_changes
             self._conn.executemany(sql, values)
-            return int(self._conn.total_changes - before)
+            n = int(self._conn.total_changes - before)
+            if self._claiming:
+                self._conn.executemany("DELETE FROM claims WHERE key = ?", [(v[0],) for v in values])
+            return n
 
     def _save_side(self) -> str:
         todo = self.pending[self._side_written :]
         if not todo:
             return f"{len(self.pending)} unsaved row(s) kept in {self.side_file}"
+        text = "".join(json.dumps(r, sort_keys=True, default=str) + "\n" for r in todo)
         try:
-            with open(self.side_file, "a", encoding="utf-8") as fh:
-                for r in todo:
-                    fh.write(json.dumps(r, sort_keys=True, default=str) + "\n")
-                fh.flush()
-                os.fsync(fh.fileno())
+            _append_synced(self.side_file, text)
         except OSError as exc:
+            spare = Path(tempfile.gettempdir()) / self.side_file.name
+            try:
+                _append_synced(spare, text)
+            except OSError:
+                return (
+                    f"{len(self.pending)} computed row(s) kept in memory only (cannot write {self.side_file}: "
+                    f"{exc.strerror or exc})"
+                )
+            self._side_written = len(self.pending)
             return (
-                f"{len(self.pending)} computed row(s) kept in memory only (cannot write {self.side_file}: "
-                f"{exc.strerror or exc})"
+                f"{len(self.pending)} computed row(s) kept in {spare} (cannot write {self.side_file}: "
+                f"{exc.strerror or exc}; move it beside the store to import them)"
             )
         self._side_written = len(self.pending)
         return f"{len(self.pending)} computed row(s) kept in {self.side_file} (imported when the store is next opened)"
@@ -322,6 +416,97 @@ class ResultStore:
             self._conn.executemany("DELETE FROM episodes WHERE key = ?", ks)
             return int(self._conn.total_changes - before)
 
+    # ------------------------------------------------------------------ sharing a store
+    def claim(self, keys: Sequence[str]) -> set[str]:
+        """Claim for this driver those of ``keys`` that are neither stored nor claimed by
+        another live driver; returns them. Stale claims (see the module docstring) are
+        taken over."""
+        keys = list(dict.fromkeys(keys))
+        if not keys:
+            return set()
+        now = time.time()
+        mine: list[str] = []
+        try:
+            with self._transaction():
+                if not self._claiming:
+                    self._conn.execute(
+                        "CREATE TABLE IF NOT EXISTS claims (key TEXT PRIMARY KEY NOT NULL, owner TEXT NOT NULL, "
+                        "claimed_at REAL NOT NULL)"
+                    )
+                    self._conn.execute(
+                        "CREATE TABLE IF NOT EXISTS owners (owner TEXT PRIMARY KEY NOT NULL, host TEXT, pid INTEGER, "
+                        "heartbeat_at REAL NOT NULL)"
+                    )
+                    self._claiming = True
+                self._conn.execute(
+                    "INSERT OR REPLACE INTO owners (owner, host, pid, heartbeat_at) VALUES (?, ?, ?, ?)",
+                    (self.owner, socket.gethostname(), os.getpid(), now),
+                )
+                self._expire_claims(now)
+                for i in range(0, len(keys), _SQL_BATCH):
+                    part = keys[i : i + _SQL_BATCH]
+                    marks = ", ".join("?" for _ in part)
+                    taken = {r[0] for r in self._conn.execute(f"SELECT key FROM episodes WHERE key IN ({marks})", part)}
+                    taken |= {
+                        r[0]
+                        for r in self._conn.execute(
+                            f"SELECT key FROM claims WHERE key IN ({marks}) AND owner != ?", (*part, self.owner)
+                        )
+                    }
+                    mine += [k for k in part if k not in taken]
+                self._conn.executemany(
+                    "INSERT OR REPLACE INTO claims (key, owner, claimed_at) VALUES (?, ?, ?)",
+                    [(k, self.owner, now) for k in mine],
+                )
+        except sqlite3.Error as exc:
+            if _is_full(exc):
+                raise StoreFullError(f"{self.label}: database or disk is full (cannot claim episodes)") from None
+            raise StoreError(f"{self.label}: cannot claim episodes ({exc})") from None
+        self._start_heartbeat()
+        return set(mine)
+
+    def _expire_claims(self, now: float) -> None:
+        host = socket.gethostname()
+        dead = []
+        for owner, o_host, pid, beat in self._conn.execute(
+            "SELECT owner, host, pid, heartbeat_at FROM owners WHERE owner != ?", (self.owner,)
+        ).fetchall():
+            if beat is None or beat < now - CLAIM_STALE_S or (o_host == host and not _pid_alive(pid)):
+                dead.append((owner,))
+        self._conn.executemany("DELETE FROM claims WHERE owner = ?", dead)
+        self._conn.executemany("DELETE FROM owners WHERE owner = ?", dead)
+        self._conn.execute("DELETE FROM claims WHERE owner NOT IN (SELECT owner FROM owners)")
+
+    def _start_heartbeat(self) -> None:
+        if self._beat_stop is not None:
+            return
+        stop = self._beat_stop = threading.Event()
+        path, owner = str(self.path), self.owner
+
+        def beat() -> None:
+            try:
+                conn = sqlite3.connect(path, timeout=30.0, isolation_level=None)
+            except sqlite3.Error:
+                return
+            try:
+                while not stop.wait(CLAIM_HEARTBEAT_S):
+                    with contextlib.suppress(sqlite3.Error):
+                        conn.execute("UPDATE owners SET heartbeat_at = ? WHERE owner = ?", (time.time(), owner))
+            finally:
+                conn.close()
+
+        threading.Thread(target=beat, name="followbench-store-heartbeat", daemon=True).start()
+
+    def stored(self, keys: Iterable[str]) -> set[str]:
+        """Those of ``keys`` that are stored."""
+        keys = list(keys)
+        out: set[str] = set()
+        for i in range(0, len(keys), _SQL_BATCH):
+            part = keys[i : i + _SQL_BATCH]
+            marks = ", ".join("?" for _ in part)
+            out |= {r[0] for r in self._query(f"SELECT key FROM episodes WHERE key IN ({marks})", tuple(part))}
+        return out
+
     # ------------------------------------------------------------------ reading
     def done_keys(self) -> set[str]:
         """Keys of every stored episode."""
@@ -343,8 +528,24 @@ class ResultStore:
             row = dict(zip(COLUMN_NAMES, tup, strict=True))
             if decode:
                 for c in JSON_COLUMNS:
-                    row[c] = json.loads(row[c]) if row[c] else {}
+                    row[c] = self._decode(row, c)
             yield row
+
+    def _decode(self, row: dict[str, Any], column: str) -> Any:
+        cell = row[column]
+        if not cell:
+            return {}
+        try:
+            value = json.loads(cell)
+        except (TypeError, ValueError, RecursionError):
+            raise StoreError(
+                f"{self.label}: row {row.get('key')!r}: column {column} is not valid JSON ({str(cell)[:40]!r})"
+            ) from None
+        if not isinstance(value, dict):
+            raise StoreError(
+                f"{self.label}: row {row.get('key')!r}: column {column} holds {type(value).__name__}, expected an object"
+            )
+        return value
 
     def rows(self, **kw: Any) -> list[dict[str, Any]]:
         return list(self.iter_rows(**kw))
@@ -383,23 +584,53 @@ class _Transaction:
             self.conn.execute("ROLLBACK")
 
 
+_INT64 = (-(2**63), 2**63 - 1)
+
+
 def _sql_value(v: Any) -> Any:
-    if v is None or isinstance(v, (str, int, float, bytes)):
+    """A column value SQLite can hold, whatever the row carries (never raises)."""
+    if v is None or isinstance(v, (str, float, bytes)):
         return v
     if isinstance(v, bool):
         return int(v)
+    if isinstance(v, int):
+        return v if _INT64[0] <= v <= _INT64[1] else str(v)
     if isinstance(v, (dict, list, tuple)):
         from followbench.bench.jobs import dumps
 
-        return dumps(v)
+        try:
+            return dumps(v)
+        except (TypeError, ValueError, RecursionError):
+            return json.dumps(v, default=str, sort_keys=True)
     if hasattr(v, "item"):
-        return v.item()
-    return str(v)
+        with contextlib.suppress(Exception):
+            return _sql_value(v.item())
+    try:
+        return str(v)
+    except Exception:  # noqa: BLE001
+        return repr(type(v))
 
 
-def open_store(path: str | os.PathLike[str], *, create: bool = True) -> ResultStore:
+def _append_synced(path: Path, text: str) -> None:
+    with open(path, "a", encoding="utf-8") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def _pid_alive(pid: Any) -> bool:
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, TypeError, ValueError):
+        return True
+    return True
+
+
+def open_store(path: str | os.PathLike[str], *, create: bool = True, readonly: bool = False) -> ResultStore:
     """Open (or create) a results store; :class:`StoreError` on anything that is not one."""
-    return ResultStore(path, create=create)
+    return ResultStore(path, create=create, readonly=readonly)
 
 
 if __name__ == "__main__":  # pragma: no cover - debugging helper: python -m followbench.bench.store FILE

@@ -6,6 +6,11 @@ after an interruption (Ctrl-C, ``kill -9``, a full disk) runs only the missing k
 is never written twice. Failed episodes (planner errors, ...) are results like any other
 and are not rerun, except rows with termination ``error`` / ``scenario_error`` when
 ``retry_errors`` is set (infrastructure failures rather than planner behaviour).
+
+Sharing: the driver claims each chunk in the store right before it is sent
+(:meth:`~followbench.bench.store.ResultStore.claim`), so two ``fb bench`` processes on one
+store split the sweep; when its own share is done a driver waits for the episodes the other
+one holds (taking them over if that driver dies), so each returns when the sweep is complete.
 """
 
 from __future__ import annotations
@@ -20,11 +25,17 @@ from followbench.bench.executors import Executor
 from followbench.bench.jobs import EpisodeJob, JobFactory
 from followbench.bench.store import ResultStore, StoreFullError
 from followbench.errors import FollowbenchError, ParamError, UnknownNameError
+from followbench.guard import Terminated, TimeLimits
 
 __all__ = ["Progress", "SweepSummary", "jobs_from_suite", "run_sweep", "select_planners"]
 
 #: Terminations that ``retry_errors`` reruns (not the planner's doing).
 RETRYABLE = ("error", "scenario_error")
+#: The most jobs one sweep builds (each is a small object in memory; the paper's whole
+#: protocol is about 150,000): larger sweeps are refused before anything runs.
+MAX_JOBS = 2_000_000
+#: How often (s) a driver whose share is done looks at the episodes another driver holds.
+WAIT_POLL_S = 1.0
 
 
 @dataclass(slots=True)
@@ -35,6 +46,7 @@ class Progress:
     done: int = 0
     failed: int = 0  # rows whose episode did not succeed because of an error (not a planner's failure to follow)
     unsuccessful: int = 0  # rows with success == 0 (collisions, losses, planner errors)
+    others: int = 0  # rows stored meanwhile by another driver on the same store
     started: float = field(default_factory=time.perf_counter)
 
     @property
@@ -50,7 +62,7 @@ class Progress:
     @property
     def eta_s(self) -> float | None:
         r = self.rate
-        return (self.total - self.done) / r if r > 0 else None
+        return (self.total - self.done - self.others) / r if r > 0 else None
 
 
 @dataclass(slots=True)
@@ -67,10 +79,12 @@ class SweepSummary:
     store: str
     executor: str
     recovered: int = 0  # rows imported from the store's side file at opening
+    others: int = 0  # stored meanwhile by another driver sharing the store
+    signal: str | None = None  # SIGINT / SIGTERM when interrupted
 
     @property
     def remaining(self) -> int:
-        return self.total - self.skipped - self.done
+        return self.total - self.skipped - self.done - self.others
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -86,16 +100,18 @@ class SweepSummary:
             "store": self.store,
             "executor": self.executor,
             "recovered": self.recovered,
+            "by_others": self.others,
+            "signal": self.signal,
         }
 
 
 def select_planners(suite_planners: Sequence[str] | None, requested: Sequence[str] | None, registry: Any) -> list[str]:
     """The planners of a sweep: ``requested`` (``--planners``) if given, else the suite's,
     else every registered planner. Every name is checked (close-match suggestions)."""
-    if requested:
+    if requested is not None:
         names = list(dict.fromkeys(n.strip() for n in requested if n.strip()))
         if not names:
-            raise ParamError("--planners: expected a comma-separated list of planner names")
+            raise ParamError("--planners: expected a comma-separated list of planner names, got none")
         where = "--planners"
     elif suite_planners:
         names, where = list(dict.fromkeys(suite_planners)), "suite planners"
@@ -130,10 +146,22 @@ def jobs_from_suite(
     names = select_planners(getattr(suite, "planners", None), planners, factory.registry)
     if seeds is not None and seeds < 1:
         raise ParamError(f"--seeds must be >= 1, got {seeds}")
-    keep = None if seeds is None else _first_seeds(suite, seeds)
     source = getattr(suite, "source", getattr(suite, "name", "suite"))
+    count = getattr(suite, "n_episodes", None)
+    if count is not None:
+        n_jobs = count(first_seeds=seeds) * len(names)
+        if n_jobs > MAX_JOBS:
+            raise ParamError(
+                f"suite {source}: {n_jobs:,} episodes ({len(names)} planner(s)) are more than one sweep holds "
+                f"({MAX_JOBS:,}); use --seeds N, fewer grid values, or split the suite"
+            )
+        episodes = suite.episodes(first_seeds=seeds)
+        keep = None
+    else:  # a suite-like object without the counting API
+        episodes = suite.episodes()
+        keep = None if seeds is None else _first_seeds(suite, seeds)
     jobs: dict[str, EpisodeJob] = {}
-    for ep in suite.episodes():
+    for ep in episodes:
         if keep is not None and ep.seed not in keep.get(ep.scenario, ()):
             continue
         for p in names:
@@ -161,7 +189,7 @@ def _first_seeds(suite: Any, n: int) -> dict[str, set[int]]:
     out: dict[str, set[int]] = {}
     for entry in getattr(suite, "scenarios", ()):
         seeds = entry.seeds if getattr(entry, "seeds", None) is not None else suite.seeds
-        out.setdefault(entry.scenario, set()).update(list(seeds)[:n])
+        out.setdefault(entry.scenario, set()).update(seeds[:n])
     if not out:  # a suite-like object without entries: the first n distinct seeds overall
         seen = list(dict.fromkeys(ep.seed for ep in suite.episodes()))
         return {ep.scenario: set(seen[:n]) for ep in suite.episodes()}
@@ -181,13 +209,18 @@ def run_sweep(
     on_progress: Callable[[Progress], None] | None = None,
     retry_errors: bool = False,
     limit: int | None = None,
+    limits: TimeLimits | None = None,
+    share: bool = True,
 ) -> SweepSummary:
     """Run the ``jobs`` not yet in ``store`` with ``executor``; store rows as they arrive.
 
-    ``limit`` runs at most that many new jobs (then stops, resumable). KeyboardInterrupt
-    stops the sweep cleanly (workers ended, stored rows kept): the summary says
-    ``interrupted``. A full disk raises :class:`~followbench.bench.store.StoreFullError`
-    after ending the workers (the store is intact, unsaved rows are in its side file).
+    ``limit`` runs at most that many new jobs (then stops, resumable); ``limits`` are the
+    wall-time limits (default: :class:`~followbench.guard.TimeLimits`). KeyboardInterrupt and
+    :class:`~followbench.guard.Terminated` (SIGTERM) stop the sweep cleanly (workers ended,
+    stored rows kept): the summary says ``interrupted`` and which ``signal``. A full disk
+    raises :class:`~followbench.bench.store.StoreFullError` after ending the workers (the
+    store is intact, unsaved rows are in its side file). ``share``: claim jobs in the store
+    so that other drivers on it share the work (see the module docstring).
     """
     t0 = time.perf_counter()
     unique = list({j.key: j for j in jobs}.values())
@@ -202,39 +235,57 @@ def run_sweep(
     prog = Progress(total=len(todo))
     if on_progress is not None:
         on_progress(prog)
-    interrupted = False
-    stream = executor.map(todo, log_dir=log_dir) if todo else iter(())
+    interrupted: str | None = None
+
+    def claim(chunk: list[EpisodeJob]) -> list[EpisodeJob]:
+        got = store.claim([j.key for j in chunk])
+        return [j for j in chunk if j.key in got]
+
+    left = todo
     try:
-        for batch in stream:
-            store.insert(batch)
-            prog.done += len(batch)
-            prog.failed += sum(1 for r in batch if _is_failure(r))
-            prog.unsuccessful += sum(1 for r in batch if r.get("success") == 0)
-            if on_progress is not None:
-                on_progress(prog)
+        while left:
+            stream = executor.map(left, log_dir=log_dir, limits=limits, claim=claim if share else None)
+            try:
+                for batch in stream:
+                    store.insert(batch)
+                    prog.done += len(batch)
+                    prog.failed += sum(1 for r in batch if _is_failure(r))
+                    prog.unsuccessful += sum(1 for r in batch if r.get("success") == 0)
+                    if on_progress is not None:
+                        on_progress(prog)
+            finally:
+                _close(stream)
+            if not share:
+                break
+            stored = store.stored(j.key for j in left)
+            left = [j for j in left if j.key not in stored]
+            prog.others = len(todo) - prog.done - len(left)
+            if left:  # held by another driver: wait for them, or take them over when it dies
+                if on_progress is not None:
+                    on_progress(prog)
+                time.sleep(WAIT_POLL_S)
     except KeyboardInterrupt:
-        interrupted = True
-    except StoreFullError:
-        _close(stream)
-        raise
-    finally:
-        _close(stream)
+        interrupted = "SIGINT"
+    except Terminated:
+        interrupted = "SIGTERM"
     return SweepSummary(
         total=len(unique),
         skipped=skipped,
         done=prog.done,
         failed=prog.failed,
         unsuccessful=prog.unsuccessful,
-        interrupted=interrupted,
+        interrupted=interrupted is not None,
         elapsed_s=time.perf_counter() - t0,
         store=store.label,
         executor=executor.describe(),
         recovered=store.recovered,
+        others=prog.others,
+        signal=interrupted,
     )
 
 
 def _close(stream: Any) -> None:
     close = getattr(stream, "close", None)
     if close is not None:
-        with contextlib.suppress(KeyboardInterrupt):  # a second Ctrl-C while the workers are ended
+        with contextlib.suppress(KeyboardInterrupt, Terminated):  # a second Ctrl-C while the workers are ended
             close()

@@ -12,8 +12,9 @@ from typing import Any
 import click
 
 from followbench import __version__
-from followbench.cli.output import print_json, print_table
+from followbench.cli.output import ensure_dir, ensure_parent, print_json, print_table
 from followbench.errors import FollowbenchError, ParamError
+from followbench.guard import DEFAULT_CALL_LIMIT_S, DEFAULT_EPISODE_LIMIT_S
 from followbench.params import parse_assignments
 
 _KIND_ALIASES = {
@@ -158,6 +159,41 @@ def _positive_distance(ctx: click.Context, param: click.Parameter, value: float 
     return value
 
 
+def _set_once(params: dict[str, Any], key: str, value: Any, flag: str) -> None:
+    """``--follow`` / ``--distance`` and ``-p follow=`` / ``-p distance=`` set the same
+    parameter: the same value twice is fine, two different ones are an error."""
+    if value is None:
+        return
+    if key in params:
+        given = params[key]
+        try:
+            same = float(given) == float(value) if key == "distance" else str(given).strip() == str(value)
+        except ValueError:
+            same = False
+        if not same:
+            shown = f"{value:g}" if isinstance(value, float) else value
+            raise ParamError(f"{flag} {shown} conflicts with -p {key}={given}; give the {key} once")
+    params[key] = str(value)
+
+
+def timeout_options(f: Any) -> Any:
+    """``--call-timeout`` and ``--episode-timeout`` (shared by fb run and fb bench)."""
+    f = click.option(
+        "--episode-timeout",
+        type=click.FloatRange(min=0),
+        default=None,
+        metavar="S",
+        help=f"Wall-time limit of one episode in s (default {DEFAULT_EPISODE_LIMIT_S:g}; 0: none): termination timeout.",
+    )(f)
+    return click.option(
+        "--call-timeout",
+        type=click.FloatRange(min=0),
+        default=None,
+        metavar="S",
+        help=f"Wall-time limit of each plan() call in s (default {DEFAULT_CALL_LIMIT_S:g}; 0: none): planner_error.",
+    )(f)
+
+
 @click.command("run")
 @click.option("--planner", "planner_name", required=True, help="Planner name (fb list planners).")
 @click.option("--scenario", "scenario_name", required=True, help="Scenario name, e.g. corridor or corridor-v1.")
@@ -177,6 +213,12 @@ def _positive_distance(ctx: click.Context, param: click.Parameter, value: float 
 @click.option("--max-steps", type=click.IntRange(min=1), default=None, help="Override N_max.")
 @click.option("--profile", default="paper", show_default=True, help="Metric profile: paper or followbench-v1.")
 @click.option("--realtime", is_flag=True, help="Slow planners pay: overruns hold the last command.")
+@timeout_options
+@click.option(
+    "--inline",
+    is_flag=True,
+    help="Run the planner in this process (for debuggers); the time limits then only interrupt Python code.",
+)
 @click.option(
     "--out",
     "out_dir",
@@ -196,11 +238,21 @@ def run_cmd(
     max_steps: int | None,
     profile: str,
     realtime: bool,
+    call_timeout: float | None,
+    episode_timeout: float | None,
+    inline: bool,
     out_dir: str,
     json_mode: bool,
 ) -> None:
-    """Run one episode of PLANNER in SCENARIO, print its metrics and write its log."""
-    from followbench.runner import RunOptions, installed_versions, make_planner, make_world, planner_params_spec
+    """Run one episode of PLANNER in SCENARIO, print its metrics and write its log.
+
+    The episode runs in a child process that enforces the time limits whatever the
+    planner does (--inline: in this process). Exit code 1 when it ends in planner_error
+    or timeout.
+    """
+    from followbench.bench.jobs import JobFactory
+    from followbench.guard import TimeLimits
+    from followbench.runner import planner_params_spec
 
     reg = _registry()
     assignments = parse_assignments(params)
@@ -208,51 +260,90 @@ def run_cmd(
     s_entry = reg.get("scenario", scenario_name)
     p_cls, s_cls = p_entry.load(), s_entry.load()
     p_params, s_params = _split_params(assignments, planner_params_spec(p_cls), getattr(s_cls, "params_spec", ()))
-    if follow is not None:
-        s_params["follow"] = follow
-    if distance is not None:
-        s_params["distance"] = str(distance)
+    _set_once(s_params, "follow", follow, "--follow")
+    _set_once(s_params, "distance", distance, "--distance")
     from followbench.metrics import results_dict
 
     profile = _check_profile(profile)
-    planner = make_planner(f"{p_entry.dist}:{p_entry.name}", p_params, registry=reg)
-    world = make_world(f"{s_entry.dist}:{s_entry.name}", s_params, seed, registry=reg)
-    from followbench.runner import run_episode
-
-    header = {"planner": planner.info, "scenario": world.info, "versions": installed_versions(reg)}
-    log = run_episode(
-        planner.obj, world.obj, seed, options=RunOptions(max_steps=max_steps, realtime=realtime), header=header
+    job = JobFactory(reg).make(
+        f"{p_entry.dist}:{p_entry.name}",
+        f"{s_entry.dist}:{s_entry.name}",
+        seed,
+        planner_params=p_params,
+        scenario_params=s_params,
+        profile=profile,
+        realtime=realtime,
+        max_steps=max_steps,
     )
-    stem = f"{p_entry.name}_{s_entry.name}_{world.obj.follow.mode}{world.obj.follow.distance_m:g}_s{seed}"
-    path = log.save(Path(out_dir) / f"{stem}.npz")
-    flat = results_dict(log, profile=profile)
+    limits = TimeLimits.merge({"call_s": call_timeout, "episode_s": episode_timeout})
+    sp = dict(job.scenario_params)
+    mode, dist = sp.get("follow", "back"), float(sp.get("distance", 1.5))
+    path = ensure_dir(out_dir, "--out") / f"{p_entry.name}_{s_entry.name}_{mode}{dist:g}_s{seed}.npz"
+    row = _run_one(job, limits, path, inline)
+    if row["termination"] == "scenario_error":
+        raise FollowbenchError(str(row["error"]))
+    if row["termination"] == "error":
+        raise _EpisodeFailed(f"the episode could not run: {row['error']}")
+    log = None
+    if row.get("log_path"):
+        from followbench.episode import EpisodeLog
+
+        log = EpisodeLog.load(row["log_path"])
+    termination = log.termination if log is not None else str(row["termination"])
+    error = log.header.get("error") if log is not None else row["error"]
     summary = {
-        "planner": planner.info["name"],
-        "scenario": world.info["name"],
+        "planner": job.planner,
+        "scenario": job.scenario,
         "seed": seed,
-        "follow": world.obj.follow.mode,
-        "distance_m": world.obj.follow.distance_m,
-        "termination": log.termination,
-        "error": log.header.get("error"),
-        "steps": log.n_steps,
-        "max_steps": log.header.get("max_steps"),
-        "log": str(path),
+        "follow": mode,
+        "distance_m": dist,
+        "termination": termination,
+        "error": error,
+        "steps": log.n_steps if log is not None else row["steps"],
+        "max_steps": log.header.get("max_steps") if log is not None else row["max_steps"],
+        "log": str(row["log_path"]) if row.get("log_path") else None,
     }
+    if log is not None:
+        flat = results_dict(log, profile=profile)
+    else:  # the planner failed before its episode had a log, or the log could not be written
+        import json
+
+        flat = {"metrics": json.loads(row["metrics"] or "{}"), "units": {}}
     if json_mode:
         print_json({"episode": summary, **flat})
-        return
-    rows = [
-        {"metric": name, "value": value, "unit": flat["units"].get(name, "")} for name, value in flat["metrics"].items()
-    ]
-    print_table(
-        rows,
-        ["metric", "value", "unit"],
-        title=f"{summary['planner']} on {summary['scenario']} (seed {seed}, {summary['follow']} "
-        f"{summary['distance_m']:g} m, profile {profile}): {log.termination} after {log.n_steps} steps",
-    )
-    if log.header.get("error"):
-        click.echo(f"planner error: {log.header['error']}", err=True)
-    click.echo(f"log: {path}")
+    else:
+        rows = [
+            {"metric": name, "value": value, "unit": flat["units"].get(name, "")}
+            for name, value in flat["metrics"].items()
+        ]
+        print_table(
+            rows,
+            ["metric", "value", "unit"],
+            title=f"{summary['planner']} on {summary['scenario']} (seed {seed}, {mode} "
+            f"{dist:g} m, profile {profile}): {termination} after {summary['steps']} steps",
+        )
+        if summary["log"]:
+            click.echo(f"log: {summary['log']}")
+    if error:
+        click.echo(f"planner error: {' '.join(str(error).split())}", err=True)
+    if termination in ("planner_error", "timeout"):
+        sys.exit(1)
+
+
+class _EpisodeFailed(FollowbenchError):
+    """The episode could not run for a reason that is not the user's input."""
+
+    exit_code = 1
+
+
+def _run_one(job: Any, limits: Any, path: Path, inline: bool) -> dict[str, Any]:
+    if inline:
+        from followbench.bench.jobs import run_job
+
+        return run_job(job, limits=limits, log_path=path)
+    from followbench.bench.pool import run_isolated
+
+    return run_isolated(job, limits=limits, log_path=path)
 
 
 def _check_profile(profile: str) -> str:
@@ -281,10 +372,14 @@ def _check_profile(profile: str) -> str:
 @click.option("--json", "json_mode", is_flag=True, help="Print the world spec as JSON instead of drawing.")
 def show_cmd(what: str, name: str, params: tuple[str, ...], seed: int, out_path: str | None, json_mode: bool) -> None:
     """Draw a scenario instance: layout, target route, human routes, robot start."""
+    from followbench.guard import stdout_to_stderr
     from followbench.runner import make_world
     from followbench.serialize import to_jsonable
 
-    built = make_world(name, parse_assignments(params), seed)
+    if out_path is not None and not json_mode:
+        ensure_parent(out_path, "--out")
+    with stdout_to_stderr():  # scenario code prints to stderr: stdout is ours
+        built = make_world(name, parse_assignments(params), seed)
     world = built.obj
     if json_mode:
         print_json({"scenario": built.info, "world": to_jsonable(world)})
@@ -329,10 +424,11 @@ def render_cmd(log_path: str, out_path: str, step: int | None, fps: int, stride:
     from followbench.episode import EpisodeLog
     from followbench.replay import render_log
 
-    log = EpisodeLog.load(log_path)
     suffix = Path(out_path).suffix.lower()
     if suffix not in (".png", ".gif", ".mp4"):
         raise ParamError(f"--out must end in .png, .gif or .mp4, got {out_path!r}")
+    ensure_parent(out_path, "--out")
+    log = EpisodeLog.load(log_path)
     written = render_log(log, Path(out_path), step=step, fps=fps, stride=stride)
     click.echo(f"wrote {written}")
 

@@ -5,11 +5,16 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
+import tempfile
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import click
+
+from followbench.errors import ParamError
 
 
 def is_tty() -> bool:
@@ -77,3 +82,37 @@ def print_table(
     click.echo("  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True)).rstrip())
     for row in cells:
         click.echo("  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)).rstrip())
+
+
+def _why(exc: OSError) -> str:
+    return str(exc.strerror or exc)
+
+
+def ensure_dir(path: str | os.PathLike[str], what: str) -> Path:
+    """Create the output folder ``path`` (and its parents) now and check that files can be
+    written in it, so that a run fails before it computes anything; a one-line
+    :class:`~followbench.errors.ParamError` naming ``what`` (e.g. ``--out``) otherwise."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ParamError(f"{what} {path}: exists and is not a folder")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ParamError(f"{what} {path}: cannot create the folder ({_why(exc)})") from None
+    try:
+        with tempfile.NamedTemporaryFile(dir=p, prefix=".fb-write-test-"):
+            pass
+    except OSError as exc:
+        raise ParamError(f"{what} {path}: cannot write in this folder ({_why(exc)})") from None
+    return p
+
+
+def ensure_parent(path: str | os.PathLike[str], what: str) -> Path:
+    """An output file: its folder is created and writable, the path is not a folder."""
+    p = Path(path)
+    if p.is_dir():
+        raise ParamError(f"{what} {path}: is a folder, expected a file name")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise ParamError(f"{what} {path}: exists and is read-only")
+    ensure_dir(p.parent if str(p.parent) else Path("."), what)
+    return p

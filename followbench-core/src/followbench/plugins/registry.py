@@ -10,9 +10,13 @@ Discovery (on first :func:`get_registry` call, never at import):
    its own ``try``, with a registrar bound to that plugin; what a failing hook
    registered is discarded.
 
-A plugin that fails at any stage is recorded as ``failed`` with its error and everything
-else keeps working; ``FB_STRICT_PLUGINS=1`` re-raises instead. Registered targets are
-lazy ``"module:attr"`` strings, imported when first used.
+A plugin that fails at any stage, whatever it raises (``sys.exit()`` and
+``KeyboardInterrupt`` included, unless this process really is interrupted), is recorded as
+``failed`` with its error and everything else keeps working; ``FB_STRICT_PLUGINS=1``
+re-raises instead. Whatever a plugin prints while it is imported or registers goes to
+stderr. Registered targets are lazy ``"module:attr"`` strings, imported when first used
+and checked then (a planner's ``params`` must be ``ParamSpec`` objects, ...): a malformed
+one is an error for that entry alone (``fb list`` shows it ``failed``).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from typing import Any, Literal
 import pluggy
 
 from followbench.errors import AmbiguousNameError, PluginError, UnknownNameError
+from followbench.guard import is_user_interrupt, stdout_to_stderr
 from followbench.plugins import hookspecs
 
 Kind = Literal["planner", "scenario", "metric", "crowd_model", "simulator"]
@@ -127,14 +132,20 @@ class Entry:
             return self._loaded
         module_name, _, attr = self.target.partition(":")
         try:
-            obj: Any = importlib.import_module(module_name)
-            for part in attr.split(".") if attr else ():
-                obj = getattr(obj, part)
-        except Exception as exc:
+            with stdout_to_stderr():
+                obj: Any = importlib.import_module(module_name)
+                for part in attr.split(".") if attr else ():
+                    obj = getattr(obj, part)
+        except BaseException as exc:
+            if is_user_interrupt(exc):
+                raise
             raise PluginError(
                 f"{_KIND_LABEL[self.kind]} {self.name!r} from {self.dist}: cannot load "
-                f"{self.target!r} ({type(exc).__name__}: {exc})"
-            ) from exc
+                f"{self.target!r} ({_describe(exc)})"
+            ) from None
+        problem = _malformed(self.kind, obj)
+        if problem is not None:
+            raise PluginError(f"{_KIND_LABEL[self.kind]} {self.name!r} from {self.dist}: {self.target!r} {problem}")
         self._loaded = obj
         return obj
 
@@ -213,7 +224,9 @@ class Registry:
         try:
             pm.register(module, name=record.name)
             pm.check_pending()
-        except Exception as exc:
+        except BaseException as exc:
+            if is_user_interrupt(exc):
+                raise
             self._fail(record, exc, strict)
             return
         collected: list[Entry] = []
@@ -222,8 +235,11 @@ class Registry:
             for impl in caller.get_hookimpls():
                 registrar = KindRegistrar(kind, record)
                 try:
-                    impl.function(registry=registrar)
-                except Exception as exc:
+                    with stdout_to_stderr():
+                        impl.function(registry=registrar)
+                except BaseException as exc:
+                    if is_user_interrupt(exc):
+                        raise
                     self._fail(record, exc, strict, hook=_HOOK_OF_KIND[kind])
                     return
                 collected.extend(registrar.pending)
@@ -235,7 +251,7 @@ class Registry:
     def _fail(self, record: PluginRecord, exc: BaseException, strict: bool, hook: str | None = None) -> None:
         where = f" in {hook}" if hook else ""
         record.status = "failed"
-        record.error = f"{type(exc).__name__}{where}: {exc}".strip()
+        record.error = _describe(exc, where)
         record.contributions = {}
         self.plugins.append(record)
         if strict:
@@ -320,6 +336,53 @@ class Registry:
         return self.get(kind, name).load()
 
 
+def _describe(exc: BaseException, where: str = "") -> str:
+    """One line: the exception's type (and where) and message, whatever its ``__str__`` does."""
+    try:
+        text = str(exc)
+    except Exception:  # noqa: BLE001
+        text = "<unprintable>"
+    if isinstance(exc, SystemExit):
+        text = f"the plugin called sys.exit({text})" if text else "the plugin called sys.exit()"
+    line = " ".join(f"{type(exc).__name__}{where}: {text}".split()).rstrip(": ")
+    return line if len(line) <= 300 else line[:297] + "..."
+
+
+def _specs_problem(value: Any, attr: str) -> str | None:
+    if value is None:
+        return None
+    from followbench.params import ParamSpec
+
+    if not isinstance(value, (tuple, list)):
+        return f"has {attr} of type {type(value).__name__}, expected a tuple of followbench.params.ParamSpec"
+    for i, spec in enumerate(value):
+        if not isinstance(spec, ParamSpec):
+            return f"has {attr}[{i}] of type {type(spec).__name__}, expected followbench.params.ParamSpec"
+    names = [spec.name for spec in value]
+    if len(set(names)) != len(names):
+        return f"declares a parameter twice in {attr}"
+    return None
+
+
+def _malformed(kind: Kind, obj: Any) -> str | None:
+    """Why a loaded target cannot serve as a ``kind`` (None when it can)."""
+    if not callable(obj):
+        return f"is a {type(obj).__name__}, not a class or factory"
+    for attr in ("params", "params_spec"):
+        try:
+            value = getattr(obj, attr, None)
+        except Exception as exc:  # noqa: BLE001 - a property that raises
+            return f"cannot read {attr} ({_describe(exc)})"
+        if kind == "planner" and attr == "params_spec" or kind == "scenario" and attr == "params":
+            continue
+        problem = _specs_problem(value, attr)
+        if problem is not None:
+            return problem
+    if kind == "scenario" and not callable(getattr(obj, "build", None)):
+        return "has no build(params, rng) method"
+    return None
+
+
 def _same_dist(a: str, b: str) -> bool:
     norm = lambda s: re.sub(r"[-_.]+", "-", s).lower()  # noqa: E731
     return norm(a) == norm(b)
@@ -354,8 +417,11 @@ def discover(
     seen: set[tuple[str, str]] = set()
     for ep in sorted(eps, key=lambda e: (e.name != "core", e.name)):
         dist = getattr(ep, "dist", None)
-        dist_name = dist.metadata["Name"] if dist is not None else "unknown"
-        dist_version = dist.version if dist is not None else "unknown"
+        try:
+            dist_name = str(dist.metadata["Name"] or "unknown") if dist is not None else "unknown"
+            dist_version = str(dist.version or "unknown") if dist is not None else "unknown"
+        except Exception:  # noqa: BLE001 - a broken METADATA file
+            dist_name, dist_version = "unknown", "unknown"
         if (ep.name, dist_name) in seen:  # the same dist on sys.path twice
             continue
         seen.add((ep.name, dist_name))
@@ -365,8 +431,11 @@ def discover(
             reg.plugins.append(record)
             continue
         try:
-            module = ep.load()
-        except Exception as exc:
+            with stdout_to_stderr():
+                module = ep.load()
+        except BaseException as exc:
+            if is_user_interrupt(exc):
+                raise
             reg._fail(record, exc, strict)
             continue
         reg.add_plugin(record, module, strict)
