@@ -61,6 +61,35 @@ COLLISION_KINDS = {"none": 0, "obstacle": 1, "human": 2, "target": 3}
 COLLISION_NAMES = {v: k for k, v in COLLISION_KINDS.items()}
 
 _REQUIRED = ("t_s", "robot_pose", "robot_vel", "target_pos")
+#: Every member of the file: (dtype kind it is read as, number of dimensions). ``f``
+#: float64 (from any real or integer dtype), ``i`` int64 (integers, or integral floats),
+#: ``b`` bool (bools, or integers 0/1), ``U`` text.
+_MEMBERS: dict[str, tuple[str, int]] = {
+    "t_s": ("f", 1),
+    "robot_pose": ("f", 2),
+    "robot_vel": ("f", 2),
+    "target_pos": ("f", 2),
+    "target_vel": ("f", 2),
+    "target_visible": ("b", 1),
+    "target_visible_frac": ("f", 1),
+    "humans_ids": ("i", 1),
+    "humans_radii": ("f", 1),
+    "humans_pos": ("f", 3),
+    "humans_vel": ("f", 3),
+    "humans_visible": ("b", 2),
+    "collision": ("b", 1),
+    "collision_kind": ("i", 1),
+    "collision_index": ("i", 1),
+    "cmd": ("f", 2),
+    "cmd_clipped": ("b", 1),
+    "plan_time_s": ("f", 1),
+    "planner_mode": ("U", 1),
+    "path_offsets": ("i", 1),
+    "path_points": ("f", 2),
+}
+_KIND_TEXT = {"f": "numbers", "i": "integers", "b": "booleans", "U": "text"}
+#: Header counts above this are refused (a log of 10^9 steps is not a log).
+_MAX_COUNT = 10**9
 
 
 @dataclass(eq=False, slots=True, kw_only=True)
@@ -158,43 +187,64 @@ class EpisodeLog:
 
     @classmethod
     def load(cls, path: str | Path) -> EpisodeLog:
-        """Read a log written by :meth:`save`. Raises :class:`LogFormatError`."""
+        """Read a log written by :meth:`save`. Raises :class:`LogFormatError` naming the
+        member or header field for any damage (missing arrays, wrong dtypes or shapes, a
+        header that is not a JSON object, ...)."""
         path = Path(path)
         try:
             with np.load(path, allow_pickle=False) as data:
                 members = {k: data[k] for k in data.files}
         except FileNotFoundError:
             raise LogFormatError(f"{path}: no such file") from None
+        except IsADirectoryError:
+            raise LogFormatError(f"{path}: is a folder, not an episode log") from None
         except Exception as exc:  # zipfile / pickle / OS errors
-            raise LogFormatError(f"{path}: not a followbench episode log ({exc})") from None
+            raise LogFormatError(f"{path}: not a followbench episode log ({_one_line(exc)})") from None
         if "header" not in members:
             raise LogFormatError(f"{path}: not a followbench episode log (no 'header' member)")
+        raw = members.pop("header")
+        if raw.dtype.kind not in "US" or raw.ndim != 0:
+            raise LogFormatError(f"{path}: member 'header' must be a text scalar holding a JSON object")
         try:
-            header = json.loads(str(members.pop("header")))
-        except json.JSONDecodeError as exc:
-            raise LogFormatError(f"{path}: header is not valid JSON ({exc})") from None
+            header = json.loads(str(raw))
+        except (ValueError, RecursionError) as exc:
+            raise LogFormatError(f"{path}: header is not valid JSON ({_one_line(exc)})") from None
+        if not isinstance(header, dict):
+            raise LogFormatError(f"{path}: header is a JSON {type(header).__name__}, expected an object")
         if header.get("format") != FORMAT:
-            raise LogFormatError(f"{path}: header.format is {header.get('format')!r}, expected {FORMAT!r}")
-        if int(header.get("version", -1)) > VERSION:
+            raise LogFormatError(f"{path}: header.format is {_short(header.get('format'))}, expected {FORMAT!r}")
+        version = header.get("version", -1)
+        if isinstance(version, bool) or not isinstance(version, int):
+            raise LogFormatError(f"{path}: header.version is {_short(version)}, expected an integer")
+        if version > VERSION:
             raise LogFormatError(
-                f"{path}: log version {header.get('version')} is newer than this "
+                f"{path}: log version {version} is newer than this "
                 f"followbench reads ({VERSION}); upgrade followbench-core"
             )
-        known = {f.name for f in fields(cls)}
-        unknown = set(members) - known
+        unknown = set(members) - set(_MEMBERS)
         if unknown:
             raise LogFormatError(f"{path}: unknown member(s) {sorted(unknown)}")
-        log = cls(header=header, **members)  # type: ignore[arg-type]
+        for name in _REQUIRED:
+            if name not in members:
+                raise LogFormatError(f"{path}: missing required member {name!r}")
+        arrays = {name: _as_member(name, arr, str(path)) for name, arr in members.items()}
+        check_header(header, str(path))
+        log = cls(header=header, **arrays)  # type: ignore[arg-type]
         log.validate(str(path))
         return log
 
     def validate(self, where: str = "episode log") -> None:
         """Check shapes and finiteness; raise :class:`LogFormatError` naming the field
         and the first bad row."""
-        T = self.n_samples
         for name in _REQUIRED:
             if getattr(self, name) is None:
                 raise LogFormatError(f"{where}: missing required field {name!r}")
+        if self.t_s.ndim != 1:
+            raise LogFormatError(f"{where}: field 't_s' has shape {tuple(self.t_s.shape)}, expected (T,)")
+        T = self.n_samples
+        if T < 1:
+            raise LogFormatError(f"{where}: the log has no samples (t_s is empty)")
+        n = T - 1
         expect_rows = {
             "robot_pose": (T, 3),
             "robot_vel": (T, 2),
@@ -219,6 +269,33 @@ class EpisodeLog:
             raise LogFormatError(
                 f"{where}: field 'humans_visible' has shape {tuple(self.humans_visible.shape)}, expected {(T, H)}"
             )
+        if self.humans_ids.ndim != 1 or tuple(self.humans_radii.shape) != (H,):
+            raise LogFormatError(
+                f"{where}: fields 'humans_ids' {tuple(self.humans_ids.shape)} and 'humans_radii' "
+                f"{tuple(self.humans_radii.shape)} must both have shape (H,)"
+            )
+        steps = {"cmd": (n, 2), "cmd_clipped": (n,), "plan_time_s": (n,), "planner_mode": (n,), "path_offsets": (n + 1,)}
+        for name, shape in steps.items():
+            arr = getattr(self, name)
+            if arr is not None and tuple(arr.shape) != shape:
+                raise LogFormatError(
+                    f"{where}: field {name!r} has shape {tuple(arr.shape)}, expected {shape} ({n} steps)"
+                )
+        if self.path_points is not None and (self.path_points.ndim != 2 or self.path_points.shape[1] != 2):
+            raise LogFormatError(f"{where}: field 'path_points' has shape {tuple(self.path_points.shape)}, expected (P, 2)")
+        if self.path_offsets is not None:
+            P = 0 if self.path_points is None else int(self.path_points.shape[0])
+            o = np.asarray(self.path_offsets)
+            if len(o) and (o.min() < 0 or o.max() > P or (np.diff(o) < 0).any()):
+                raise LogFormatError(f"{where}: field 'path_offsets' must rise from 0 to at most {P} (path_points)")
+        if self.collision_kind is not None and len(self.collision_kind):
+            kinds = np.asarray(self.collision_kind)
+            if kinds.min() < 0 or kinds.max() > max(COLLISION_NAMES):
+                raise LogFormatError(f"{where}: field 'collision_kind' holds values outside 0..{max(COLLISION_NAMES)}")
+        for name in ("humans_radii", "target_visible_frac", "cmd", "plan_time_s", "path_points"):
+            arr = getattr(self, name)
+            if arr is not None and arr.size and not np.isfinite(arr).all():
+                raise LogFormatError(f"{where}: field {name!r} is not finite")
         for name in ("t_s", "robot_pose", "robot_vel", "target_pos", "target_vel"):
             arr = getattr(self, name)
             if arr is None:
@@ -229,6 +306,113 @@ class EpisodeLog:
         if T > 1 and not (np.diff(self.t_s) > 0).all():
             row = int(np.argmax(~(np.diff(self.t_s) > 0))) + 1
             raise LogFormatError(f"{where}: field 't_s' is not increasing at row {row}")
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+def _short(v: Any, n: int = 40) -> str:
+    try:
+        r = repr(v)
+    except Exception:  # noqa: BLE001
+        r = f"<{type(v).__name__}>"
+    return r if len(r) <= n else r[: n - 3] + "..."
+
+
+def _as_member(name: str, arr: NDArray[Any], where: str) -> NDArray[Any]:
+    """Member ``name`` converted to its dtype, or :class:`LogFormatError` naming it."""
+    kind, ndim = _MEMBERS[name]
+    a = np.asarray(arr)
+    if a.ndim != ndim:
+        raise LogFormatError(f"{where}: member {name!r} has {a.ndim} dimension(s) {tuple(a.shape)}, expected {ndim}")
+    got = a.dtype.kind
+    bad = LogFormatError(f"{where}: member {name!r} holds {a.dtype} values, expected {_KIND_TEXT[kind]}")
+    if kind == "f":
+        if got not in "fiub":
+            raise bad
+        return a.astype(np.float64)
+    if kind == "i":
+        if got in "iub":
+            if got == "u" and a.size and int(a.max()) > np.iinfo(np.int64).max:
+                raise bad
+            return a.astype(np.int64)
+        if got == "f" and (not np.isfinite(a).all() or not (a == np.round(a)).all() or (a.size and np.abs(a).max() > 2**62)):
+            raise bad
+        if got == "f":
+            return a.astype(np.int64)
+        raise bad
+    if kind == "b":
+        if got == "b":
+            return a
+        if got in "iu" and ((a == 0) | (a == 1)).all():
+            return a.astype(bool)
+        raise bad
+    if got not in "US":
+        raise bad
+    return a.astype(str)
+
+
+def _positive(value: Any, what: str, where: str, *, integer: bool = False, optional: bool = True) -> None:
+    if value is None and optional:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise LogFormatError(f"{where}: header {what} is {_short(value)}, expected a positive number")
+    if not (math.isfinite(value) and 0 < value <= _MAX_COUNT):
+        raise LogFormatError(f"{where}: header {what} is {_short(value)}, expected a positive number")
+    if integer and not float(value).is_integer():
+        raise LogFormatError(f"{where}: header {what} is {_short(value)}, expected an integer")
+
+
+def _robot_spec(spec: Any, what: str, where: str) -> None:
+    if spec is None:
+        return
+    if not isinstance(spec, dict):
+        raise LogFormatError(f"{where}: header {what} is a {type(spec).__name__}, expected an object")
+    for key in ("length_m", "width_m"):
+        if key in spec:
+            _positive(spec[key], f"{what}.{key}", where, optional=False)
+
+
+def check_header(header: dict[str, Any], where: str) -> None:
+    """The header fields the metrics and replays read have the right types and ranges:
+    ``dt_s``, ``n_min_steps``, ``max_steps``, ``termination``, ``error``, ``source``,
+    ``follow``, ``robot`` (and ``world.robot``), ``target_radius_m``, ``target.radius``."""
+    _positive(header.get("dt_s"), "dt_s", where)
+    _positive(header.get("n_min_steps"), "n_min_steps", where, integer=True)
+    _positive(header.get("max_steps"), "max_steps", where, integer=True)
+    _positive(header.get("target_radius_m"), "target_radius_m", where)
+    for key in ("termination", "source"):
+        if key in header and not isinstance(header[key], str):
+            raise LogFormatError(f"{where}: header {key} is {_short(header[key])}, expected a string")
+    if header.get("error") is not None and not isinstance(header["error"], str):
+        raise LogFormatError(f"{where}: header error is {_short(header['error'])}, expected a string or null")
+    _robot_spec(header.get("robot"), "robot", where)
+    world = header.get("world")
+    if world is not None:
+        if not isinstance(world, dict):
+            raise LogFormatError(f"{where}: header world is a {type(world).__name__}, expected an object")
+        _robot_spec(world.get("robot"), "world.robot", where)
+        target = world.get("target")
+        if target is not None and not isinstance(target, dict):
+            raise LogFormatError(f"{where}: header world.target is a {type(target).__name__}, expected an object")
+        if isinstance(target, dict):
+            _positive(target.get("radius"), "world.target.radius", where)
+    target = header.get("target")
+    if target is not None:
+        if not isinstance(target, dict):
+            raise LogFormatError(f"{where}: header target is a {type(target).__name__}, expected an object")
+        _positive(target.get("radius"), "target.radius", where)
+    follow = header.get("follow")
+    if follow is not None:
+        if not isinstance(follow, dict):
+            raise LogFormatError(f"{where}: header follow is a {type(follow).__name__}, expected an object")
+        for key in ("mode", "side"):
+            if key in follow and not isinstance(follow[key], str):
+                raise LogFormatError(f"{where}: header follow.{key} is {_short(follow[key])}, expected a string")
+        if "distance_m" in follow:
+            _positive(follow["distance_m"], "follow.distance_m", where, optional=False)
 
 
 def _same(a: EpisodeLog, b: EpisodeLog, skip: tuple[str, ...]) -> bool:

@@ -292,7 +292,8 @@ def _error_text(exc: BaseException) -> str:
         text = str(exc)
     except Exception:  # noqa: BLE001 - a planner's exception whose __str__ raises
         text = "<unprintable>"
-    line = " ".join(f"{type(exc).__name__}: {text}".split())
+    text = " ".join(text.split())
+    line = f"{type(exc).__name__}: {text}" if text else type(exc).__name__
     return f"{line[:500]}{where}"
 
 
@@ -494,8 +495,10 @@ def make_planner(name: str, params: Mapping[str, Any] | None = None, registry: A
         obj = cls(**resolved)
     except FollowbenchError:
         raise
-    except Exception as exc:
-        raise ParamError(f"planner {entry.name!r}: constructor failed ({type(exc).__name__}: {exc})") from exc
+    except BaseException as exc:  # the planner's code: whatever it raises (sys.exit included)
+        if is_user_interrupt(exc) or isinstance(exc, LimitExceeded):
+            raise
+        raise ParamError(f"planner {entry.name!r}: constructor failed ({_error_text(exc)})") from None
     info = {
         "name": entry.name,
         "version": str(getattr(cls, "version", entry.dist_version)),

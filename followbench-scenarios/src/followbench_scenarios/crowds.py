@@ -121,6 +121,17 @@ class Circular(CrowdScenario):
     summary = "Circular crossing: 5-30 pedestrians on a 5 m circle walking to the antipode (paper III-B)"
     radius_m: ClassVar[float] = 5.0
     min_gap_m: ClassVar[float] = 0.8
+    # at most 39 people fit on the 5 m circle 0.8 m apart (2 pi / (2 asin(0.08)) = 39.2):
+    # the declared range is what the generator can build
+    scenario_params = (
+        humans_param(
+            20,
+            0,
+            math.ceil(2.0 * math.pi / (2.0 * math.asin(min_gap_m / (2.0 * radius_m)))) - 1,
+            "pedestrians on the circle (Table V: 5..30; at most 39 fit 0.8 m apart)",
+        ),
+        after_last_param("reverse"),
+    )
 
     def human_routes(
         self, n: int, placer: Placer, params: Mapping[str, Any], rng: np.random.Generator

@@ -23,6 +23,10 @@ from followbench.scenario import Layout, Placer, ScenarioBase, after_last_param,
 from followbench.types import AgentSpec
 
 
+#: Route draws rotate-then-walk makes before it gives up on a seed.
+_ROUTE_ATTEMPTS = 200
+
+
 class ExtraScenario(ScenarioBase):
     family: ClassVar[str] = "extra"
 
@@ -59,20 +63,17 @@ class RotateThenWalk(ExtraScenario):
         bounds = (0.0, 0.0, 30.0, 30.0)
         start = (15.0, 15.0)
         turn = math.radians(float(params["turn_deg"]))
-        heading = 0.0
-        cur, wps = start, []
-        for leg in range(int(params["legs"])):
-            sign = 1.0 if rng.random() < 0.5 else -1.0
-            length = float(rng.uniform(4.0, 7.0))
-            for s in (sign, -sign):
-                h = heading + s * turn
-                nxt = (cur[0] + length * math.cos(h), cur[1] + length * math.sin(h))
-                if 3.0 <= nxt[0] <= 27.0 and 3.0 <= nxt[1] <= 27.0:
-                    break
-            else:  # pragma: no cover - a 7 m leg from inside [3, 27]^2 always fits one way
-                raise WorldSpecError(f"rotate-then-walk: leg {leg} leaves the room")
-            heading, cur = h, nxt
-            wps.append(cur)
+        # a route whose spin turns all go one way can leave the room (small turn_deg, many
+        # legs): draw it again; the first draw, the only one for most seeds, is unchanged
+        for _ in range(_ROUTE_ATTEMPTS):
+            wps = self._route(start, turn, int(params["legs"]), rng)
+            if wps is not None:
+                break
+        else:
+            raise WorldSpecError(
+                f"rotate-then-walk: no route of {params['legs']} legs with {params['turn_deg']:g} deg turns "
+                f"stays in the room after {_ROUTE_ATTEMPTS} draws"
+            )
         target = person(
             0,
             start,
@@ -91,6 +92,28 @@ class RotateThenWalk(ExtraScenario):
             route_inflation_m=0.7,
             meta=(("first_turn_deg", round(math.degrees(math.atan2(wps[0][1] - start[1], wps[0][0] - start[0])), 6)),),
         )
+
+
+    @staticmethod
+    def _route(
+        start: tuple[float, float], turn: float, legs: int, rng: np.random.Generator
+    ) -> list[tuple[float, float]] | None:
+        """The waypoints of one draw, or None when a leg cannot stay inside [3, 27]^2."""
+        heading = 0.0
+        cur, wps = start, []
+        for _ in range(legs):
+            sign = 1.0 if rng.random() < 0.5 else -1.0
+            length = float(rng.uniform(4.0, 7.0))
+            for s in (sign, -sign):
+                h = heading + s * turn
+                nxt = (cur[0] + length * math.cos(h), cur[1] + length * math.sin(h))
+                if 3.0 <= nxt[0] <= 27.0 and 3.0 <= nxt[1] <= 27.0:
+                    break
+            else:
+                return None
+            heading, cur = h, nxt
+            wps.append(cur)
+        return wps
 
 
 class JoinLeaveCrowd(ExtraScenario):

@@ -16,7 +16,6 @@ is in (so that the driver can enforce the time limits from outside).
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import signal
 import sys
@@ -36,17 +35,30 @@ THREAD_ENV: dict[str, str] = {
 os.environ.update(THREAD_ENV)
 
 
-def init_worker(ignore_sigint: bool = True) -> None:
-    """One thread everywhere (env vars, torch), SIGINT left to the driver."""
-    os.environ.update(THREAD_ENV)
-    if importlib.util.find_spec("torch") is not None:
-        try:
-            import torch
+_torch_pinned = False
 
-            torch.set_num_threads(1)
-            torch.set_num_interop_threads(1)
-        except Exception:  # noqa: BLE001 - torch may refuse a second interop call or be broken; keep going
-            pass
+
+def pin_torch() -> None:
+    """``torch.set_num_threads(1)`` and one inter-op thread, once torch is imported (its
+    intra-op pool already follows ``OMP_NUM_THREADS=1``). Importing torch costs seconds, so
+    a worker does not import it for planners that do not use it."""
+    global _torch_pinned
+    if _torch_pinned or "torch" not in sys.modules:
+        return
+    _torch_pinned = True
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+        torch.set_num_interop_threads(1)
+    except Exception:  # noqa: BLE001 - torch refuses a late interop call, or is broken; keep going
+        pass
+
+
+def init_worker(ignore_sigint: bool = True) -> None:
+    """One thread everywhere (env vars, torch when loaded), SIGINT left to the driver."""
+    os.environ.update(THREAD_ENV)
+    pin_torch()
     if ignore_sigint:
         # Ctrl-C goes to the whole process group; the driver handles it and ends the workers.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -93,6 +105,7 @@ def serve(conn: Any, beat: Any) -> None:
             return
         _, chunk_id, jobs, log_dir, limits, log_paths = msg
         for i, job in enumerate(jobs):
+            pin_torch()
             t0 = time.monotonic()
             beat[CALL_T0] = 0.0
             beat[STEP] = 0.0

@@ -83,7 +83,7 @@ class ReportResult:
 
 def load_rows(store_path: str | Path, profile: str | None = None) -> tuple[list[dict[str, Any]], str | None]:
     """Decoded rows of one metric profile (default: the store's only profile, else ``paper``)."""
-    with ResultStore(store_path, create=False) as store:
+    with ResultStore(store_path, create=False, readonly=True) as store:
         profiles = store.profiles()
         if profile is None:
             profile = (
@@ -648,7 +648,7 @@ def export_store(store_path: str | Path, out_path: str | Path, fmt: str = "csv")
             raise FollowbenchError(
                 "Parquet export needs pyarrow: pip install 'followbench-core[parquet]' (or use --format csv)"
             ) from None
-    with ResultStore(store_path, create=False) as store:
+    with ResultStore(store_path, create=False, readonly=True) as store:
         rows = store.rows()
     names: dict[str, None] = {}
     for r in rows:

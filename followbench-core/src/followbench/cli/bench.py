@@ -9,7 +9,8 @@ from typing import Any
 
 import click
 
-from followbench.cli.output import print_json
+from followbench.cli.commands import timeout_options
+from followbench.cli.output import ensure_dir, ensure_parent, print_json
 from followbench.errors import ParamError
 
 _PLAIN_EVERY_S = 10.0
@@ -135,6 +136,7 @@ def _check_profile(profile: str) -> str:
 @click.option("--chunksize", type=click.IntRange(min=1), default=None, help="Episodes per task (default: auto).")
 @click.option("--limit", type=click.IntRange(min=0), default=None, help="Run at most N new episodes, then stop.")
 @click.option("--retry-errors", is_flag=True, help="Rerun stored episodes that ended in an infrastructure error.")
+@timeout_options
 @click.option("--dry-run", is_flag=True, help="Count the episodes to run; run nothing.")
 @click.option("--json", "json_mode", is_flag=True, help="Print the summary as JSON (no progress bar).")
 def bench_cmd(
@@ -153,17 +155,21 @@ def bench_cmd(
     chunksize: int | None,
     limit: int | None,
     retry_errors: bool,
+    call_timeout: float | None,
+    episode_timeout: float | None,
     dry_run: bool,
     json_mode: bool,
 ) -> None:
     """Run SUITE (a YAML file or a bundled suite name, e.g. quick) into a results store.
 
     Episodes already in the store are skipped, so rerunning the same command after an
-    interruption resumes it. Ctrl-C stops cleanly and keeps what is stored.
+    interruption resumes it; two fb bench on one store share the work. Ctrl-C and
+    SIGTERM stop cleanly and keep what is stored (exit codes 130, 143).
     """
     from followbench.bench.executors import make_executor
     from followbench.bench.store import ResultStore
     from followbench.bench.sweep import jobs_from_suite, run_sweep
+    from followbench.guard import TimeLimits
     from followbench.suite import load_suite
 
     profile = _check_profile(profile)
@@ -178,8 +184,9 @@ def bench_cmd(
         simulator=simulator,
     )
     executor = make_executor(executor_name, workers, address=address, chunksize=chunksize)
+    limits = TimeLimits.merge(dict(getattr(s, "timeouts", ())), {"call_s": call_timeout, "episode_s": episode_timeout})
     if dry_run:
-        with ResultStore(store_path, create=False) if Path(store_path).exists() else _NoStore() as st:
+        with ResultStore(store_path, readonly=True) if Path(store_path).exists() else _NoStore() as st:
             done = st.done_keys()
         todo = sum(1 for j in jobs if j.key not in done)
         names = sorted({j.planner for j in jobs})
@@ -190,6 +197,7 @@ def bench_cmd(
             "to_run": todo,
             "planners": names,
             "executor": executor.describe(),
+            "limits": {"call_s": limits.call_s, "episode_s": limits.episode_s},
         }
         if json_mode:
             print_json(info)
@@ -199,30 +207,44 @@ def bench_cmd(
                 f"{len(jobs) - todo} already in {store_path}, {todo} to run on {executor.describe()}"
             )
         return
+    if log_dir is not None:
+        ensure_dir(log_dir, "--logs")
+    ensure_parent(store_path, "--store")
     with ResultStore(store_path) as store:
         if store.recovered and not json_mode:
             click.echo(f"recovered {store.recovered} unsaved row(s) from {store.side_file}", err=True)
         label = f"{s.name}"
         if not json_mode:
-            click.echo(f"suite {s.name}: {len(jobs)} episodes, {executor.describe()}, store {store_path}", err=True)
+            click.echo(
+                f"suite {s.name}: {len(jobs)} episodes, {executor.describe()}, {limits.describe()}, store {store_path}",
+                err=True,
+            )
         with _ProgressView(not json_mode, label) as view:
             summary = run_sweep(
-                jobs, store, executor, log_dir=log_dir, on_progress=view, retry_errors=retry_errors, limit=limit
+                jobs,
+                store,
+                executor,
+                log_dir=log_dir,
+                on_progress=view,
+                retry_errors=retry_errors,
+                limit=limit,
+                limits=limits,
             )
     if json_mode:
         print_json(summary.as_dict())
     else:
         rate = f", {summary.done / summary.elapsed_s:.2f} episodes/s" if summary.done and summary.elapsed_s else ""
+        others = f", {summary.others} run by another fb bench on the store" if summary.others else ""
         click.echo(
             f"{'interrupted' if summary.interrupted else 'done'}: {summary.done} run, {summary.skipped} "
-            f"skipped (already in the store), {summary.failed} failed, {summary.remaining} remaining "
+            f"skipped (already in the store){others}, {summary.failed} failed, {summary.remaining} remaining "
             f"in {_fmt_s(summary.elapsed_s)}{rate}"
         )
         click.echo(f"store: {Path(store_path).absolute()}")
         if summary.interrupted or summary.remaining:
             click.echo("rerun the same command to resume", err=True)
     if summary.interrupted:
-        sys.exit(130)
+        sys.exit(143 if summary.signal == "SIGTERM" else 130)
 
 
 class _NoStore:
@@ -268,6 +290,7 @@ def report_cmd(
 
     if profile is not None:
         profile = _check_profile(profile)
+    ensure_dir(out_dir, "--out")
     result = build_report(store_path, out_dir, profile=profile, replays=not no_replays, n_boot=n_boot)
     if json_mode:
         print_json(result.as_dict())
@@ -298,7 +321,7 @@ def export_cmd(store_path: str, fmt: str, out_path: str | None) -> None:
     """Export a results store to CSV or Parquet: one row per episode, one column per metric."""
     from followbench.bench.report import export_store
 
-    out = Path(out_path) if out_path else Path(store_path).with_suffix(f".{fmt}")
+    out = ensure_parent(Path(out_path) if out_path else Path(store_path).with_suffix(f".{fmt}"), "--out")
     n = export_store(store_path, out, fmt)
     click.echo(f"wrote {n} rows to {out}")
 

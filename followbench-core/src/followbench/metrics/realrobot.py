@@ -66,7 +66,7 @@ def load_real_log(path: str | Path) -> EpisodeLog:
     if suffix not in (".json", ".csv"):
         raise LogFormatError(f"{path}: unsupported real-robot log type {path.suffix!r} (expected .json or .csv)")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows tools) is fine
     except FileNotFoundError:
         raise LogFormatError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -89,6 +89,8 @@ def _from_json(text: str, where: str) -> EpisodeLog:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise LogFormatError(f"{where}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise LogFormatError(f"{where}: not valid JSON (nested too deeply)") from None
     if not isinstance(doc, dict):
         raise LogFormatError(f"{where}: expected a JSON object with a 'samples' list, got {type(doc).__name__}")
     for key in doc:
@@ -161,8 +163,8 @@ def _json_humans(
                 if name not in h:
                     raise LogFormatError(f"{where}: {loc}.{name} missing")
             hid = h["id"]
-            if isinstance(hid, bool) or not isinstance(hid, int):
-                raise LogFormatError(f"{where}: {loc}.id is not an integer ({hid!r})")
+            if isinstance(hid, bool) or not isinstance(hid, int) or not -(2**63) <= hid < 2**63:
+                raise LogFormatError(f"{where}: {loc}.id is not a 64-bit integer ({_short(hid)})")
             x = _number(h["x"], f"{where}: {loc}.x")
             y = _number(h["y"], f"{where}: {loc}.y")
             r = _number(h.get("r", DEFAULT_PERSON_RADIUS_M), f"{where}: {loc}.r")
@@ -178,13 +180,22 @@ def _json_humans(
     return ids, np.array([radius[h] for h in ids.tolist()]), pos
 
 
+def _short(v: Any, n: int = 40) -> str:
+    r = repr(v)
+    return r if len(r) <= n else r[: n - 3] + "..."
+
+
 def _number(value: Any, what: str) -> float:
     if isinstance(value, bool) or value is None:
         raise LogFormatError(f"{what} is not a number ({value!r})")
+    if isinstance(value, (dict, list)):
+        raise LogFormatError(f"{what} is not a number (a {type(value).__name__})")
     try:
         f = float(value)
     except (TypeError, ValueError):
-        raise LogFormatError(f"{what} is not a number ({value!r})") from None
+        raise LogFormatError(f"{what} is not a number ({_short(value)})") from None
+    except OverflowError:
+        raise LogFormatError(f"{what} is not finite ({_short(value)})") from None
     if math.isnan(f):
         raise LogFormatError(f"{what} is NaN")
     if not math.isfinite(f):
@@ -303,17 +314,51 @@ def _check_units(where: str, a: dict[str, NDArray[np.float64]], loc: Where) -> N
             )
 
 
+#: Upper bounds of the top-level numbers of a JSON log (a larger value is a unit or typing error).
+_HEADER_MAX = {"dt_s": 60.0, "n_min_steps": 10**7, "target_radius_m": 2.0}
+#: Robot footprint dimensions must be in (0, this] m.
+MAX_ROBOT_DIM_M = 10.0
+
+
 def _header_number(extra: dict[str, Any], key: str, where: str, *, integer: bool = False) -> float | int | None:
     if key not in extra or extra[key] is None:
         return None
     value = _number(extra[key], f"{where}: {key}")
     if value <= 0:
-        raise LogFormatError(f"{where}: {key} must be positive, got {extra[key]!r}")
+        raise LogFormatError(f"{where}: {key} must be positive, got {_short(extra[key])}")
+    if value > _HEADER_MAX[key]:
+        raise LogFormatError(f"{where}: {key} must be at most {_HEADER_MAX[key]:g}, got {_short(extra[key])}")
     if integer:
         if not float(value).is_integer():
             raise LogFormatError(f"{where}: {key} must be an integer, got {extra[key]!r}")
         return int(value)
     return value
+
+
+def _termination(extra: dict[str, Any], where: str) -> str:
+    value = extra.get("termination", "completed")
+    if not isinstance(value, str) or not value.strip():
+        raise LogFormatError(f"{where}: termination must be a string such as 'completed', got {_short(value)}")
+    return value.strip()
+
+
+def _follow(follow: Any, where: str) -> dict[str, Any]:
+    """The ``follow`` object: mode, distance_m in (0, 10] m, side (a valid following config)."""
+    if not isinstance(follow, dict):
+        raise LogFormatError(f"{where}: follow must be an object {{mode, distance_m, side}}, got {type(follow).__name__}")
+    unknown = sorted(str(k) for k in follow if k not in ("mode", "distance_m", "side"))
+    if unknown:
+        raise LogFormatError(f"{where}: follow has unknown key(s) {unknown} (known: mode, distance_m, side)")
+    mode = follow.get("mode")
+    if not isinstance(mode, str) or mode not in ("back", "side", "front"):
+        raise LogFormatError(f"{where}: follow.mode must be one of back, side, front, got {_short(mode)}")
+    side = follow.get("side", "left")
+    if not isinstance(side, str) or side not in ("left", "right", "adaptive"):
+        raise LogFormatError(f"{where}: follow.side must be one of left, right, adaptive, got {_short(side)}")
+    distance = _number(follow.get("distance_m", 1.5), f"{where}: follow.distance_m")
+    if not 0.0 < distance <= 10.0:
+        raise LogFormatError(f"{where}: follow.distance_m must be in (0, 10] m, got {distance:g}")
+    return {"mode": mode, "distance_m": distance, "side": side}
 
 
 def _build(
@@ -335,7 +380,7 @@ def _build(
         "source": "real",
         "dt_s": dt_s,
         "t0_s": float(t[0]),
-        "termination": str(extra.get("termination", "completed")),
+        "termination": _termination(extra, where),
         "error": None,
         "seed": None,
         "n_min_steps": _header_number(extra, "n_min_steps", where, integer=True),
@@ -347,25 +392,20 @@ def _build(
     if robot is not None:
         if not isinstance(robot, dict):
             raise LogFormatError(f"{where}: robot must be an object with length_m and width_m")
-        header["robot"] = {
-            "length_m": _number(robot.get("length_m"), f"{where}: robot.length_m"),
-            "width_m": _number(robot.get("width_m"), f"{where}: robot.width_m"),
-        }
+        dims = {}
+        for key in ("length_m", "width_m"):
+            value = _number(robot.get(key), f"{where}: robot.{key}")
+            if not 0.0 < value <= MAX_ROBOT_DIM_M:
+                raise LogFormatError(f"{where}: robot.{key} must be in (0, {MAX_ROBOT_DIM_M:g}] m, got {value:g}")
+            dims[key] = value
+        header["robot"] = dims
     else:
         header["robot"] = {"length_m": DEFAULT_ROBOT_LENGTH_M, "width_m": DEFAULT_ROBOT_WIDTH_M, "assumed": True}
     if "target_radius_m" in extra:
         header["target_radius_m"] = _header_number(extra, "target_radius_m", where)
     follow = extra.get("follow")
     if follow is not None:
-        if not isinstance(follow, dict) or follow.get("mode") not in ("back", "side", "front"):
-            raise LogFormatError(f"{where}: follow.mode must be one of back, side, front")
-        if follow.get("side", "left") not in ("left", "right", "adaptive"):
-            raise LogFormatError(f"{where}: follow.side must be one of left, right, adaptive")
-        header["follow"] = {
-            "mode": follow["mode"],
-            "distance_m": float(follow.get("distance_m", 1.5)),
-            "side": follow.get("side", "left"),
-        }
+        header["follow"] = _follow(follow, where)
     if "meta" in extra:
         header["meta"] = extra["meta"]
     kw: dict[str, Any] = {}
