@@ -12,7 +12,7 @@ Schema version 1::
 
 Durability: WAL journal, ``synchronous=NORMAL`` (a committed transaction survives the
 process being killed; only a power loss can lose the last ones). Rows are written with
-``INSERT OR IGNORE`` in one transaction per batch, so a ``kill -9`` loses at most the rows
+``INSERT ... ON CONFLICT(key) DO NOTHING`` in one transaction per batch, so a ``kill -9`` loses at most the rows
 not yet handed to :meth:`ResultStore.insert`, and rerunning never duplicates a key.
 
 Errors are :class:`StoreError` (a :class:`~followbench.errors.FollowbenchError`) with the
@@ -302,7 +302,7 @@ class ResultStore:
 
     def insert(self, rows: Iterable[Mapping[str, Any]]) -> int:
         """Store ``rows`` (and any earlier unsaved ones) in one transaction; returns how many
-        were new. Existing keys are left as they are (``INSERT OR IGNORE``); their claims
+        were new. Existing keys are left as they are (``ON CONFLICT DO NOTHING``); their claims
         are released.
 
         On a full disk: rollback, keep the rows (in memory and in :attr:`side_file`), raise
@@ -338,7 +338,9 @@ class ResultStore:
 
     def _write(self, rows: Sequence[Mapping[str, Any]]) -> int:
         placeholders = ", ".join("?" for _ in COLUMN_NAMES)
-        sql = f"INSERT OR IGNORE INTO episodes ({', '.join(COLUMN_NAMES)}) VALUES ({placeholders})"
+        # ON CONFLICT(key) DO NOTHING, not INSERT OR IGNORE: a stored key is skipped, but a
+        # row that breaks another constraint (a NOT NULL column) fails loudly, never vanishes
+        sql = f"INSERT INTO episodes ({', '.join(COLUMN_NAMES)}) VALUES ({placeholders}) ON CONFLICT(key) DO NOTHING"
         values = [tuple(_sql_value(r.get(c)) for c in COLUMN_NAMES) for r in rows]
         with self._transaction():
             before = self._conn.total_changes

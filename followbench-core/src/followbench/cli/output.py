@@ -114,5 +114,11 @@ def ensure_parent(path: str | os.PathLike[str], what: str) -> Path:
         raise ParamError(f"{what} {path}: is a folder, expected a file name")
     if p.exists() and not os.access(p, os.W_OK):
         raise ParamError(f"{what} {path}: exists and is read-only")
-    ensure_dir(p.parent if str(p.parent) else Path("."), what)
+    parent = p.parent if str(p.parent) else Path(".")
+    for up in (parent, *parent.parents):
+        if up.exists():
+            if not up.is_dir():
+                raise ParamError(f"{what} {path}: {up} is a file, not a folder")
+            break
+    ensure_dir(parent, what)
     return p

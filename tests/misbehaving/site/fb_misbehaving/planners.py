@@ -183,3 +183,31 @@ class Steady:
 
     def plan(self, obs: Any) -> Command:
         return Command(v=0.5, w=0.0, debug=PlanDebug(mode="follow"))
+
+
+class Printer(Steady):
+    """Prints in its constructor, ``reset()`` and every ``plan()`` (Python, fd 1, C)."""
+
+    name = "mb-printer"
+
+    def __init__(self, tag: int = 0, mark: str = "") -> None:
+        super().__init__(tag, mark)
+        _print_everywhere("__init__")
+
+    def reset(self, context: Any, rng: Any) -> None:
+        super().reset(context, rng)
+        _print_everywhere("reset")
+
+    def plan(self, obs: Any) -> Command:
+        _print_everywhere("plan")
+        return super().plan(obs)
+
+
+class Slow(Steady):
+    """Well behaved, 20 ms per call: a sweep that lasts long enough to be signalled."""
+
+    name = "mb-slow"
+
+    def plan(self, obs: Any) -> Command:
+        time.sleep(0.02)
+        return super().plan(obs)

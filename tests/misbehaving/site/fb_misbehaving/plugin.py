@@ -10,6 +10,8 @@ from followbench.plugins import hookimpl
 def followbench_register_planners(registry):  # type: ignore[no-untyped-def]
     registry.register("mb", "fb_misbehaving.planners:Misbehaving", summary="misbehaves as its 'how' parameter says")
     registry.register("mb-steady", "fb_misbehaving.planners:Steady", summary="a well-behaved chunk-mate")
+    registry.register("mb-slow", "fb_misbehaving.planners:Slow", summary="20 ms per call")
+    registry.register("mb-printer", "fb_misbehaving.planners:Printer", summary="prints everywhere, to fd 1 too")
 
 
 @hookimpl
