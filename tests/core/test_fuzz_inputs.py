@@ -71,16 +71,20 @@ SCALARS = (
     | st.text(max_size=12)
 )
 KEYS = st.sampled_from(
-    ["name", "seeds", "scenarios", "scenario", "params", "grid", "follow", "mode", "distance", "side", "planners"]
-    + ["start", "count", "humans", "timeouts", "call_s", "episode_s", "description", "length", "gain"]
+    [
+        *("name", "seeds", "scenarios", "scenario", "params", "grid", "follow", "mode", "distance", "side"),
+        *("planners", "start", "count", "humans", "timeouts", "call_s", "episode_s", "description", "length", "gain"),
+    ]
 )
 
 
 def values(keys: Any = KEYS) -> Any:
     return st.recursive(
         SCALARS,
-        lambda inner: st.lists(inner, max_size=4)
-        | st.dictionaries(keys | st.integers() | st.booleans() | st.none() | st.floats(), inner, max_size=4),
+        lambda inner: (
+            st.lists(inner, max_size=4)
+            | st.dictionaries(keys | st.integers() | st.booleans() | st.none() | st.floats(), inner, max_size=4)
+        ),
         max_leaves=12,
     )
 

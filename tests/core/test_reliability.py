@@ -159,7 +159,9 @@ def _sample(t: float) -> dict[str, float]:
 
 def test_real_robot_logs_with_a_byte_order_mark_read(tmp_path: Path) -> None:
     path = tmp_path / "log.csv"
-    path.write_text("t,x,y,theta,v,w,target_x,target_y\n0,0,0,0,0,0,1.5,0\n0.1,0.1,0,0,1,0,1.6,0\n", encoding="utf-8-sig")
+    path.write_text(
+        "t,x,y,theta,v,w,target_x,target_y\n0,0,0,0,0,0,1.5,0\n0.1,0.1,0,0,1,0,1.6,0\n", encoding="utf-8-sig"
+    )
     assert load_real_log(path).n_steps == 1
     path = tmp_path / "log.json"
     path.write_text(json.dumps({"samples": [_sample(0.0), _sample(0.1)]}), encoding="utf-8-sig")
@@ -201,12 +203,16 @@ def test_a_value_sqlite_cannot_hold_does_not_lose_the_row(tmp_path: Path) -> Non
 
 def test_a_row_that_breaks_a_constraint_is_kept_not_dropped(tmp_path: Path) -> None:
     with ResultStore(tmp_path / "r.sqlite") as store:
-        with pytest.raises(StoreError, match=r"NOT NULL constraint failed: episodes.planner.*1 computed row\(s\) kept in"):
+        with pytest.raises(
+            StoreError, match=r"NOT NULL constraint failed: episodes.planner.*1 computed row\(s\) kept in"
+        ):
             store.insert([{"key": "k", "scenario": "s", "seed": 0}])
         assert store.count() == 0 and len(store.side_file.read_text().splitlines()) == 1
 
 
-def test_ctrl_c_while_a_batch_is_stored_keeps_the_batch(toy: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_ctrl_c_while_a_batch_is_stored_keeps_the_batch(
+    toy: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     jobs = jobs_from_suite(parse_suite(TOY_SUITE, "toy.yaml"), seeds=1)
     path = tmp_path / "r.sqlite"
     store = ResultStore(path)
@@ -348,7 +354,12 @@ def test_a_read_only_store_in_a_read_only_folder_is_readable(tmp_path: Path) -> 
         for python in (sys.executable, "/usr/bin/python3"):
             try:
                 res = subprocess.run(
-                    [python, "-c", code], capture_output=True, text=True, user=nobody.pw_uid, timeout=120, env=env,
+                    [python, "-c", code],
+                    capture_output=True,
+                    text=True,
+                    user=nobody.pw_uid,
+                    timeout=120,
+                    env=env,
                     cwd="/",
                 )
             except (PermissionError, FileNotFoundError):

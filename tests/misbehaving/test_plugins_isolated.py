@@ -107,7 +107,9 @@ def test_list_plugins_lists_every_misbehaving_plugin_as_failed(site: Path) -> No
     assert rows["iso_exit_import"]["error"] == "SystemExit: the plugin called sys.exit(3)"
     assert rows["iso_interrupt_import"]["status"] == "failed"
     assert rows["iso_interrupt_import"]["error"].startswith("KeyboardInterrupt")
-    assert rows["iso_exit_hook"]["error"] == "SystemExit in followbench_register_planners: the plugin called sys.exit(bye)"
+    assert (
+        rows["iso_exit_hook"]["error"] == "SystemExit in followbench_register_planners: the plugin called sys.exit(bye)"
+    )
     assert rows["iso_base_hook"]["error"] == "Odd in followbench_register_scenarios: odd"
     for text in ("ISO-PRINT at import", "ISO-FD1 at import", "ISO-PRINTF at import", "ISO-PRINT in the hook"):
         assert text in res.stderr and text not in res.stdout

@@ -88,3 +88,47 @@ def test_ray_workers_pin_threads(tmp_path: Path) -> None:
         assert ray.is_initialized()
     finally:
         ray.shutdown()
+
+
+SITE = Path(__file__).parents[1] / "misbehaving" / "site"
+
+
+@pytest.fixture
+def misbehaving(monkeypatch: pytest.MonkeyPatch) -> Any:
+    """The misbehaving-planner plugin (tests/misbehaving/site), here and in Ray's workers."""
+    import importlib.metadata as md
+
+    from followbench.plugins import registry as registry_mod
+
+    monkeypatch.syspath_prepend(str(SITE))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(SITE), os.environ.get("PYTHONPATH", "")]))
+    real = md.entry_points
+
+    def with_plugin(group: str) -> Any:
+        return [*real(group=group), *(ep for d in md.distributions(path=[str(SITE)]) for ep in d.entry_points)]
+
+    monkeypatch.setattr(registry_mod.md, "entry_points", with_plugin)
+    registry_mod.reset_registry()
+    yield
+    registry_mod.reset_registry()
+
+
+def test_ray_tasks_contain_planners_that_block_or_die(misbehaving: Any, tmp_path: Path) -> None:
+    """A Ray task runs its chunk in a supervised child process: a planner stuck past the
+    per-call limit, or one that kills its process, costs its own episode only."""
+    from followbench.bench.jobs import JobFactory
+    from followbench.guard import TimeLimits
+
+    f = JobFactory()
+    steady = [f.make("mb-steady", "mb-walk", 0, planner_params={"tag": i}) for i in range(3)]
+    stuck = f.make("mb", "mb-walk", 0, planner_params={"how": "block_alarm"})
+    dies = f.make("mb", "mb-walk", 0, planner_params={"how": "exit_process"})
+    jobs = [steady[0], stuck, steady[1], dies, steady[2]]
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        s = run_sweep(jobs, store, RayExecutor(1, chunksize=len(jobs)), limits=TimeLimits(call_s=0.3))
+        rows = {r["key"]: r for r in store.rows()}
+    assert s.done == len(jobs) == len(rows)
+    assert all(rows[j.key]["termination"] == "completed" for j in steady)
+    assert rows[stuck.key]["termination"] == "planner_error"
+    assert rows[stuck.key]["error"].startswith("plan() did not return within the per-call limit of 0.3 s (its worker")
+    assert rows[dies.key]["error"] == "the worker process died during plan() (exit code 7)"

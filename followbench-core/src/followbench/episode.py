@@ -274,7 +274,13 @@ class EpisodeLog:
                 f"{where}: fields 'humans_ids' {tuple(self.humans_ids.shape)} and 'humans_radii' "
                 f"{tuple(self.humans_radii.shape)} must both have shape (H,)"
             )
-        steps = {"cmd": (n, 2), "cmd_clipped": (n,), "plan_time_s": (n,), "planner_mode": (n,), "path_offsets": (n + 1,)}
+        steps = {
+            "cmd": (n, 2),
+            "cmd_clipped": (n,),
+            "plan_time_s": (n,),
+            "planner_mode": (n,),
+            "path_offsets": (n + 1,),
+        }
         for name, shape in steps.items():
             arr = getattr(self, name)
             if arr is not None and tuple(arr.shape) != shape:
@@ -282,7 +288,9 @@ class EpisodeLog:
                     f"{where}: field {name!r} has shape {tuple(arr.shape)}, expected {shape} ({n} steps)"
                 )
         if self.path_points is not None and (self.path_points.ndim != 2 or self.path_points.shape[1] != 2):
-            raise LogFormatError(f"{where}: field 'path_points' has shape {tuple(self.path_points.shape)}, expected (P, 2)")
+            raise LogFormatError(
+                f"{where}: field 'path_points' has shape {tuple(self.path_points.shape)}, expected (P, 2)"
+            )
         if self.path_offsets is not None:
             P = 0 if self.path_points is None else int(self.path_points.shape[0])
             o = np.asarray(self.path_offsets)
@@ -338,7 +346,9 @@ def _as_member(name: str, arr: NDArray[Any], where: str) -> NDArray[Any]:
             if got == "u" and a.size and int(a.max()) > np.iinfo(np.int64).max:
                 raise bad
             return a.astype(np.int64)
-        if got == "f" and (not np.isfinite(a).all() or not (a == np.round(a)).all() or (a.size and np.abs(a).max() > 2**62)):
+        if got == "f" and (
+            not np.isfinite(a).all() or not (a == np.round(a)).all() or (a.size and np.abs(a).max() > 2**62)
+        ):
             raise bad
         if got == "f":
             return a.astype(np.int64)

@@ -327,7 +327,8 @@ class CallGuard:
     def _on_alarm(self, signum: int, frame: Any) -> None:
         if self._in_call:
             self._in_call = False
-            raise LimitExceeded(self._kind, self.call_s if self._kind == "call" else (self.episode_s or 0.0))
+            limit = self.call_s if self._kind == "call" else self.episode_s
+            raise LimitExceeded(self._kind, limit or 0.0)
 
     def enter(self, what: str, step: int, *, per_call: bool = True) -> None:
         """Before a call into planner code; ``per_call=False``: only the episode's limit
@@ -340,6 +341,7 @@ class CallGuard:
         if self.alarm:
             call_end = None if self.call_s is None or not per_call else now + self.call_s
             ep_end = self.episode_deadline
+            deadline: float | None
             if call_end is not None and (ep_end is None or call_end <= ep_end):
                 self._kind, deadline = "call", call_end
             else:

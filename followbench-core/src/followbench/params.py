@@ -197,7 +197,9 @@ def check_seed(seed: Any, what: str = "seed") -> int:
     """``seed`` as an int in ``[0, MAX_SEED]``, else :class:`ParamError` naming ``what``."""
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
         shown = repr(seed) if len(repr(seed)) <= 40 else repr(seed)[:37] + "..."
-        raise ParamError(f"{what} must be an integer in [0, 2^63 - 1] (a results store keeps 64-bit seeds), got {shown}")
+        raise ParamError(
+            f"{what} must be an integer in [0, 2^63 - 1] (a results store keeps 64-bit seeds), got {shown}"
+        )
     return int(seed)
 
 

@@ -239,7 +239,9 @@ def _parse_seeds(ctx: _Ctx, path: str, v: Any) -> Sequence[int]:
         if v < 1:
             raise ctx.err(path, f"seed count must be >= 1, got {v}")
         if v > MAX_SEED:
-            raise ctx.err(path, f"seed count must be at most 2^63 - 1 (a results store keeps 64-bit seeds), got {_short(v)}")
+            raise ctx.err(
+                path, f"seed count must be at most 2^63 - 1 (a results store keeps 64-bit seeds), got {_short(v)}"
+            )
         return range(v)
     if isinstance(v, list):
         if not v:
@@ -263,7 +265,9 @@ def _parse_seeds(ctx: _Ctx, path: str, v: Any) -> Sequence[int]:
             if isinstance(val, bool) or not isinstance(val, int) or not low <= val <= MAX_SEED:
                 raise ctx.err(f"{path}.{key}", f"expected an integer in [{low}, 2^63 - 1], got {_short(val)}")
         if start + count - 1 > MAX_SEED:
-            raise ctx.err(path, f"the last seed {start + count - 1} is above 2^63 - 1 (a results store keeps 64-bit seeds)")
+            raise ctx.err(
+                path, f"the last seed {start + count - 1} is above 2^63 - 1 (a results store keeps 64-bit seeds)"
+            )
         return range(start, start + count)
     raise ctx.err(path, f"expected a seed count, a list of seeds or {{start, count}}, got {_type_name(v)}")
 
@@ -289,7 +293,7 @@ def _parse_follow(ctx: _Ctx, path: str, v: Any) -> tuple[FollowConfig, ...]:
         side = item.get("side", "left")
         if not isinstance(side, str) or side not in ("left", "right", "adaptive"):
             raise ctx.err(f"{p}.side", f"must be one of left, right, adaptive, got {_short(side)}")
-        out.append(FollowConfig(mode=mode, distance_m=float(dist), side=side))
+        out.append(FollowConfig(mode=mode, distance_m=float(dist), side=side))  # type: ignore[arg-type]
     return tuple(out)
 
 

@@ -22,7 +22,6 @@ from followbench.params import ParamSpec
 from followbench.scenario import Layout, Placer, ScenarioBase, after_last_param, boundary_walls, box, person
 from followbench.types import AgentSpec
 
-
 #: Route draws rotate-then-walk makes before it gives up on a seed.
 _ROUTE_ATTEMPTS = 200
 
@@ -92,7 +91,6 @@ class RotateThenWalk(ExtraScenario):
             route_inflation_m=0.7,
             meta=(("first_turn_deg", round(math.degrees(math.atan2(wps[0][1] - start[1], wps[0][0] - start[0])), 6)),),
         )
-
 
     @staticmethod
     def _route(

@@ -111,7 +111,9 @@ def serve(conn: Any, beat: Any) -> None:
             beat[STEP] = 0.0
             beat[JOB_INDEX] = i
             beat[JOB_T0] = t0
-            row = run_job(job, log_dir, limits=limits, log_path=(log_paths or {}).get(job.key), beat=beat, started_at=t0)
+            row = run_job(
+                job, log_dir, limits=limits, log_path=(log_paths or {}).get(job.key), beat=beat, started_at=t0
+            )
             beat[JOB_T0] = 0.0
             conn.send(("row", chunk_id, i, row))
         conn.send(("done", chunk_id))

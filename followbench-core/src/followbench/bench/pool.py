@@ -174,10 +174,8 @@ class _Worker:
         if graceful and self.proc.poll() is None:
             with contextlib.suppress(OSError):
                 self.conn.send(None)
-            try:
+            with contextlib.suppress(subprocess.TimeoutExpired):
                 self.proc.wait(timeout=2)
-            except subprocess.TimeoutExpired:
-                pass
         if self.proc.poll() is None:
             self.kill()
         with contextlib.suppress(OSError):
@@ -253,7 +251,11 @@ class Pool:
                 if not queue:
                     return
                 continue
-            ready = set(wait([w.conn for w in busy if not w.dead], timeout=POLL_S)) if any(not w.dead for w in busy) else set()
+            ready = (
+                set(wait([w.conn for w in busy if not w.dead], timeout=POLL_S))
+                if any(not w.dead for w in busy)
+                else set()
+            )
             for w in busy:
                 if w.conn in ready or w.proc.poll() is not None:
                     batch += w.drain()
@@ -349,7 +351,9 @@ class Pool:
                     )
                 )
             else:
-                rows.append(failed_row(job, "error", f"the worker process died while running this episode ({_exit_text(rc)})"))
+                rows.append(
+                    failed_row(job, "error", f"the worker process died while running this episode ({_exit_text(rc)})")
+                )
             if rest:
                 queue.appendleft(rest)
         w.chunk = None

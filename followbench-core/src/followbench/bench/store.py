@@ -545,7 +545,8 @@ class ResultStore:
             ) from None
         if not isinstance(value, dict):
             raise StoreError(
-                f"{self.label}: row {row.get('key')!r}: column {column} holds {type(value).__name__}, expected an object"
+                f"{self.label}: row {row.get('key')!r}: column {column} holds {type(value).__name__}, "
+                "expected an object"
             )
         return value
 

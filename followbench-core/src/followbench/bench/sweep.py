@@ -23,7 +23,7 @@ from typing import Any
 
 from followbench.bench.executors import Executor
 from followbench.bench.jobs import EpisodeJob, JobFactory
-from followbench.bench.store import ResultStore, StoreFullError
+from followbench.bench.store import ResultStore
 from followbench.errors import FollowbenchError, ParamError, UnknownNameError
 from followbench.guard import Terminated, TimeLimits
 

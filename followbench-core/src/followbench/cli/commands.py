@@ -183,7 +183,7 @@ def timeout_options(f: Any) -> Any:
         type=click.FloatRange(min=0),
         default=None,
         metavar="S",
-        help=f"Wall-time limit of one episode in s (default {DEFAULT_EPISODE_LIMIT_S:g}; 0: none): termination timeout.",
+        help=f"Wall-time limit of one episode in s (default {DEFAULT_EPISODE_LIMIT_S:g}; 0: none): timeout.",
     )(f)
     return click.option(
         "--call-timeout",

@@ -345,7 +345,9 @@ def _termination(extra: dict[str, Any], where: str) -> str:
 def _follow(follow: Any, where: str) -> dict[str, Any]:
     """The ``follow`` object: mode, distance_m in (0, 10] m, side (a valid following config)."""
     if not isinstance(follow, dict):
-        raise LogFormatError(f"{where}: follow must be an object {{mode, distance_m, side}}, got {type(follow).__name__}")
+        raise LogFormatError(
+            f"{where}: follow must be an object {{mode, distance_m, side}}, got {type(follow).__name__}"
+        )
     unknown = sorted(str(k) for k in follow if k not in ("mode", "distance_m", "side"))
     if unknown:
         raise LogFormatError(f"{where}: follow has unknown key(s) {unknown} (known: mode, distance_m, side)")

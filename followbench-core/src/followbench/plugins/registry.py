@@ -373,7 +373,7 @@ def _malformed(kind: Kind, obj: Any) -> str | None:
             value = getattr(obj, attr, None)
         except Exception as exc:  # noqa: BLE001 - a property that raises
             return f"cannot read {attr} ({_describe(exc)})"
-        if kind == "planner" and attr == "params_spec" or kind == "scenario" and attr == "params":
+        if (kind == "planner" and attr == "params_spec") or (kind == "scenario" and attr == "params"):
             continue
         problem = _specs_problem(value, attr)
         if problem is not None:

@@ -9,6 +9,7 @@ appends a line to (``<pid> <how>``), so a test can count how often an episode ra
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import math
 import os
@@ -153,10 +154,8 @@ class Misbehaving:
                 pass
         if how == "swallow":  # catches even the time limit's interruption, forever
             while True:
-                try:
+                with contextlib.suppress(BaseException):
                     time.sleep(3600)
-                except BaseException:  # noqa: BLE001, S110
-                    pass
         if how == "block_alarm":  # the in-process limit cannot fire: only the supervisor can stop it
             signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
             time.sleep(3600)
