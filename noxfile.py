@@ -18,9 +18,10 @@ nox.options.sessions = ["tests", "integration", "lint", "typecheck"]
 CONSTRAINTS = ("-c", "constraints.txt")
 TEST_DEPS = ("pytest>=7", "hypothesis>=6")
 
-# package folder -> (its in-repo dependencies, its test folder)
+# package folder -> (its in-repo dependencies, its test folder(s), space-separated)
 PACKAGES = {
-    "core": (("followbench-core",), "tests/core"),
+    # tests/misbehaving: a plugin whose planners misbehave on purpose (needs core only)
+    "core": (("followbench-core",), "tests/core tests/misbehaving"),
     "planners": (("followbench-core", "followbench-planners"), "tests/planners"),
     "scenarios": (("followbench-core", "followbench-scenarios"), "tests/scenarios"),
 }
@@ -54,7 +55,7 @@ def tests(session: nox.Session, package: str) -> None:
     dists, folder = PACKAGES[package]
     _install(session, *dists)
     session.run("python", "-c", GUARD, ",".join(dists))
-    session.run("pytest", folder, *session.posargs)
+    session.run("pytest", *folder.split(), *session.posargs)
 
 
 @nox.session

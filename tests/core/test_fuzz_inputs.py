@@ -43,6 +43,9 @@ DEEP = settings(
 
 @pytest.fixture
 def toy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
+    # sweeps above 10,000 jobs take the refusal path (the real bound, 2,000,000 jobs, is
+    # legitimate but slow to build for a fuzz example)
+    monkeypatch.setattr("followbench.bench.sweep.MAX_JOBS", 10_000)
     yield install_toy(tmp_path / "site", monkeypatch)
     registry_mod.reset_registry()
     sys.modules.pop("fb_bench_toy", None)

@@ -296,6 +296,8 @@ class CallGuard:
         self.beat = beat
         self._in_call = False
         self._kind = "call"
+        self._deadline: float | None = None
+        self._armed_until = 0.0  # when the armed timer fires (time.monotonic()), 0 when disarmed
         self._previous: Any = None
         self.alarm = (
             alarm
@@ -325,14 +327,23 @@ class CallGuard:
         return d is not None and time.monotonic() > d
 
     def _on_alarm(self, signum: int, frame: Any) -> None:
-        if self._in_call:
+        self._armed_until = 0.0
+        if not self._in_call or self._deadline is None:
+            return  # armed for an earlier call that returned in time
+        now = time.monotonic()
+        if now >= self._deadline - 1e-3:
             self._in_call = False
             limit = self.call_s if self._kind == "call" else self.episode_s
             raise LimitExceeded(self._kind, limit or 0.0)
+        # armed for an earlier call's deadline: wait for this call's
+        signal.setitimer(signal.ITIMER_REAL, self._deadline - now)
+        self._armed_until = self._deadline
 
     def enter(self, what: str, step: int, *, per_call: bool = True) -> None:
         """Before a call into planner code; ``per_call=False``: only the episode's limit
-        applies (``reset()``, which may build solvers)."""
+        applies (``reset()``, which may build solvers). The timer is re-armed only when it
+        is not already armed for a time before this call's deadline (the handler then
+        waits for the rest), so a call costs no system call most of the time."""
         now = time.monotonic()
         if self.beat is not None:
             self.beat[STEP] = step
@@ -346,14 +357,16 @@ class CallGuard:
                 self._kind, deadline = "call", call_end
             else:
                 self._kind, deadline = "episode", ep_end
+            self._deadline = deadline
             if deadline is not None:
                 self._in_call = True
-                signal.setitimer(signal.ITIMER_REAL, max(deadline - now, 1e-4))
+                if not now < self._armed_until <= deadline:
+                    signal.setitimer(signal.ITIMER_REAL, max(deadline - now, 1e-4))
+                    self._armed_until = deadline
 
     def exit(self) -> None:
-        if self._in_call:
-            self._in_call = False
-            signal.setitimer(signal.ITIMER_REAL, 0.0)
+        """Right after the call (the timer stays armed: the next call reuses it)."""
+        self._in_call = False
         if self.beat is not None:
             self.beat[CALL_T0] = 0.0
             self.beat[CALL_KIND] = 0.0

@@ -227,7 +227,8 @@ def _finite_array(value: Any, what: str, cols: int | None = 2) -> np.ndarray:
         raise PlannerFailure(f"{what} is not numeric ({type(exc).__name__}: {exc})") from None
     if cols is not None and (arr.ndim != 2 or arr.shape[1] != cols):
         raise PlannerFailure(f"{what} has shape {arr.shape}, expected (K, {cols})")
-    if arr.size and not np.isfinite(arr).all():
+    # one reduction in the common case; the exact test only when the sum is not finite
+    if arr.size and not math.isfinite(float(arr.sum())) and not np.isfinite(arr).all():
         raise PlannerFailure(f"{what} is not finite")
     return arr
 
