@@ -375,3 +375,21 @@ def test_a_read_only_store_in_a_read_only_folder_is_readable(tmp_path: Path) -> 
         for p in folder.iterdir():
             p.unlink()
         folder.rmdir()
+
+
+def test_drivers_creating_one_store_at_once_all_get_it(tmp_path: Path) -> None:
+    """Two ``fb bench`` started together on a new store: one creates it, the others use it."""
+    path = tmp_path / "new.sqlite"
+    code = (
+        "import sys; from followbench.bench.store import ResultStore\n"
+        "with ResultStore(sys.argv[1]) as s:\n"
+        "    s.insert([{'key': sys.argv[2], 'planner': 'p', 'scenario': 's', 'seed': 0}])\n"
+    )
+    procs = [
+        subprocess.Popen([sys.executable, "-c", code, str(path), f"k{i}"], stderr=subprocess.PIPE, text=True)
+        for i in range(4)
+    ]
+    errors = [p.communicate(timeout=120)[1] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0, 0, 0], errors
+    with ResultStore(path) as store:
+        assert store.count() == 4

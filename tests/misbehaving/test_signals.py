@@ -58,7 +58,7 @@ def wait_for(cond, timeout: float) -> bool:  # type: ignore[no-untyped-def]
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, pytest.param(signal.SIGKILL, marks=pytest.mark.slow)])
 def test_a_signalled_driver_leaves_no_worker(tmp_path: Path, sig: int) -> None:
     suite = tmp_path / "s.yaml"
     suite.write_text(SUITE)

@@ -18,7 +18,7 @@ def _only_on_stderr(res: object) -> None:
         assert text in res.stderr and text not in res.stdout  # type: ignore[attr-defined]
 
 
-@pytest.mark.parametrize("inline", [False, True])
+@pytest.mark.parametrize("inline", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_fb_run_json_parses_whatever_the_planner_prints(tmp_path: Path, inline: bool) -> None:
     args = ["run", "--planner", "mb", "--scenario", "mb-walk", "-p", "how=print", "--out", str(tmp_path), "--json"]
     res = fb(*args, *(["--inline"] if inline else []))
@@ -27,7 +27,7 @@ def test_fb_run_json_parses_whatever_the_planner_prints(tmp_path: Path, inline: 
     _only_on_stderr(res)
 
 
-@pytest.mark.parametrize("executor", ["inline", "process"])
+@pytest.mark.parametrize("executor", [pytest.param("inline", marks=pytest.mark.slow), "process"])
 def test_fb_bench_json_parses_whatever_the_planner_prints(tmp_path: Path, executor: str) -> None:
     suite = tmp_path / "s.yaml"
     suite.write_text("name: prints\nseeds: 2\nplanners: [mb-printer]\nfollow: [{mode: back}]\nscenarios: [mb-walk]\n")

@@ -13,6 +13,8 @@ import json
 import time
 from pathlib import Path
 
+import pytest
+
 from followbench.bench.executors import ProcessExecutor
 from followbench.bench.jobs import JobFactory, make_job, run_job
 from followbench.bench.store import ResultStore
@@ -80,27 +82,27 @@ def test_the_supervisor_stops_what_the_in_process_limit_cannot(mb: Path, tmp_pat
     assert hard_limit_s(0.3) < 2.5
 
 
-def test_fb_run_does_not_hang(mb: Path, tmp_path: Path) -> None:
-    for how in ("sleep", "block_alarm"):
-        t0 = time.monotonic()
-        res = fb(
-            "run",
-            "--planner",
-            "mb",
-            "--scenario",
-            "mb-walk",
-            "-p",
-            f"how={how}",
-            "--call-timeout",
-            "0.5",
-            "--out",
-            str(tmp_path),
-            "--json",
-            timeout=120,
-        )
-        assert time.monotonic() - t0 < 60.0
-        assert res.returncode == 1, res.stderr
-        assert json.loads(res.stdout)["episode"]["termination"] == "planner_error"
-        last = res.stderr.strip().splitlines()[-1]
-        assert last.startswith("planner error: plan() did not return within the per-call limit of 0.5 s"), last
-        assert ("its worker process was stopped" in last) == (how == "block_alarm")
+@pytest.mark.parametrize("how", ["block_alarm", pytest.param("sleep", marks=pytest.mark.slow)])
+def test_fb_run_does_not_hang(mb: Path, tmp_path: Path, how: str) -> None:
+    t0 = time.monotonic()
+    res = fb(
+        "run",
+        "--planner",
+        "mb",
+        "--scenario",
+        "mb-walk",
+        "-p",
+        f"how={how}",
+        "--call-timeout",
+        "0.5",
+        "--out",
+        str(tmp_path),
+        "--json",
+        timeout=120,
+    )
+    assert time.monotonic() - t0 < 60.0
+    assert res.returncode == 1, res.stderr
+    assert json.loads(res.stdout)["episode"]["termination"] == "planner_error"
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.startswith("planner error: plan() did not return within the per-call limit of 0.5 s"), last
+    assert ("its worker process was stopped" in last) == (how == "block_alarm")

@@ -159,11 +159,15 @@ def is_user_interrupt(exc: BaseException) -> bool:
 # ---------------------------------------------------------------------- stdout
 
 
+_libc: list[Any] = []
+
+
 def _fflush_all() -> None:
     """Flush C stdio buffers (native code's ``printf``) before fd 1 changes back."""
     try:
-        libc = ctypes.CDLL(None)
-        libc.fflush(None)
+        if not _libc:
+            _libc.append(ctypes.CDLL(None))
+        _libc[0].fflush(None)
     except (OSError, AttributeError, TypeError):  # pragma: no cover - no libc (Windows)
         pass
 

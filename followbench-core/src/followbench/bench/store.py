@@ -258,14 +258,22 @@ class ResultStore:
         }
         try:
             with self._transaction():
-                self._conn.execute("CREATE TABLE meta (key TEXT PRIMARY KEY NOT NULL, value TEXT)")
-                self._conn.execute(f"CREATE TABLE episodes ({cols})")
-                self._conn.execute("CREATE INDEX episodes_group ON episodes (planner, scenario, profile)")
-                self._conn.executemany("INSERT INTO meta (key, value) VALUES (?, ?)", sorted(meta.items()))
+                # another driver may have created it between our look and this lock: then keep its
+                if self._conn.execute("SELECT COUNT(*) FROM sqlite_master WHERE type='table'").fetchone()[0]:
+                    created = False
+                else:
+                    created = True
+                    self._conn.execute("CREATE TABLE meta (key TEXT PRIMARY KEY NOT NULL, value TEXT)")
+                    self._conn.execute(f"CREATE TABLE episodes ({cols})")
+                    self._conn.execute("CREATE INDEX episodes_group ON episodes (planner, scenario, profile)")
+                    self._conn.executemany("INSERT INTO meta (key, value) VALUES (?, ?)", sorted(meta.items()))
         except sqlite3.Error as exc:
             if _is_full(exc):
                 raise StoreFullError(f"{self.label}: database or disk is full (cannot create the store)") from None
             raise StoreError(f"{self.label}: cannot create the results store ({exc})") from None
+        if not created:
+            self._setup(create=False)
+            return
         self.meta = meta
 
     # ------------------------------------------------------------------ transactions
