@@ -270,8 +270,8 @@ def _check_command(cmd: Any, record_path: bool = True) -> tuple[float, float, st
         _finite_array(ob, f"plan() returned PlanDebug.obstacles[{i}] that")
     if not isinstance(dbg.info, dict):
         raise PlannerFailure(f"plan() returned PlanDebug.info of type {type(dbg.info).__name__}, expected dict")
-    for key, value in dbg.info.items():
-        if not isinstance(key, str) or isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+    for key, value in dbg.info.items():  # numbers (bools count as 0/1)
+        if not isinstance(key, str) or not isinstance(value, (int, float, np.number)):
             raise PlannerFailure(
                 f"plan() returned PlanDebug.info[{_short_repr(key)}] = {_short_repr(value)}, expected str -> float"
             )

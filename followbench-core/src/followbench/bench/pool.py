@@ -107,10 +107,13 @@ class _Worker:
             raise FollowbenchError(f"cannot start a worker process ({exc.strerror or exc})") from None
         child_sock.close()
         self.conn = Connection(parent_sock.detach())
-        self.conn.send(("init", list(sys.path)))
         self.ready = False
         self.dead = False
         self.chunk: _Chunk | None = None
+        try:
+            self.conn.send(("init", list(sys.path)))
+        except OSError:  # it died at once: the pool buries it like any dead worker
+            self.dead = True
 
     @property
     def pid(self) -> int:
