@@ -5,8 +5,8 @@ Each input is written to a file and given to the real command (``fb bench --dry-
 ``fb evaluate --json``) in this process. Inputs start from a valid file and break it: keys
 of any type, huge numbers, NaN and infinities, nulls, deep nesting, byte-order marks,
 undecodable bytes, missing arrays, wrong dtypes and shapes, empty arrays, headers that
-are not objects. The default run tries a few hundred inputs; ``nox -s slow`` (``-m slow``)
-tries thousands.
+are not objects. The default run tries 50 inputs of each kind; ``nox -s slow`` (``-m slow``)
+tries 2000 of each.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from .doubles import FakeSimulator, tiny_world
 from .test_sweep import TOY_SUITE, install_toy
 
 FAST = settings(
-    max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+    max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
 )
 DEEP = settings(
     max_examples=2000, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
