@@ -127,6 +127,16 @@ class _Straight:
         return Command(v=0.5, w=0.0)
 
 
+def test_an_episode_log_header_field_of_the_wrong_type_is_a_one_line_error(tmp_path: Path) -> None:
+    """Found by the fuzz test: a header whose dt_s is null crashed the metrics."""
+    log = run_episode(_Straight(), tiny_world(steps=5), 0, simulator=FakeSimulator())
+    for value, shown in ((None, "None"), ("0.1", "'0.1'"), (-1, "-1")):
+        log.header["dt_s"] = value
+        path = log.save(tmp_path / "log.npz")
+        err = one_line_error(fb("evaluate", str(path)))
+        assert err == f"error: {path}: header dt_s is {shown}, expected a positive number"
+
+
 @pytest.mark.parametrize(
     ("robot", "follow", "message"),
     [

@@ -389,7 +389,8 @@ def check_header(header: dict[str, Any], where: str) -> None:
     """The header fields the metrics and replays read have the right types and ranges:
     ``dt_s``, ``n_min_steps``, ``max_steps``, ``termination``, ``error``, ``source``,
     ``follow``, ``robot`` (and ``world.robot``), ``target_radius_m``, ``target.radius``."""
-    _positive(header.get("dt_s"), "dt_s", where)
+    if "dt_s" in header:  # read as float(header["dt_s"]): null is not "absent" here
+        _positive(header["dt_s"], "dt_s", where, optional=False)
     _positive(header.get("n_min_steps"), "n_min_steps", where, integer=True)
     _positive(header.get("max_steps"), "max_steps", where, integer=True)
     _positive(header.get("target_radius_m"), "target_radius_m", where)
