@@ -15,6 +15,7 @@ from followbench.metrics.geometry import robot_disk_gap
 from followbench.metrics.synthetic import make_log, straight_following_log
 
 V1 = "followbench-v1"
+FB = "followbench"
 
 
 def values(log, profile="paper", **kw):
@@ -55,21 +56,23 @@ def test_gap_is_centre_distance_minus_circumradius_and_target_radius():
     assert gap[0] == pytest.approx(1.5 - 0.275 - 0.3)  # side edge
 
 
-def test_tintperson_back_following_1p5m_is_100_in_both_profiles_when_run_to_n_max():
+def test_tintperson_back_following_1p5m_is_100_in_every_profile_when_run_to_n_max():
     log = straight_following_log(100, gap_m=1.5, n_min_steps=100)  # no humans: N_max = N_min = 100
-    assert values(log)["tin_tperson"] == pytest.approx(100.0)
-    assert values(log, V1)["tin_tperson"] == pytest.approx(100.0)  # centre 1.5 -> gap 0.755 in (0.45, 1.2)
+    for profile in ("paper", FB, V1):  # centre 1.5 -> gap 0.755 in (0.45, 1.2)
+        assert values(log, profile)["tin_tperson"] == pytest.approx(100.0)
 
 
 def test_tintperson_profiles_differ_after_early_termination():
-    # 50 of N_max = 100 steps, then a collision ended the episode: the paper profile divides
-    # by the steps run (100 %), the released code by N_max (50 %).
+    # 50 of N_max = 100 steps, then a collision ended the episode: the paper (N = N_max) and the
+    # released code divide by N_max (50 %), ours by the steps run (100 %).
     kind = np.zeros(51, np.int8)
     kind[50] = 1
     log = straight_following_log(50, n_min_steps=100, collision_kind=kind, termination="collision")
-    assert values(log)["tin_tperson"] == pytest.approx(100.0)
+    assert values(log, FB)["tin_tperson"] == pytest.approx(100.0)
+    assert values(log)["tin_tperson"] == pytest.approx(50.0)
     assert values(log, V1)["tin_tperson"] == pytest.approx(50.0)
-    assert values(log)["tvr"] == pytest.approx(100.0)
+    assert values(log, FB)["tvr"] == pytest.approx(100.0)
+    assert values(log)["tvr"] == pytest.approx(50.0)
     assert values(log, V1)["tvr"] == pytest.approx(50.0)
 
 
@@ -160,19 +163,20 @@ def test_jerk_paper_equation_with_zero_boundary():
 
 def test_jerk_v1_reproduces_prepended_diff():
     # released code on v_1..v_10 = 0, 1, 1, ...: diff(n=2, prepend [0, 1]) -> -2, 2, -1, 0... / dt^2
-    v = values(step_log(), V1, constants={"velocity_source": "executed"})
+    v = values(step_log(), V1)
     assert v["avg_acceleration"] == pytest.approx(1.0)
     assert v["jerk"] == pytest.approx(50.0)
 
 
-def test_v1_velocity_is_the_command():
+def test_v1_velocity_is_the_executed_one_and_the_command_is_a_constant():
     log = straight_following_log(
         20, speed_mps=1.0, n_min_steps=20, cmd=np.column_stack((np.full(20, 0.8), np.zeros(20)))
     )
     assert values(log)["avg_velocity"] == pytest.approx(1.0)
-    assert values(log, V1)["avg_velocity"] == pytest.approx(0.8)
+    assert values(log, V1)["avg_velocity"] == pytest.approx(1.0)  # the released recorder: the executed v
+    assert values(log, V1, constants={"velocity_source": "cmd"})["avg_velocity"] == pytest.approx(0.8)
     nocmd = make_log(log.robot_pose[:, :2], log.target_pos, n_min_steps=20, visible=np.ones(21, bool))
-    assert not compute_metrics(nocmd, V1)["avg_velocity"].valid
+    assert not compute_metrics(nocmd, V1, constants={"velocity_source": "cmd"})["avg_velocity"].valid
 
 
 def test_turning_at_constant_speed_has_centripetal_jerk():
@@ -233,14 +237,15 @@ def test_step_labels():
     assert counts == {"follow": 8, "search": 10, "lost": 2, "unknown": 0}  # samples 1..20
 
 
-def test_open_loss_at_the_end_within_timeout_is_censored():
+def test_open_loss_at_the_end_within_timeout_is_censored_in_ours_and_fails_in_paper():
     log = loss_log(15, 6)  # invisible 15..20, episode ends
-    res = compute_metrics(log)
+    res = compute_metrics(log, FB)
     assert res["ssr"].value == 100.0
     assert not res["spl"].valid  # no loss with a verdict
     assert not res["reacquire_time_mean_s"].valid
-    strict = compute_metrics(log, constants={"require_visible_at_end": True})
-    assert strict["ssr"].value == 0.0 and strict["spl"].value == 0.0
+    paper = compute_metrics(log)  # the paper: tracking must have resumed before the end
+    assert paper["ssr"].value == 0.0 and paper["sr"].value == 0.0 and paper["spl"].value == 0.0
+    assert values(log, V1)["sr"] == 100.0  # the released code: a shorter open loss passes
 
 
 def test_lost_termination_fails_sr_in_paper_profile():
@@ -304,7 +309,8 @@ def test_spl_detour_and_failed_search():
             robot_v=np.zeros(21),
             visible=vis2,
             n_min_steps=14,
-        )
+        ),
+        FB,
     )  # timeout 7
     assert res3["spl"].detail["per_loss"] == pytest.approx([5.0 / 7.0])  # open 6-sample loss is censored
     assert res3["losses"].value == 2

@@ -68,3 +68,58 @@ def test_clip_respects_all_limits(v_cmd: float, w_cmd: float, v0: float, w0: flo
 def test_heading_wrapped(x: float, y: float, th: float, v: float, w: float) -> None:
     _, _, th1 = integrate(x, y, th, v, w, 0.1)
     assert -math.pi <= th1 < math.pi
+
+
+# --------------------------------------------------------------------------- the released robot
+
+PI = math.pi
+
+
+def _released() -> RobotSpec:
+    from followbench.scenario import ROBOT_PROFILES
+
+    return ROBOT_PROFILES["released"]
+
+
+#: (v_cmd, w_cmd, v_prev, w_prev) -> executed (v, w) of the fork's get_vel_range (MedlarTea/follow-bench,
+#: ir-sim/irsim/world/object_base.py): vel_max [2, pi], acce [2, pi], brake 50 x acce, dt 0.1 s.
+RELEASED_TABLE = [
+    # at exact rest any command inside the box is executed ("catapult start"), beyond it clipped to the box
+    ((2.0, PI, 0.0, 0.0), (2.0, PI)),
+    ((-2.0, -PI, 0.0, 0.0), (-2.0, -PI)),
+    ((3.0, 9.0, 0.0, 0.0), (2.0, PI)),
+    # speeding up (away from zero) at acce: 2 m/s^2 and pi rad/s^2 over 0.1 s
+    ((2.0, PI, 1.0, 1.0), (1.2, 1.0 + 0.1 * PI)),
+    ((-2.0, -PI, -1.0, -1.0), (-1.2, -1.0 - 0.1 * PI)),
+    # braking (toward zero) at 50 x acce: 10 m/s and 5 pi rad/s per step, so through zero in one step
+    ((0.0, 0.0, 2.0, PI), (0.0, 0.0)),
+    ((-2.0, -PI, 1.0, 1.0), (-2.0, -PI)),
+    ((2.0, PI, -1.5, -3.0), (2.0, PI)),
+    ((-0.5, 0.3, 0.4, -0.2), (-0.5, 0.3)),
+]
+
+
+@pytest.mark.parametrize(("cmd", "expect"), RELEASED_TABLE)
+def test_released_robot_limits_table(cmd: tuple[float, float, float, float], expect: tuple[float, float]) -> None:
+    v, w, clipped = clip_command(cmd[0], cmd[1], cmd[2], cmd[3], _released(), 0.1)
+    assert (v, w) == pytest.approx(expect)
+    assert clipped == ((v, w) != (cmd[0], cmd[1]))
+
+
+def test_released_robot_differs_from_the_physical_one() -> None:
+    from followbench.scenario import ROBOT_PROFILES
+
+    phys = ROBOT_PROFILES["followbench"]
+    # from rest the physical robot accelerates at 2 m/s^2 and pi rad/s^2
+    assert clip_command(2.0, PI, 0.0, 0.0, phys, 0.1)[:2] == pytest.approx((0.2, 0.1 * PI))
+    # braking: 2 m/s^2 (physical) against 100 m/s^2 (released); crossing zero: brake then accelerate
+    assert clip_command(-2.0, 0.0, 1.0, 0.0, phys, 0.1)[0] == pytest.approx(0.8)
+    assert clip_command(-2.0, 0.0, 0.1, 0.0, phys, 0.1)[0] == pytest.approx(-0.1)  # 0.05 s braking, 0.05 s back
+    assert clip_command(-2.0, 0.0, 0.1, 0.0, _released(), 0.1)[0] == pytest.approx(-2.0)
+    rel = _released()
+    assert rel.limit_rule == "released" and rel.decel_max_mps2 == 100.0 and rel.alpha_decel_max_radps2 == 50 * PI
+
+
+def test_limit_rule_is_validated() -> None:
+    with pytest.raises(ValueError, match="limit_rule must be one of physical, released"):
+        RobotSpec(limit_rule="magic").validate()

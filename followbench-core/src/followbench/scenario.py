@@ -73,6 +73,7 @@ __all__ = [
     "humans_param",
     "person",
     "rect",
+    "released_value",
     "scenario_id",
 ]
 
@@ -121,19 +122,38 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         default="followbench",
         choices=("followbench", "paper", "released"),
         help="robot limits: followbench (|v| <= 2 m/s as the released YAMLs, braking at 2 m/s^2), paper "
-        "(|v| <= 1.5 m/s as the paper's text) or released (|v| <= 2 m/s, braking 50x the acceleration)",
+        "(|v| <= 1.5 m/s as the paper's text) or released (the fork's get_vel_range: braking 50x the "
+        "acceleration on v and w, any command from rest, reversing through zero in one step)",
+        released="released",
+    ),
+    ParamSpec(
+        name="n_min",
+        type="str",
+        default="measured",
+        choices=("measured", "released"),
+        help="N_min (sets N_max and the search timeout): measured per seed without the robot (ours), or the "
+        "released per-scene value of the eval configs (MedlarTea/follow-bench evaluate_scripts/*.yaml) where "
+        "the scene has one, else measured",
+        released="released",
     ),
 )
 
 #: Robot limit profiles selectable with the common ``robot`` parameter (docs/fidelity.md).
 #: ``paper``: the paper's text (+-1.5 m/s, +-2.0 m/s^2; angular limits as released) — the target
 #: also walks at 1.5 m/s, so a robot that falls behind can never catch up. ``released``: the
-#: authors' YAMLs (vel_max [2, pi], acce [2, pi]) with their 50x braking. ``followbench``
+#: authors' YAMLs (vel_max [2, pi], acce [2, pi]) with the fork's ``get_vel_range``: 50x braking on v
+#: and w, any command from rest, reversing through zero in one step. ``followbench``
 #: (default): the released speed limits with physical braking at the acceleration limit.
 ROBOT_PROFILES: dict[str, RobotSpec] = {
     "followbench": RobotSpec(v_min_mps=-2.0, v_max_mps=2.0),
     "paper": RobotSpec(),
-    "released": RobotSpec(v_min_mps=-2.0, v_max_mps=2.0, decel_max_mps2=100.0),
+    "released": RobotSpec(
+        v_min_mps=-2.0,
+        v_max_mps=2.0,
+        decel_max_mps2=50.0 * 2.0,
+        alpha_decel_max_radps2=50.0 * math.pi,
+        limit_rule="released",
+    ),
 }
 
 #: The robot's start may be moved closer to the target (never farther) when the
@@ -168,6 +188,7 @@ def after_last_param(default: str = "reverse") -> ParamSpec:
         default=default,
         choices=AFTER_LAST,
         help="humans at their last waypoint: reverse | loop | new_goal | stop (released code: stop)",
+        released="stop",
     )
 
 
@@ -625,6 +646,13 @@ class ScenarioBase:
         """Draw the instance without the robot. Must not depend on the follow parameters."""
         raise NotImplementedError
 
+    def released_n_min(self, params: Mapping[str, Any]) -> int | None:
+        """The released N_min (steps) of the scene these parameters describe, or ``None`` when the
+        authors' release has no value for it (then ``n_min=released`` falls back to the measured
+        one). Scenarios of the paper override this with the ``-m`` values of the released eval
+        configs (MedlarTea/follow-bench ``socialRPF/example/robot_person_following/evaluate_scripts``)."""
+        return None
+
     def build(self, params: Mapping[str, Any], rng: np.random.Generator) -> WorldSpec:
         """The Scenario protocol: ``params`` resolved, ``rng`` the scenario stream."""
         lay = self.layout(params, rng)
@@ -633,6 +661,10 @@ class ScenarioBase:
         meta = list(lay.meta)
         if abs(offset - follow.distance_m) > 1e-9:
             meta.append(("robot_start_offset_m", offset))
+        n_min: int | None = None
+        if str(params.get("n_min", "measured")) == "released":
+            n_min = self.released_n_min(params)
+            meta.append(("n_min_source", "released" if n_min is not None else "measured (no released value)"))
         world = WorldSpec(
             bounds=lay.bounds,
             obstacles=lay.obstacles,
@@ -645,8 +677,16 @@ class ScenarioBase:
             grid_resolution_m=lay.grid_resolution_m,
             meta=tuple(meta),
             robot=ROBOT_PROFILES[str(params.get("robot", "followbench"))],
+            n_min_steps=n_min,
         )
         return world
+
+
+def released_value(table: Mapping[tuple[Any, ...], int], *key: Any) -> int | None:
+    """Look up a released per-scene value; float key parts are compared rounded to 0.1
+    (widths and gaps such as 5.6 m), ``None`` when the scene is not in ``table``."""
+    norm = tuple(round(float(k), 1) if isinstance(k, float) else k for k in key)
+    return table.get(norm)
 
 
 def scenario_id(scenario: Any) -> str:

@@ -5,6 +5,7 @@ A suite is a YAML file (read with ``yaml.safe_load``)::
     name: dynamic-h                     # required, a string
     description: Dynamic (H) of Table V # optional
     planners: [mpc, mpc-traj]           # optional list of planner names (the runner's default set if absent)
+    compat: released                    # optional: followbench (default) or released (followbench.compat)
     seeds: 100                          # a count (seeds 0..99), a list of seeds, or {start: 1000, count: 100}
     follow:                             # optional; default back and side at 1.5 m
       - {mode: back, distance: 1.5}
@@ -57,7 +58,7 @@ BUNDLED_PACKAGES: tuple[str, ...] = ("followbench_scenarios.suites",)
 SUITE_PATH_ENV = "FB_SUITE_PATH"
 
 _FOLLOW_KEYS = ("follow", "distance", "side")
-_TOP_KEYS = ("name", "description", "planners", "seeds", "follow", "scenarios")
+_TOP_KEYS = ("name", "description", "planners", "seeds", "follow", "scenarios", "compat")
 _ENTRY_KEYS = ("scenario", "params", "grid", "follow", "seeds")
 DEFAULT_FOLLOW = (FollowConfig(mode="back", distance_m=1.5), FollowConfig(mode="side", distance_m=1.5))
 
@@ -135,6 +136,8 @@ class Suite:
     description: str = ""
     planners: tuple[str, ...] | None = None
     source: str = field(default="<suite>", compare=False)
+    #: Compatibility mode of the suite's episodes (``None``: ``followbench``; ``fb bench --compat`` wins).
+    compat: str | None = None
 
     def episodes(self) -> Iterator[EpisodeSpec]:
         """Entries x grid combinations x follow configurations x seeds."""
@@ -341,6 +344,12 @@ def parse_suite(data: Any, source: str = "<suite>") -> Suite:
         raise ctx.err("seeds", "missing (a seed count, a list of seeds or {start, count})")
     seeds = _parse_seeds(ctx, "seeds", data["seeds"])
     follow = _parse_follow(ctx, "follow", data["follow"]) if "follow" in data else DEFAULT_FOLLOW
+    compat = data.get("compat")
+    if compat is not None:
+        from followbench.params import COMPAT_MODES
+
+        if compat not in COMPAT_MODES:
+            raise ctx.err("compat", f"must be one of {', '.join(COMPAT_MODES)}, got {compat!r}")
     scen = data.get("scenarios")
     if not isinstance(scen, list) or not scen:
         raise ctx.err("scenarios", f"expected a non-empty list, got {_type_name(scen)}")
@@ -353,6 +362,7 @@ def parse_suite(data: Any, source: str = "<suite>") -> Suite:
         description=desc.strip(),
         planners=planners,
         source=source,
+        compat=compat,
     )
 
 

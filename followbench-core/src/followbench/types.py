@@ -47,6 +47,9 @@ def wrap_angle(a: float) -> float:
 
 # --------------------------------------------------------------------------- robot
 
+#: How a :class:`RobotSpec`'s acceleration limits apply (``RobotSpec.limit_rule``).
+ROBOT_LIMIT_RULES = ("physical", "released")
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RobotSpec:
@@ -68,6 +71,16 @@ class RobotSpec:
     #: Braking deceleration limit; ``None`` means the same as ``a_max_mps2``.
     #: (The released code brakes 50x harder than it accelerates; see docs/fidelity.md.)
     decel_max_mps2: float | None = None
+    #: Angular braking limit (turn rate toward zero); ``None`` means ``alpha_max_radps2``.
+    alpha_decel_max_radps2: float | None = None
+    #: How the limits apply (:func:`followbench.sim.robot.clip_command`): ``physical`` (a
+    #: speed crosses zero by braking to a stop and then accelerating the other way; a robot at
+    #: rest accelerates like any other) or ``released`` (the authors' ``get_vel_range``,
+    #: MedlarTea/follow-bench ``ir-sim/irsim/world/object_base.py``: per component, a moving
+    #: robot may go anywhere between ``prev - brake dt`` and ``prev + accel dt`` (for a positive
+    #: ``prev``), so it reverses through zero in one step at the braking rate, and one exactly at
+    #: rest may take any command within the velocity box).
+    limit_rule: str = "physical"
 
     @property
     def circumradius_m(self) -> float:
@@ -95,6 +108,14 @@ class RobotSpec:
                 raise ValueError(f"RobotSpec.{name} must be a positive finite number, got {value!r}")
         if not (math.isfinite(self.v_min_mps) and self.v_min_mps <= 0):
             raise ValueError(f"RobotSpec.v_min_mps must be <= 0, got {self.v_min_mps!r}")
+        for name in ("decel_max_mps2", "alpha_decel_max_radps2"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"RobotSpec.{name} must be positive and finite, or None; got {value!r}")
+        if self.limit_rule not in ROBOT_LIMIT_RULES:
+            raise ValueError(
+                f"RobotSpec.limit_rule must be one of {', '.join(ROBOT_LIMIT_RULES)}, got {self.limit_rule!r}"
+            )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

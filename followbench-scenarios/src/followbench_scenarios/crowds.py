@@ -25,12 +25,43 @@ import numpy as np
 
 from followbench.errors import WorldSpecError
 from followbench.params import ParamSpec
-from followbench.scenario import Layout, Placer, ScenarioBase, after_last_param, humans_param, person
+from followbench.scenario import (
+    Layout,
+    Placer,
+    ScenarioBase,
+    after_last_param,
+    humans_param,
+    person,
+    released_value,
+)
 
 BOUNDS = (0.0, 0.0, 30.0, 30.0)
 TARGET_START = (8.0, 15.0)
 TARGET_GOAL = (28.0, 15.0)
 CENTRE = (15.0, 15.0)
+
+#: Released N_min (steps) per (crowd model, humans): the ``-m`` values of the released eval configs
+#: (MedlarTea/follow-bench ``socialRPF/example/robot_person_following/evaluate_scripts/``
+#: ``config_dynamic_crowd_eval.yaml`` for ORCA, ``config_dynamic_crowd_sfm_eval1.yaml`` for SFM).
+_H = (5, 10, 15, 20, 25, 30)
+RELEASED_N_MIN: dict[str, dict[tuple[str, int], int]] = {
+    "circular": {
+        **dict(zip((("orca", h) for h in _H), (80, 95, 107, 112, 121, 128), strict=True)),
+        **dict(zip((("sfm", h) for h in _H), (86, 113, 155, 118, 162, 201), strict=True)),
+    },
+    "random": {
+        **dict(zip((("orca", h) for h in _H), (76, 82, 89, 98, 108, 116), strict=True)),
+        **dict(zip((("sfm", h) for h in _H), (75, 90, 98, 112, 126, 146), strict=True)),
+    },
+    "parallel": {
+        **dict(zip((("orca", h) for h in _H), (72, 77, 74, 76, 77, 80), strict=True)),
+        **dict(zip((("sfm", h) for h in _H), (65, 69, 74, 82, 89, 97), strict=True)),
+    },
+    "perpendicular": {
+        **dict(zip((("orca", h) for h in _H), (76, 84, 89, 99, 106, 112), strict=True)),
+        **dict(zip((("sfm", h) for h in _H), (74, 88, 101, 116, 127, 145), strict=True)),
+    },
+}
 
 
 class CrowdScenario(ScenarioBase):
@@ -47,6 +78,9 @@ class CrowdScenario(ScenarioBase):
     ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         """(start, goal) of each of the ``n`` humans; starts placed with ``placer``."""
         raise NotImplementedError
+
+    def released_n_min(self, params: Mapping[str, Any]) -> int | None:
+        return released_value(RELEASED_N_MIN.get(self.name, {}), str(params["crowd"]), int(params["humans"]))
 
     def layout(self, params: Mapping[str, Any], rng: np.random.Generator) -> Layout:
         target = person(0, TARGET_START, (TARGET_GOAL,), goal_threshold_m=2.0, after_last="stop", yields_to_robot=False)
@@ -169,4 +203,4 @@ class RandomCrowd(CrowdScenario):
 
 CROWD_SCENARIOS: tuple[type[CrowdScenario], ...] = (Parallel, Perpendicular, Circular, RandomCrowd)
 
-__all__ = ["CROWD_SCENARIOS", "Circular", "CrowdScenario", "Parallel", "Perpendicular", "RandomCrowd"]
+__all__ = ["CROWD_SCENARIOS", "RELEASED_N_MIN", "Circular", "CrowdScenario", "Parallel", "Perpendicular", "RandomCrowd"]

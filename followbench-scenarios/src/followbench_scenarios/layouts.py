@@ -28,12 +28,25 @@ from followbench.scenario import (
     humans_param,
     person,
     rect,
+    released_value,
 )
 from followbench.types import AgentSpec, PolygonObstacle, RobotSpec
 
 
 class LayoutScenario(ScenarioBase):
     family: ClassVar[str] = "layout"
+    #: Released N_min (steps) per (humans, size parameter) with ORCA crowds: the ``-m`` values of the
+    #: released eval configs (MedlarTea/follow-bench ``socialRPF/example/robot_person_following/``
+    #: ``evaluate_scripts/config_topography_*_eval.yaml``).
+    released_n_min_table: ClassVar[dict[tuple[Any, ...], int]] = {}
+    #: The scenario parameter that is the table's second key (width, gap, obstacles).
+    size_param: ClassVar[str] = ""
+
+    def released_n_min(self, params: Mapping[str, Any]) -> int | None:
+        if params.get("crowd") != "orca":
+            return None
+        size = params[self.size_param]
+        return released_value(self.released_n_min_table, int(params["humans"]), size)
 
 
 # --------------------------------------------------------------------------- corridor
@@ -51,6 +64,16 @@ class Corridor(LayoutScenario):
     name = "corridor"
     summary = "Corridor (40 x 5.0-6.8 m) with counter-flow pedestrians (paper III-B)"
     inflation: ClassVar[float] = 0.7
+    size_param = "width"
+    released_n_min_table = {
+        (4, 5.6): 204,
+        (12, 5.6): 207,
+        (20, 5.0): 221,
+        (20, 5.6): 218,
+        (20, 6.2): 220,
+        (20, 6.8): 217,
+        (28, 5.6): 234,
+    }
     scenario_params = (
         ParamSpec(
             name="width",
@@ -118,6 +141,16 @@ class Intersection(LayoutScenario):
     name = "intersection"
     summary = "Four-way intersection (arms 4.2-6.0 m) with crossing and turning pedestrians (paper III-B)"
     inflation: ClassVar[float] = 0.9
+    size_param = "width"
+    released_n_min_table = {
+        (2, 4.8): 202,
+        (10, 4.8): 206,
+        (18, 4.2): 211,
+        (18, 4.8): 211,
+        (18, 5.4): 211,
+        (18, 6.0): 209,
+        (26, 4.8): 225,
+    }
     scenario_params = (
         ParamSpec(
             name="width",
@@ -206,6 +239,16 @@ class Doorway(LayoutScenario):
     name = "doorway"
     summary = "Doorway (2.5-3.4 m gap in a wall) with two-way pedestrian flow (paper III-B)"
     inflation: ClassVar[float] = 1.1
+    size_param = "gap"
+    released_n_min_table = {
+        (2, 2.8): 131,
+        (6, 2.8): 127,
+        (10, 2.5): 152,
+        (10, 2.8): 162,
+        (10, 3.1): 139,
+        (10, 3.4): 155,
+        (14, 2.8): 178,
+    }
     scenario_params = (
         ParamSpec(
             name="gap",
@@ -282,6 +325,16 @@ class Cluttered(LayoutScenario):
     name = "cluttered"
     summary = "Cluttered room: 10-40 grid-jittered/rotated boxes, random-walking pedestrians (paper III-B)"
     inflation: ClassVar[float] = 0.7
+    size_param = "obstacles"
+    released_n_min_table = {
+        (30, 10): 264,
+        (30, 20): 265,
+        (30, 40): 291,
+        (10, 30): 276,
+        (20, 30): 280,
+        (30, 30): 290,
+        (40, 30): 265,
+    }
     scenario_params = (
         ParamSpec(
             name="obstacles",

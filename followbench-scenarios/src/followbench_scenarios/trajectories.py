@@ -29,6 +29,12 @@ class TrajectoryScenario(ScenarioBase):
 
     family: ClassVar[str] = "trajectory"
     scenario_params: ClassVar[tuple[ParamSpec, ...]] = ()
+    #: The released N_min (steps) of the scene: ``config_target_traj_eval.yaml`` (MedlarTea/follow-bench
+    #: ``socialRPF/example/robot_person_following/evaluate_scripts``), ORCA target.
+    released_n_min_steps: ClassVar[int | None] = None
+
+    def released_n_min(self, params: Mapping[str, Any]) -> int | None:
+        return self.released_n_min_steps if params.get("crowd") == "orca" else None
 
     def waypoints(self, params: Mapping[str, Any]) -> list[tuple[float, float]]:
         """Start point followed by the waypoints."""
@@ -54,6 +60,7 @@ class TwoTriangle(TrajectoryScenario):
 
     name = "two-triangle"
     summary = "Target walks two triangles (bow-tie): sharp 117 deg heading changes (paper III-B)"
+    released_n_min_steps = 700
 
     def waypoints(self, params: Mapping[str, Any]) -> list[tuple[float, float]]:
         return [(5, 10), (25, 20), (25, 10), (5, 20), (5, 10)]
@@ -64,6 +71,7 @@ class TwoSquare(TrajectoryScenario):
 
     name = "two-square"
     summary = "Target walks two adjacent 10 m squares: 90 deg turns (paper III-B)"
+    released_n_min_steps = 830
 
     def waypoints(self, params: Mapping[str, Any]) -> list[tuple[float, float]]:
         return [(5, 10), (15, 10), (15, 20), (25, 20), (25, 10), (15, 10), (15, 20), (5, 20), (5, 10)]
@@ -74,6 +82,7 @@ class UTurn(TrajectoryScenario):
 
     name = "u-turn"
     summary = "Target walks 20 m, turns around in a 3 m U, walks back (paper III-B)"
+    released_n_min_steps = 520
 
     def waypoints(self, params: Mapping[str, Any]) -> list[tuple[float, float]]:
         return [(5, 10), (25, 10), (25, 13), (5, 13)]
@@ -84,6 +93,7 @@ class BackAndForth(TrajectoryScenario):
 
     name = "back-and-forth"
     summary = "Target walks 10 m back and forth twice: 180 deg reversals (paper III-B)"
+    released_n_min_steps = 520
 
     def waypoints(self, params: Mapping[str, Any]) -> list[tuple[float, float]]:
         return [(5, 10), (15, 10), (5, 10), (15, 10), (5, 10)]
@@ -110,6 +120,7 @@ class FigureEight(TrajectoryScenario):
 
     name = "figure-eight"
     summary = "Target walks a smooth figure-eight, 20 x 10 m (paper III-B)"
+    released_n_min_steps = 630
 
     def waypoints(self, params: Mapping[str, Any]) -> list[tuple[float, float]]:
         return figure_eight_points()
@@ -121,6 +132,7 @@ class LTurn(TrajectoryScenario):
 
     angle_deg: ClassVar[float] = 45.0
     leg_m: ClassVar[float] = 20.0
+    released_n_min_steps = 520
 
     def waypoints(self, params: Mapping[str, Any]) -> list[tuple[float, float]]:
         a = math.radians(self.angle_deg)

@@ -7,12 +7,14 @@ same key. The key hashes::
 
     {"planner":  {"name", "version", "params"},   # resolved params
      "scenario": {"name", "version", "params"},   # resolved params, incl. follow/distance/side
-     "seed", "profile",
+     "seed", "profile", "compat",
      "options":  {"realtime", "max_steps", "simulator"}}
 
 (``options`` is part of the identity because real-time mode, an N_max override or another
-simulator change the episode.) Package versions are recorded in the row but are not part
-of the key: upgrading a package does not invalidate a store (the row says what produced it).
+simulator change the episode; ``compat`` (:mod:`followbench.compat`) so that a released and a
+default run of the same job never share a key, even where every parameter was given.) Package
+versions are recorded in the row but are not part of the key: upgrading a package does not
+invalidate a store (the row says what produced it).
 
 :func:`run_job` runs a job in the current process and returns its result row (a flat dict,
 the columns of :mod:`followbench.bench.store`). It never raises for a failing planner,
@@ -82,6 +84,7 @@ class EpisodeJob:
     realtime: bool = False
     max_steps: int | None = None
     simulator: str = "reference"
+    compat: str = "followbench"
     key: str = ""
 
     def identity(self) -> dict[str, Any]:
@@ -91,6 +94,7 @@ class EpisodeJob:
             "scenario": {"name": self.scenario, "version": self.scenario_version, "params": dict(self.scenario_params)},
             "seed": int(self.seed),
             "profile": self.profile,
+            "compat": self.compat,
             "options": {"realtime": bool(self.realtime), "max_steps": self.max_steps, "simulator": self.simulator},
         }
 
@@ -153,12 +157,16 @@ class JobFactory:
         *,
         planner_params: Mapping[str, Any] | None = None,
         scenario_params: Mapping[str, Any] | None = None,
-        profile: str = "paper",
+        profile: str | None = None,
         realtime: bool = False,
         max_steps: int | None = None,
         simulator: str = "reference",
+        compat: str | None = None,
     ) -> EpisodeJob:
-        """A resolved job; its ``key`` is set."""
+        """A resolved job; its ``key`` is set. ``compat`` (:func:`followbench.compat.apply_compat`)
+        fills in the released parameter values under the explicit ones; ``profile`` ``None`` is
+        the compat mode's profile (``paper``, or ``followbench-v1`` when released)."""
+        from followbench.compat import apply_compat
         from followbench.params import resolve_params
         from followbench.runner import planner_params_spec
 
@@ -167,6 +175,15 @@ class JobFactory:
         p_entry, p_cls = self.planner(planner)
         s_entry, s_cls = self.scenario(scenario)
         self.check_simulator(simulator)
+        cp = apply_compat(
+            compat,
+            planner_cls=p_cls,
+            scenario_cls=s_cls,
+            planner_params=planner_params,
+            scenario_params=scenario_params,
+            profile=profile,
+        )
+        planner_params, scenario_params = cp.planner_params, cp.scenario_params
         p_resolved = resolve_params(planner_params_spec(p_cls), planner_params, owner=f"planner {p_entry.name!r}")
         s_spec = tuple(getattr(s_cls, "params_spec", ()) or ())
         declared = {s.name for s in s_spec}
@@ -183,10 +200,11 @@ class JobFactory:
             scenario_params=_freeze(s_resolved),
             family=getattr(s_cls, "family", None),
             seed=int(seed),
-            profile=profile,
+            profile=cp.profile,
             realtime=bool(realtime),
             max_steps=max_steps,
             simulator=simulator,
+            compat=cp.compat,
         )
         return _with_key(job)
 
@@ -251,6 +269,7 @@ def base_row(job: EpisodeJob) -> dict[str, Any]:
         "side": sp.get("side"),
         "n_humans": sp.get("humans"),
         "profile": job.profile,
+        "compat": job.compat,
         "realtime": int(job.realtime),
         "simulator": job.simulator,
         "termination": None,
@@ -308,7 +327,8 @@ def run_job(
             "planner": planner.info,
             "scenario": world.info,
             "versions": versions,
-            "job": {"key": row["key"], "profile": job.profile, "simulator": job.simulator},
+            "job": {"key": row["key"], "profile": job.profile, "simulator": job.simulator, "compat": job.compat},
+            "compat": job.compat,
         }
         log = run_episode(
             planner.obj,

@@ -82,7 +82,10 @@ class ReportResult:
 
 
 def load_rows(store_path: str | Path, profile: str | None = None) -> tuple[list[dict[str, Any]], str | None]:
-    """Decoded rows of one metric profile (default: the store's only profile, else ``paper``)."""
+    """Decoded rows of one metric profile (default: the store's only profile, else ``paper``).
+
+    Rows run with ``compat`` other than ``followbench`` are labelled ``<planner> [<compat>]``, so
+    that a store holding default and released runs reports them side by side, never pooled."""
     with ResultStore(store_path, create=False) as store:
         profiles = store.profiles()
         if profile is None:
@@ -94,6 +97,10 @@ def load_rows(store_path: str | Path, profile: str | None = None) -> tuple[list[
         elif profiles and profile not in profiles:
             raise StoreError(f"{store_path}: no rows with metric profile {profile!r} (it has: {', '.join(profiles)})")
         rows = store.rows(where="WHERE profile = ?", args=(profile,)) if profile is not None else []
+    for r in rows:  # released-mode rows are their own planner in every table: never pooled with the defaults
+        compat = r.get("compat")
+        if compat not in (None, "followbench"):
+            r["planner"] = f"{r['planner']} [{compat}]"
     return rows, profile
 
 

@@ -8,7 +8,11 @@ Schema version 1::
              scenario_version, scenario_params (JSON), family, seed, follow, distance, side,
              n_humans, profile, realtime, simulator, termination, success, error, steps,
              max_steps, wall_s, cpu_s, plan_time_mean_ms, metrics (JSON), not_available (JSON),
-             versions (JSON), log_path, worker, finished_at)
+             versions (JSON), log_path, worker, finished_at, compat)
+
+``compat`` (``followbench`` / ``released``, :mod:`followbench.compat`) was added after the first
+stores were written: opening a store without it adds the column (its rows read as ``NULL``,
+i.e. ``followbench``, the only mode there was).
 
 Durability: WAL journal, ``synchronous=NORMAL`` (a committed transaction survives the
 process being killed; only a power loss can lose the last ones). Rows are written with
@@ -76,6 +80,7 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("log_path", "TEXT"),
     ("worker", "TEXT"),
     ("finished_at", "TEXT"),
+    ("compat", "TEXT"),
 )
 COLUMN_NAMES: tuple[str, ...] = tuple(c for c, _ in COLUMNS)
 #: Columns holding JSON text (decoded by :meth:`ResultStore.rows`).
@@ -109,6 +114,7 @@ class ResultStore:
         self.pending: list[dict[str, Any]] = []  # rows computed but not yet stored (full disk)
         self._side_written = 0  # how many of `pending` are already in the side file
         self.recovered = 0  # rows imported from a side file at opening
+        self._missing: set[str] = set()  # columns a read-only older store lacks (read as NULL)
         if not self.path.exists():
             if not create:
                 raise StoreError(f"{self.label}: no such results store")
@@ -170,7 +176,20 @@ class ResultStore:
         if version < 1 or "episodes" not in tables:
             raise StoreError(f"{self.label}: damaged results store (schema version {version}, tables {sorted(tables)})")
         self._pragmas()
+        self._add_missing_columns()
         self.meta = meta
+
+    def _add_missing_columns(self) -> None:
+        """Columns added to schema 1 after a store was created (``compat``): added, ``NULL``."""
+        try:
+            have = {r[1] for r in self._conn.execute("PRAGMA table_info(episodes)").fetchall()}
+            for name, kind in COLUMNS:
+                if name not in have:
+                    self._conn.execute(f"ALTER TABLE episodes ADD COLUMN {name} {kind}")
+        except sqlite3.OperationalError as exc:  # a read-only store: reading still works (missing -> NULL)
+            if "readonly" not in str(exc).lower() and "read-only" not in str(exc).lower():
+                raise StoreError(f"{self.label}: cannot upgrade the results store ({exc})") from None
+            self._missing = {n for n, _ in COLUMNS} - have
 
     def _pragmas(self) -> None:
         try:
@@ -338,9 +357,11 @@ class ResultStore:
 
     def iter_rows(self, *, decode: bool = True, where: str = "", args: Sequence[Any] = ()) -> Iterator[dict[str, Any]]:
         """Rows as dicts (JSON columns decoded with ``decode``), ordered by key."""
-        sql = f"SELECT {', '.join(COLUMN_NAMES)} FROM episodes {where} ORDER BY key"
+        names = [c for c in COLUMN_NAMES if c not in self._missing]
+        sql = f"SELECT {', '.join(names)} FROM episodes {where} ORDER BY key"
         for tup in self._query(sql, tuple(args)):
-            row = dict(zip(COLUMN_NAMES, tup, strict=True))
+            row = dict.fromkeys(self._missing)
+            row.update(zip(names, tup, strict=True))
             if decode:
                 for c in JSON_COLUMNS:
                     row[c] = json.loads(row[c]) if row[c] else {}

@@ -116,22 +116,27 @@ def jobs_from_suite(
     planners: Sequence[str] | None = None,
     *,
     seeds: int | None = None,
-    profile: str = "paper",
+    profile: str | None = None,
     realtime: bool = False,
     max_steps: int | None = None,
     simulator: str = "reference",
     registry: Any = None,
+    compat: str | None = None,
 ) -> list[EpisodeJob]:
     """Every (planner x episode) job of ``suite`` (a :class:`followbench.suite.Suite`), in
     the suite's order, planners innermost (so an interrupted sweep has comparable data for
     every planner). Validates every name and parameter before returning; duplicates
-    (same key) are dropped. ``seeds``: keep only the first ``seeds`` seeds of each entry."""
+    (same key) are dropped. ``seeds``: keep only the first ``seeds`` seeds of each entry.
+    ``compat``: the compatibility mode (default the suite's ``compat``, else ``followbench``);
+    ``profile`` ``None``: the mode's profile (:func:`followbench.compat.compat_profile`)."""
     factory = JobFactory(registry)
     names = select_planners(getattr(suite, "planners", None), planners, factory.registry)
     if seeds is not None and seeds < 1:
         raise ParamError(f"--seeds must be >= 1, got {seeds}")
     keep = None if seeds is None else _first_seeds(suite, seeds)
     source = getattr(suite, "source", getattr(suite, "name", "suite"))
+    if compat is None:
+        compat = getattr(suite, "compat", None)
     jobs: dict[str, EpisodeJob] = {}
     for ep in suite.episodes():
         if keep is not None and ep.seed not in keep.get(ep.scenario, ()):
@@ -147,6 +152,7 @@ def jobs_from_suite(
                     realtime=realtime,
                     max_steps=max_steps,
                     simulator=simulator,
+                    compat=compat,
                 )
             except UnknownNameError as exc:
                 raise UnknownNameError(f"suite {source}: {exc}") from None

@@ -128,7 +128,18 @@ def _check_profile(profile: str) -> str:
     default=None,
     help="Keep every episode log (.npz) under this folder (needed for replays in fb report).",
 )
-@click.option("--profile", default="paper", show_default=True, help="Metric profile: paper or followbench-v1.")
+@click.option(
+    "--profile",
+    default=None,
+    help="Metric profile: paper (default), followbench or followbench-v1 (default with --compat released).",
+)
+@click.option(
+    "--compat",
+    type=click.Choice(["followbench", "released"]),
+    default=None,
+    help="released: every released behaviour (robot, N_min, planner options, metric profile; docs/fidelity.md); "
+    "explicit suite params and --profile win. Default: the suite's compat, else followbench.",
+)
 @click.option("--realtime", is_flag=True, help="Real-time mode: slow planners pay for their overruns.")
 @click.option("--max-steps", type=click.IntRange(min=1), default=None, help="Override N_max of every episode.")
 @click.option("--simulator", default="reference", show_default=True, help="Registered simulator to use.")
@@ -146,7 +157,8 @@ def bench_cmd(
     store_path: str,
     seeds: int | None,
     log_dir: str | None,
-    profile: str,
+    profile: str | None,
+    compat: str | None,
     realtime: bool,
     max_steps: int | None,
     simulator: str,
@@ -166,13 +178,14 @@ def bench_cmd(
     from followbench.bench.sweep import jobs_from_suite, run_sweep
     from followbench.suite import load_suite
 
-    profile = _check_profile(profile)
+    profile = _check_profile(profile) if profile is not None else None
     s = load_suite(suite)
     jobs = jobs_from_suite(
         s,
         _split_csv(planners),
         seeds=seeds,
         profile=profile,
+        compat=compat,
         realtime=realtime,
         max_steps=max_steps,
         simulator=simulator,

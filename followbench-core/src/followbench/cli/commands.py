@@ -175,7 +175,19 @@ def _positive_distance(ctx: click.Context, param: click.Parameter, value: float 
 )
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--max-steps", type=click.IntRange(min=1), default=None, help="Override N_max.")
-@click.option("--profile", default="paper", show_default=True, help="Metric profile: paper or followbench-v1.")
+@click.option(
+    "--profile",
+    default=None,
+    help="Metric profile: paper (default), followbench or followbench-v1 (default with --compat released).",
+)
+@click.option(
+    "--compat",
+    type=click.Choice(["followbench", "released"]),
+    default="followbench",
+    show_default=True,
+    help="released: every released behaviour (robot, N_min, planner options, metric profile; docs/fidelity.md); "
+    "explicit -p values and --profile win.",
+)
 @click.option("--realtime", is_flag=True, help="Slow planners pay: overruns hold the last command.")
 @click.option(
     "--out",
@@ -194,7 +206,8 @@ def run_cmd(
     distance: float | None,
     seed: int,
     max_steps: int | None,
-    profile: str,
+    profile: str | None,
+    compat: str,
     realtime: bool,
     out_dir: str,
     json_mode: bool,
@@ -212,14 +225,23 @@ def run_cmd(
         s_params["follow"] = follow
     if distance is not None:
         s_params["distance"] = str(distance)
+    from followbench.compat import apply_compat
     from followbench.metrics import results_dict
 
-    profile = _check_profile(profile)
+    cp = apply_compat(
+        compat,
+        planner_cls=p_cls,
+        scenario_cls=s_cls,
+        planner_params=p_params,
+        scenario_params=s_params,
+        profile=_check_profile(profile) if profile is not None else None,
+    )
+    p_params, s_params, profile = cp.planner_params, cp.scenario_params, cp.profile
     planner = make_planner(f"{p_entry.dist}:{p_entry.name}", p_params, registry=reg)
     world = make_world(f"{s_entry.dist}:{s_entry.name}", s_params, seed, registry=reg)
     from followbench.runner import run_episode
 
-    header = {"planner": planner.info, "scenario": world.info, "versions": installed_versions(reg)}
+    header = {"planner": planner.info, "scenario": world.info, "versions": installed_versions(reg), "compat": cp.compat}
     log = run_episode(
         planner.obj, world.obj, seed, options=RunOptions(max_steps=max_steps, realtime=realtime), header=header
     )
@@ -230,6 +252,7 @@ def run_cmd(
         "planner": planner.info["name"],
         "scenario": world.info["name"],
         "seed": seed,
+        "compat": cp.compat,
         "follow": world.obj.follow.mode,
         "distance_m": world.obj.follow.distance_m,
         "termination": log.termination,
@@ -248,7 +271,8 @@ def run_cmd(
         rows,
         ["metric", "value", "unit"],
         title=f"{summary['planner']} on {summary['scenario']} (seed {seed}, {summary['follow']} "
-        f"{summary['distance_m']:g} m, profile {profile}): {log.termination} after {log.n_steps} steps",
+        f"{summary['distance_m']:g} m, profile {profile}, compat {cp.compat}): {log.termination} after "
+        f"{log.n_steps} steps",
     )
     if log.header.get("error"):
         click.echo(f"planner error: {log.header['error']}", err=True)

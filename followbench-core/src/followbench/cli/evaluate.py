@@ -63,10 +63,17 @@ def _rows(result: dict[str, Any]) -> list[dict[str, Any]]:
 @click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path, dir_okay=False))
 @click.option(
     "--profile",
-    type=click.Choice(["paper", "followbench-v1"]),
-    default="paper",
+    type=click.Choice(["paper", "followbench", "followbench-v1"]),
+    default=None,
+    help="Metric semantics: the paper's equations (paper, default), ours (followbench), or the released "
+    "evaluator's (followbench-v1, the default with --compat released).",
+)
+@click.option(
+    "--compat",
+    type=click.Choice(["followbench", "released"]),
+    default="followbench",
     show_default=True,
-    help="Metric semantics: the paper's definitions, or the released code's (followbench-v1).",
+    help="released: evaluate with the release's metric profile (followbench-v1) unless --profile is given.",
 )
 @click.option(
     "--n-min",
@@ -76,9 +83,11 @@ def _rows(result: dict[str, Any]) -> list[dict[str, Any]]:
     help="N_min in steps (overrides the log's): sets the search timeout int(0.5 N_min) and N_max.",
 )
 @click.option("--json", "json_mode", is_flag=True, help="Print JSON (one object per log) instead of tables.")
-def evaluate_cmd(logs: tuple[Path, ...], profile: str, n_min: int | None, json_mode: bool) -> None:
+def evaluate_cmd(logs: tuple[Path, ...], profile: str | None, compat: str, n_min: int | None, json_mode: bool) -> None:
     """Compute every metric of episode logs (.npz) and real-robot logs (.json, .csv)."""
-    results = evaluate_logs(list(logs), profile, n_min)
+    from followbench.compat import apply_compat
+
+    results = evaluate_logs(list(logs), apply_compat(compat, profile=profile).profile, n_min)
     if json_mode:
         print_json(results)
         return

@@ -6,7 +6,9 @@ Conventions shared by every metric here:
   paper's sums ``k = 1 .. N`` and the released code's per-step records); ``k = 0`` is the
   initial state and only enters as ``p_0`` / ``v_0`` of the first difference.
 * Ratios are in percent. Their denominator is ``ratio_denominator``: ``steps`` = n (the
-  steps the episode ran; ``paper``) or ``n_max`` = N_max (``followbench-v1``).
+  steps the episode ran; ``followbench``) or ``n_max`` = N_max (``paper``, ``followbench-v1``).
+  The averages of velocity, acceleration and jerk divide their sum over k = 1 .. n by
+  ``average_denominator`` (``steps`` = n, or ``n_max`` = N_max: the paper's ``(1/N) sum``).
 * Success metrics (SR, ASR, SSR) are 100 or 0 per episode, so their mean over seeds is the
   rate in percent.
 * A metric the log cannot support is *not available* (``valid=False``), never a guess.
@@ -108,15 +110,31 @@ def _human_gaps(log: EpisodeLog, ctx: MetricContext) -> FloatArray:
 def _velocity_series(log: EpisodeLog, ctx: MetricContext) -> tuple[FloatArray | None, str | None]:
     """Velocity vectors ``[v_0, v_1 .. v_n]`` (n+1, 2), m/s, from the profile's source.
 
-    ``executed``: ``robot_vel`` along the chord heading. ``cmd``: the planner's commands
-    for ``v_1 .. v_n`` (``v_0`` is the executed initial velocity)."""
-    executed = executed_velocity_xy(log)
+    ``executed``: ``robot_vel`` along ``velocity_heading`` (chord or post-step heading).
+    ``cmd``: the planner's commands for ``v_1 .. v_n`` along the post-step heading
+    (``v_0`` is the executed initial velocity)."""
+    executed = executed_velocity_xy(log, str(ctx.const("velocity_heading")))
     if ctx.const("velocity_source") == "executed":
         return executed, None
     cmd = command_velocity_xy(log)
     if cmd is None:
         return None, "commands (cmd) are not recorded in the log"
     return np.vstack((executed[:1], cmd)), None
+
+
+def _average(values: FloatArray, log: EpisodeLog, ctx: MetricContext, **detail: Any) -> MetricResult:
+    """Mean of the per-step ``values`` (k = 1 .. n) under ``average_denominator``:
+    ``steps`` divides by n, ``n_max`` by N_max (the paper's ``(1/N) sum_{k=1..N}``; steps an
+    early-terminated episode did not run add nothing)."""
+    if ctx.const("average_denominator") == "n_max":
+        if ctx.max_steps is None:
+            return not_available("N_max is unknown (average_denominator n_max needs n_min_steps)")
+        den = int(ctx.max_steps)
+    else:
+        den = int(values.shape[0])
+    if den <= 0:
+        return not_available(_NO_STEPS)
+    return ok(float(values.sum()) / den, denominator=den, **detail)
 
 
 def _kinematics(log: EpisodeLog, ctx: MetricContext) -> tuple[FloatArray, FloatArray] | str:
@@ -490,7 +508,7 @@ class AvgVelocity(MetricBase):
     name = "avg_velocity"
     unit = "m/s"
     higher_is_better = None
-    summary = "Mean robot speed ||v_k|| over the steps (executed; followbench-v1: commanded), m/s"
+    summary = "Mean robot speed ||v_k|| over the steps (the executed velocity), m/s"
 
     def compute(self, log: EpisodeLog, ctx: MetricContext) -> MetricResult:
         if log.n_steps == 0:
@@ -498,7 +516,7 @@ class AvgVelocity(MetricBase):
         series, why = _velocity_series(log, ctx)
         if series is None:
             return not_available(str(why))
-        return ok(float(np.linalg.norm(series[1:], axis=1).mean()), source=ctx.const("velocity_source"))
+        return _average(np.linalg.norm(series[1:], axis=1), log, ctx, source=ctx.const("velocity_source"))
 
 
 class AvgAcceleration(MetricBase):
@@ -511,7 +529,7 @@ class AvgAcceleration(MetricBase):
         kin = _kinematics(log, ctx)
         if isinstance(kin, str):
             return not_available(kin)
-        return ok(float(kin[0].mean()))
+        return _average(kin[0], log, ctx)
 
 
 class Jerk(MetricBase):
@@ -524,7 +542,7 @@ class Jerk(MetricBase):
         kin = _kinematics(log, ctx)
         if isinstance(kin, str):
             return not_available(kin)
-        return ok(float(kin[1].mean()))
+        return _average(kin[1], log, ctx)
 
 
 class AngleDeviation(MetricBase):

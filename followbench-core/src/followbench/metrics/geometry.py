@@ -89,19 +89,28 @@ def step_lengths(positions: FloatArray) -> FloatArray:
     return np.linalg.norm(np.diff(np.asarray(positions, dtype=float)[:, :2], axis=0), axis=1)
 
 
-def executed_velocity_xy(log: EpisodeLog) -> FloatArray:
-    """Executed velocity vectors v_k (T, 2), m/s: ``robot_vel[k, 0]`` along the chord
-    heading of step k, ``theta_{k-1} + wrap(theta_k - theta_{k-1}) / 2`` (the exact chord
-    direction of a constant-(v, w) arc); for the initial sample, whose velocity is that of the
-    step ending at it, ``theta_0 - w_0 dt / 2``."""
+def executed_velocity_xy(log: EpisodeLog, heading: str = "chord") -> FloatArray:
+    """Executed velocity vectors v_k (T, 2), m/s: ``robot_vel[k, 0]`` (the speed the robot
+    drove over the step ending at sample k, after its limits) along
+
+    * ``chord``: the chord heading of step k, ``theta_{k-1} + wrap(theta_k - theta_{k-1}) / 2``
+      (the exact chord direction of a constant-(v, w) arc); for the initial sample, whose
+      velocity is that of the step ending at it, ``theta_0 - w_0 dt / 2``;
+    * ``post_step``: the heading after the step, ``theta_k`` (the released recorder:
+      ``diff_to_omni(theta, velocity)`` of the object after ``ObjectBase.step``).
+    """
     theta = np.asarray(log.robot_pose[:, 2], dtype=float)
     v = np.asarray(log.robot_vel[:, 0], dtype=float)
-    heading = theta.copy()
-    heading[:1] = theta[:1] - 0.5 * float(log.robot_vel[0, 1]) * log.dt_s
+    if heading == "post_step":
+        return np.column_stack((v * np.cos(theta), v * np.sin(theta)))
+    if heading != "chord":
+        raise ValueError(f"unknown velocity heading {heading!r}")
+    head = theta.copy()
+    head[:1] = theta[:1] - 0.5 * float(log.robot_vel[0, 1]) * log.dt_s
     if theta.shape[0] > 1:
         dth = (np.diff(theta) + np.pi) % (2.0 * np.pi) - np.pi
-        heading[1:] = theta[:-1] + 0.5 * dth
-    return np.column_stack((v * np.cos(heading), v * np.sin(heading)))
+        head[1:] = theta[:-1] + 0.5 * dth
+    return np.column_stack((v * np.cos(head), v * np.sin(head)))
 
 
 def command_velocity_xy(log: EpisodeLog) -> FloatArray | None:

@@ -1,14 +1,31 @@
 """Metric profiles: named sets of constants that fix each metric's semantics.
 
-``paper`` (default) follows the paper's definitions (Sec. II-B Table II, Sec. III-D);
-``followbench-v1`` reproduces the authors' released code (``EnvEval.eval``), quirks
-included, so our numbers can be set beside the published tables. Every constant is a JSON
-value; every result records the profile and its constants (docs/metrics.md has the table).
+Three profiles (docs/metrics.md lists every difference beside each metric):
+
+``paper`` (default)
+    The paper's equations taken literally (Sec. II-B Table II, Sec. IV "Evaluation Protocol
+    and Metrics"): ``N = N_max`` in every ratio and in the averages of velocity, acceleration
+    and jerk (``(1/N) sum_{k=1..N}``, steps an early-terminated episode did not run add
+    nothing), the executed velocity, ``a_k``/``j_k`` as the paper's differences with the
+    boundary jerk zero, and a success needs the target in view again at the end (a loss still
+    open when the episode ends fails the search: "the robot resumes tracking of the target
+    within 0.5 N_min steps before the simulation terminates").
+``followbench``
+    Our definitions: ratios and averages over the steps the episode ran (comfort is not
+    mixed with safety after an early end), a loss still open at the end but within the
+    timeout is censored (no verdict).
+``followbench-v1``
+    The authors' released evaluator (MedlarTea/follow-bench, ``ir-sim/irsim/env/env_eval.py``
+    ``EnvEval.eval``), quirks included: N_max in the ratios, means over the records (steps run),
+    the executed (limited) velocity along the post-step heading, numpy ``diff`` with prepended
+    samples, the target's radius for every human, "SPL" = search path length, SR = ASR x SSR.
+
+Every constant is a JSON value; every result records its profile and constants.
 
 Constants
 ---------
 ``personal_zone_m``          (lo, hi) m, open interval of the robot-target gap for TinTPerson.
-                             Table II / Fig. 2 say 0.45-1.2 m (the Sec. III-D equation prints 0.46).
+                             Table II / Fig. 2 say 0.45-1.2 m (the Sec. IV equation prints 0.46).
 ``private_zone_m``           m; gap to another person below which TinPrivate counts.
 ``robot_radius``             ``circumradius`` (r_R = half the footprint diagonal, 0.445 m for the
                              paper's 0.70 x 0.55 m robot, the paper's formula) or ``footprint``
@@ -17,16 +34,22 @@ Constants
                              subtracts the *target's* radius for every human).
 ``target_radius_m``          m, or ``None`` to read it from the log header (default 0.3 m).
 ``ratio_denominator``        ``steps`` (the steps the episode ran) or ``n_max`` (N_max even after an
-                             early termination, as the released code).
-``velocity_source``          ``executed`` (``robot_vel``, the paper) or ``cmd`` (the planner's command).
-``derivatives``              ``paper`` (a_k, j_k as Sec. III-D, boundary jerk zero, mean over N) or
-                             ``v1`` (numpy diff with prepended samples, as the released code).
+                             early termination: the paper's N = N_max and the released code).
+``average_denominator``      the averages of velocity, acceleration and jerk: ``steps`` (mean over the
+                             steps run) or ``n_max`` (the sum over the steps run divided by N_max).
+``velocity_source``          ``executed`` (``robot_vel``: what the robot did after its limits) or ``cmd``
+                             (the planner's command, before the limits).
+``velocity_heading``         direction of the velocity vector of step k: ``chord`` (the step's chord,
+                             exact for an arc) or ``post_step`` (the heading after the step, the
+                             released recorder's ``diff_to_omni(theta_k, v_k)``).
+``derivatives``              ``paper`` (a_k, j_k as Sec. IV, boundary jerk zero) or ``v1`` (numpy diff
+                             with prepended samples, as the released code).
 ``spl``                      ``success_weighted`` (our SPL) or ``search_path_length`` (released "SPL").
 ``angle_deviation``          whether the angle-deviation metric is defined in the profile.
 ``target_collision_as``      ``target`` (counted on its own) or ``obstacle`` (released code).
 ``fail_terminations``        termination reasons that fail SR besides collisions and failed searches.
 ``require_visible_at_end``   a loss still open at the end of the episode fails the search even when
-                             it is shorter than the timeout (Fig. 3's caption reading). Default False.
+                             it is shorter than the timeout (the paper's success definition).
 ``heading_speed_threshold_mps``  target heading = atan2 of its velocity, held below this speed.
 """
 
@@ -51,8 +74,28 @@ PROFILES: dict[str, dict[str, Any]] = {
         "robot_radius": "circumradius",
         "human_radius": "human",
         "target_radius_m": None,
-        "ratio_denominator": "steps",
+        "ratio_denominator": "n_max",
+        "average_denominator": "n_max",
         "velocity_source": "executed",
+        "velocity_heading": "chord",
+        "derivatives": "paper",
+        "spl": "success_weighted",
+        "angle_deviation": True,
+        "target_collision_as": "target",
+        "fail_terminations": ["lost", "planner_error", "timeout"],
+        "require_visible_at_end": True,
+        "heading_speed_threshold_mps": 0.01,
+    },
+    "followbench": {
+        "personal_zone_m": [0.45, 1.2],
+        "private_zone_m": 0.45,
+        "robot_radius": "circumradius",
+        "human_radius": "human",
+        "target_radius_m": None,
+        "ratio_denominator": "steps",
+        "average_denominator": "steps",
+        "velocity_source": "executed",
+        "velocity_heading": "chord",
         "derivatives": "paper",
         "spl": "success_weighted",
         "angle_deviation": True,
@@ -68,7 +111,9 @@ PROFILES: dict[str, dict[str, Any]] = {
         "human_radius": "target",
         "target_radius_m": 0.3,
         "ratio_denominator": "n_max",
-        "velocity_source": "cmd",
+        "average_denominator": "steps",
+        "velocity_source": "executed",
+        "velocity_heading": "post_step",
         "derivatives": "v1",
         "spl": "search_path_length",
         "angle_deviation": False,
@@ -79,11 +124,16 @@ PROFILES: dict[str, dict[str, Any]] = {
     },
 }
 
+#: The metric profile that reproduces the authors' released evaluator (``compat=released``).
+RELEASED_PROFILE = "followbench-v1"
+
 _CHOICES: dict[str, tuple[Any, ...]] = {
     "robot_radius": ("circumradius", "footprint"),
     "human_radius": ("human", "target"),
     "ratio_denominator": ("steps", "n_max"),
+    "average_denominator": ("steps", "n_max"),
     "velocity_source": ("executed", "cmd"),
+    "velocity_heading": ("chord", "post_step"),
     "derivatives": ("paper", "v1"),
     "spl": ("success_weighted", "search_path_length"),
     "target_collision_as": ("target", "obstacle"),
@@ -145,7 +195,8 @@ def make_context(
     otherwise it follows the protocol rule from N_min (an explicit ``n_min_steps``
     overrides the header's N_max too, since that was derived from the header's N_min).
     Without any N_min, N_max is ``header["max_steps"]`` when present and the timeout is
-    unknown.
+    unknown. A real-robot log (``header["source"] == "real"``) without ``max_steps`` has
+    N_max = its recorded steps: the trial is the recording, not a protocol run of 2 N_min.
     """
     consts = profile_constants(profile, constants)
     n_humans = int(log.humans_ids.shape[0])
@@ -163,6 +214,9 @@ def make_context(
     else:
         n_min, timeout = None, None
         n_max = int(log.header["max_steps"]) if log.header.get("max_steps") is not None else None
+    if log.header.get("source") == "real" and log.header.get("max_steps") is None:
+        # a real-robot trial is its recording: N = the steps recorded (no protocol N_max)
+        n_max = log.n_steps
     return MetricContext(
         profile=profile, constants=consts, n_min_steps=n_min, max_steps=n_max, search_timeout_steps=timeout
     )

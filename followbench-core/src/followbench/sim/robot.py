@@ -10,7 +10,7 @@ import math
 
 from followbench.types import RobotSpec
 
-__all__ = ["clip_command", "integrate", "reachable_range"]
+__all__ = ["clip_command", "integrate", "reachable_range", "released_range"]
 
 
 def reachable_range(prev: float, accel: float, decel: float, dt: float) -> tuple[float, float]:
@@ -29,6 +29,19 @@ def reachable_range(prev: float, accel: float, decel: float, dt: float) -> tuple
     return lo, hi
 
 
+def released_range(prev: float, accel: float, decel: float, dt: float, lo: float, hi: float) -> tuple[float, float]:
+    """The authors' ``ObjectBase.get_vel_range`` (MedlarTea/follow-bench,
+    ``ir-sim/irsim/world/object_base.py``) for one velocity component with box [lo, hi]:
+    moving forward (``prev > 0``) anything in ``[prev - decel dt, prev + accel dt]`` (so a
+    strong ``decel`` reverses through zero in one step), backward the mirror image, and
+    exactly at rest the whole box. Returns (lowest, highest) within the box."""
+    if prev > 0.0:
+        return max(prev - decel * dt, lo), min(prev + accel * dt, hi)
+    if prev < 0.0:
+        return max(prev - accel * dt, lo), min(prev + decel * dt, hi)
+    return lo, hi
+
+
 def clip_command(
     v_cmd: float, w_cmd: float, v_prev: float, w_prev: float, spec: RobotSpec, dt: float
 ) -> tuple[float, float, bool]:
@@ -37,9 +50,11 @@ def clip_command(
     ``v`` is limited to ``[v_min_mps, v_max_mps]`` and to what is reachable from
     ``v_prev`` in ``dt`` (``a_max_mps2`` when speeding up, ``decel_max_mps2`` when braking,
     default ``a_max_mps2``); ``w`` to ``[-w_max_radps, w_max_radps]`` and to
-    ``alpha_max_radps2`` both ways. A non-finite command component becomes 0 (then
-    clipped to what is reachable). Returns ``(v, w, clipped)`` where ``clipped`` is true
-    when either component differs from the command.
+    ``alpha_max_radps2`` (braking at ``alpha_decel_max_radps2``, default the same). With
+    ``spec.limit_rule == "released"`` the reachable interval is the released
+    :func:`released_range` instead of the physical :func:`reachable_range`. A non-finite
+    command component becomes 0 (then clipped to what is reachable). Returns ``(v, w, clipped)``
+    where ``clipped`` is true when either component differs from the command.
     """
     v_t = v_cmd if math.isfinite(v_cmd) else 0.0
     w_t = w_cmd if math.isfinite(w_cmd) else 0.0
@@ -58,12 +73,19 @@ def clip_command(
         w_t = w_max
     a_max = spec.a_max_mps2
     decel = a_max if spec.decel_max_mps2 is None else spec.decel_max_mps2
-    lo, hi = reachable_range(v_prev, a_max, decel, dt)
+    alpha = spec.alpha_max_radps2
+    alpha_dec = alpha if spec.alpha_decel_max_radps2 is None else spec.alpha_decel_max_radps2
+    if spec.limit_rule == "released":
+        lo, hi = released_range(v_prev, a_max, decel, dt, v_min, v_max)
+    else:
+        lo, hi = reachable_range(v_prev, a_max, decel, dt)
     v = lo if lo > v_t else v_t
     if hi < v:
         v = hi
-    alpha = spec.alpha_max_radps2
-    lo, hi = reachable_range(w_prev, alpha, alpha, dt)
+    if spec.limit_rule == "released":
+        lo, hi = released_range(w_prev, alpha, alpha_dec, dt, w_lo, w_max)
+    else:
+        lo, hi = reachable_range(w_prev, alpha, alpha_dec, dt)
     w = lo if lo > w_t else w_t
     if hi < w:
         w = hi

@@ -46,6 +46,7 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         choices=("paper", "released"),
         help="following pose: paper = theta-based back/side pose; released = robot->target line for back, "
         "nearest side (released getRobotGoal)",
+        released="released",
     ),
     ParamSpec(
         name="heading_source",
@@ -85,7 +86,9 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         default=1.0,
         low=0.0,
         high=60.0,
-        help="s; human tracks unseen this long are dropped (ours; the released CVKF never dropped)",
+        help="s; human tracks unseen this long are dropped (ours; the released CVKF never dropped: released = 60 s, "
+        "longer than any episode's loss)",
+        released=60.0,
     ),
     ParamSpec(
         name="side_hysteresis_m",
@@ -102,6 +105,7 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         default=True,
         help="treat the visible target as a person to avoid (SFM repulsion, DWA obstacle disk) and detour "
         "round it to a pose on its far side (ours); false = released: its points removed, nothing added",
+        released=False,
     ),
     ParamSpec(
         name="target_margin_m",
@@ -119,7 +123,8 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         low=0.0,
         high=10.0,
         help="s; with avoid_target, give way (back away / sidestep, reversing allowed) when the target's "
-        "straight-line path passes within the detour radius of the robot this soon (ours); 0 = off",
+        "straight-line path passes within the detour radius of the robot this soon (ours); 0 = off (released)",
+        released=0.0,
     ),
     ParamSpec(
         name="give_way_turn_rate",
@@ -153,6 +158,15 @@ CLUSTER_PARAMS: tuple[ParamSpec, ...] = (
         default="kdtree",
         choices=("kdtree", "sklearn"),
         help="exact cKDTree DBSCAN (fast) or scikit-learn's (the released one); identical clusters",
+    ),
+    ParamSpec(
+        name="split_clusters",
+        type="bool",
+        default=True,
+        help="split a cluster whose rectangle swallows free space (the robot, or scan beams passing through it: "
+        "an L-shaped wall corner, a U-shaped room) at its corners until every rectangle is clear (ours); "
+        "false = one minimum-area rectangle per DBSCAN cluster (released scan_box)",
+        released=False,
     ),
 )
 
@@ -290,7 +304,11 @@ class FollowingPlanner:
         self.searcher = TargetSearch(p["search_lookahead_s"], p["search_back_offset_m"], variant=p["goal_variant"])
         if self.uses_clusters:
             self.extractor: ObstacleExtractor | None = ObstacleExtractor(
-                p["dbscan_eps_m"], p["dbscan_min_samples"], p["people_margin_m"], backend=p["dbscan_backend"]
+                p["dbscan_eps_m"],
+                p["dbscan_min_samples"],
+                p["people_margin_m"],
+                backend=p["dbscan_backend"],
+                split=p["split_clusters"],
             )
         else:
             self.extractor = None
@@ -321,7 +339,7 @@ class FollowingPlanner:
         pts = remove_people_points(
             scan_points_world(obs.scan, robot), obs.target, obs.humans, self.p["people_margin_m"]
         )
-        obstacles = self.extractor.cluster(pts) if self.extractor is not None else None
+        obstacles = self.extractor.cluster(pts, origin=rpos) if self.extractor is not None else None
         pred = self.target_track.predict(max(self.horizon_steps, self.searcher.horizon_steps(obs.dt_s)))
         tgt = obs.target
         tpos: FloatArray | None

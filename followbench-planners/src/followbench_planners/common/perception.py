@@ -12,6 +12,17 @@ centre) are removed *before* clustering, so that humans never merge with walls i
 box (the released eps 2.0 does that) and the SFM's "skip boxes on humans" check (which
 never filtered anything) is not needed.
 
+A minimum-area rectangle is only a fair obstacle for a convex cluster. The scan of a wall
+corner seen from inside it (the cluttered room's start), an L-shaped wall or a U-shaped
+room is not convex: its rectangle covers the free space in front of the walls and can
+contain the robot itself (the released ``scan_box`` builds exactly that box, and the SFM's
+inside-a-box rule then pushes the robot into the corner). :func:`split_clusters` (on by
+default, ``split=False`` is the released behaviour) checks every rectangle against the free
+space the scan itself proves: a beam runs free from the sensor to its end point, so a
+rectangle that contains the sensor, or that the beam to one of its own points crosses for
+more than ``depth_m``, is split at the point of the cluster (in angular order) farthest from its end-to-end chord,
+i.e. at the corner, until every piece is clear or straight.
+
 :func:`dbscan` is an exact re-implementation of scikit-learn's DBSCAN on top of
 a dense distance matrix (small scans) or ``scipy.spatial.cKDTree`` (same core-point rule: at
 least ``min_samples`` points, itself
@@ -35,12 +46,14 @@ from followbench.types import FloatArray, IntArray, LidarScan, People, Person, R
 __all__ = [
     "ObstacleExtractor",
     "Obstacles",
+    "beam_intrusion",
     "dbscan",
     "min_area_rectangles",
     "polygon_distances",
     "rectangle_distances",
     "remove_people_points",
     "scan_points_world",
+    "split_clusters",
 ]
 
 DbscanBackend = Literal["kdtree", "sklearn"]
@@ -284,9 +297,9 @@ def min_area_rectangles(points: FloatArray, labels: IntArray, min_size_m: float 
     # counter-clockwise
     e = out[:, 1:3] - out[:, 0:2]  # e[:, 0] = v1 - v0, e[:, 1] = v2 - v1
     cw = e[:, 0, 0] * e[:, 1, 1] < e[:, 0, 1] * e[:, 1, 0]
-    # collapsed: GEOS can return a polygon of (near) zero width for collinear points
+    # collapsed: GEOS can return a polygon of (near) zero width for collinear points; thickened
     sq = e * e
-    flat = np.minimum(sq[:, 0, 0] + sq[:, 0, 1], sq[:, 1, 0] + sq[:, 1, 1]) < _FLAT_SQ
+    flat = np.minimum(sq[:, 0, 0] + sq[:, 0, 1], sq[:, 1, 0] + sq[:, 1, 1]) < (_FLAT_FRACTION * min_size_m) ** 2
     if flat.any():
         out[flat] = _unflatten(out[flat], min_size_m)
         cw &= ~flat
@@ -295,8 +308,9 @@ def min_area_rectangles(points: FloatArray, labels: IntArray, min_size_m: float 
     return out
 
 
-#: A rectangle with an edge shorter than 1e-9 m (squared here) is a collapsed segment.
-_FLAT_SQ = 1e-18
+#: A rectangle with an edge shorter than this fraction of ``min_size_m`` is a collapsed segment (GEOS
+#: returns widths of ~1e-9 m, not 0, for collinear points that are not exactly collinear in floats).
+_FLAT_FRACTION = 0.1
 
 
 def _unflatten(rects: FloatArray, width: float) -> FloatArray:
@@ -336,6 +350,199 @@ def _thin_rectangles(a: FloatArray, b: FloatArray, width: float) -> FloatArray:
     np.add(b, nrm, out=out[:, 2])
     np.add(a, nrm, out=out[:, 3])
     return out
+
+
+def beam_intrusion(
+    rects: FloatArray, origin: FloatArray, points: FloatArray, labels: IntArray, erode_m: float = 0.035
+) -> tuple[FloatArray, FloatArray]:
+    """How far the scan's free space reaches into each rectangle.
+
+    ``rects`` (K, 4, 2) rectangles (corner 0, edges 0->1 and 0->3), ``origin`` (2,) the sensor,
+    ``points`` (M, 2) scan end points and ``labels`` (M,) the rectangle each belongs to (``-1``:
+    none). The beam origin -> point is free space up to the point, so it may only touch its own
+    obstacle at its end. Returns, per rectangle, the longest length (m) of one of its points'
+    beams inside the rectangle shrunk by ``erode_m`` on every side (K,), and whether the
+    rectangle contains the origin (K,). Shrinking keeps the test independent of the incidence
+    angle for the thickened rectangles of straight walls (``min_size_m`` = 5 cm wide: thinner
+    than twice ``erode_m``, so never intruded) and of rounding at the faces; a clear rectangle of
+    a convex obstacle has its points on the faces toward the sensor (intrusion 0). One
+    Liang-Barsky clip per point in its rectangle's frame, vectorised over the points."""
+    k = int(rects.shape[0])
+    sel = labels >= 0
+    if k == 0 or not sel.any():
+        return np.zeros(k), np.zeros(k, bool)
+    a = np.asarray(origin, float)
+    o = rects[:, 0]  # (K, 2)
+    u = rects[:, 1] - o
+    v = rects[:, 3] - o
+    lu = np.hypot(u[:, 0], u[:, 1])
+    lv = np.hypot(v[:, 0], v[:, 1])
+    ra = a - o
+    sa = (ra[:, 0] * u[:, 0] + ra[:, 1] * u[:, 1]) / np.maximum(lu, 1e-12)  # origin in the frame, m
+    ta = (ra[:, 0] * v[:, 0] + ra[:, 1] * v[:, 1]) / np.maximum(lv, 1e-12)
+    contains = (sa >= 0.0) & (sa <= lu) & (ta >= 0.0) & (ta <= lv)
+    lab = labels[sel]
+    pts = points[sel]
+    rb = pts - o[lab]  # (N, 2), each point in its own rectangle's frame
+    ul, vl = u[lab], v[lab]
+    lul, lvl = np.maximum(lu[lab], 1e-12), np.maximum(lv[lab], 1e-12)
+    sb = (rb[:, 0] * ul[:, 0] + rb[:, 1] * ul[:, 1]) / lul
+    tb = (rb[:, 0] * vl[:, 0] + rb[:, 1] * vl[:, 1]) / lvl
+    s0, t0 = sa[lab], ta[lab]
+    lam_in = np.zeros(lab.shape[0])
+    lam_out = np.ones(lab.shape[0])
+    for c0, c1, hi in ((s0, sb, lul - erode_m), (t0, tb, lvl - erode_m)):
+        d = c1 - c0
+        flat = np.abs(d) < 1e-12
+        dd = np.where(flat, 1.0, d)
+        l0 = (erode_m - c0) / dd
+        l1 = (hi - c0) / dd
+        in_slab = (c0 >= erode_m) & (c0 <= hi)
+        lo_ = np.where(flat, np.where(in_slab, -np.inf, np.inf), np.minimum(l0, l1))
+        hi_ = np.where(flat, np.where(in_slab, np.inf, -np.inf), np.maximum(l0, l1))
+        np.maximum(lam_in, lo_, out=lam_in)
+        np.minimum(lam_out, hi_, out=lam_out)
+    length = np.hypot(pts[:, 0] - a[0], pts[:, 1] - a[1])
+    inside = np.maximum(lam_out - lam_in, 0.0) * length
+    thin = (lu < 2.0 * erode_m) | (lv < 2.0 * erode_m)
+    inside[thin[lab]] = 0.0
+    out = np.zeros(k)
+    np.maximum.at(out, lab, inside)
+    return out, contains
+
+
+def _angular_order(points: FloatArray, origin: FloatArray) -> IntArray:
+    """Indices of ``points`` by bearing from ``origin``, starting after the widest angular gap
+    (so a cluster that wraps past +-pi stays in one piece of the order)."""
+    ang = np.arctan2(points[:, 1] - origin[1], points[:, 0] - origin[0])
+    order = np.argsort(ang, kind="stable")
+    a = ang[order]
+    gaps = np.diff(np.concatenate((a, a[:1] + 2.0 * np.pi)))
+    start = (int(np.argmax(gaps)) + 1) % a.shape[0]
+    return np.roll(order, -start)
+
+
+def _chord_distances(pts: FloatArray) -> FloatArray:
+    """Distance (m) of each point of an ordered run from the chord between its first and last
+    point (from the first point when the run closes on itself)."""
+    a, b = pts[0], pts[-1]
+    ab = b - a
+    n = math.hypot(float(ab[0]), float(ab[1]))
+    if n > 1e-9:
+        return np.abs(ab[0] * (pts[:, 1] - a[1]) - ab[1] * (pts[:, 0] - a[0])) / n
+    return np.hypot(pts[:, 0] - a[0], pts[:, 1] - a[1])
+
+
+def _straight_runs(order: IntArray, points: FloatArray, straight_m: float) -> list[IntArray]:
+    """Split an ordered run of point indices at its corners (iterative end-point fit: at the
+    point farthest from the chord, recursively) into runs whose points all lie within
+    ``straight_m`` of their chord; consecutive runs share their corner point."""
+    out: list[IntArray] = []
+    stack = [order]
+    while stack:
+        idx = stack.pop()
+        if idx.shape[0] < 3:
+            out.append(idx)
+            continue
+        d = _chord_distances(points[idx])
+        if float(d.max()) <= straight_m:
+            out.append(idx)
+            continue
+        k = int(np.argmax(d[1:-1])) + 1
+        stack.append(idx[k:])  # popped second: ``out`` stays in bearing order
+        stack.append(idx[: k + 1])
+    return out
+
+
+def _aligned_rectangle(pts: FloatArray, direction: FloatArray, min_size_m: float) -> FloatArray:
+    """The bounding rectangle (4, 2), counter-clockwise, of ``pts`` with edges along the unit
+    vector ``direction`` and its normal, at least ``min_size_m`` in each dimension."""
+    e1 = direction
+    e2 = np.array([-direction[1], direction[0]])
+    a = pts @ e1
+    b = pts @ e2
+    a0, a1, b0, b1 = float(a.min()), float(a.max()), float(b.min()), float(b.max())
+    if a1 - a0 < min_size_m:
+        c = 0.5 * (a0 + a1)
+        a0, a1 = c - 0.5 * min_size_m, c + 0.5 * min_size_m
+    if b1 - b0 < min_size_m:
+        c = 0.5 * (b0 + b1)
+        b0, b1 = c - 0.5 * min_size_m, c + 0.5 * min_size_m
+    ab = np.array([[a0, b0], [a1, b0], [a1, b1], [a0, b1]])
+    return ab[:, :1] * e1 + ab[:, 1:] * e2
+
+
+def _run_direction(pts: FloatArray) -> tuple[FloatArray, float]:
+    """Unit chord direction of an ordered run and its length (m)."""
+    d = pts[-1] - pts[0]
+    n = math.hypot(float(d[0]), float(d[1]))
+    return (d / n if n > 1e-12 else np.array([1.0, 0.0])), n
+
+
+def split_clusters(
+    points: FloatArray,
+    labels: IntArray,
+    rects: FloatArray,
+    origin: FloatArray,
+    *,
+    depth_m: float = 0.25,
+    straight_m: float = 0.05,
+    min_size_m: float = 0.05,
+) -> tuple[IntArray, FloatArray]:
+    """Replace the rectangles that are not clear of the scan's free space.
+
+    ``points`` (M, 2) with DBSCAN ``labels`` (M,) and their rectangles ``rects`` (K, 4, 2)
+    (:func:`min_area_rectangles`); ``origin`` the sensor position. A rectangle is clear when it
+    does not contain the origin and no beam to one of its points runs more than ``depth_m``
+    inside it (:func:`beam_intrusion`). A cluster that is not clear is ordered by bearing, cut
+    at its corners into straight runs (:func:`_straight_runs`: each face of a wall or a box),
+    and consecutive runs are merged again as long as the rectangle of the merged points,
+    aligned with the longest run among them, stays clear. So the two faces of a box seen across
+    its corner become the box again (GEOS may return the equal-area rectangle along the
+    diagonal, half of it free space in front of the faces), while an L-shaped wall seen from
+    inside its corner, or a U-shaped room around the robot, stays one thin rectangle per wall.
+    Returns the new labels (each point in the first piece that holds it; clusters in their
+    order, a replaced one by its pieces in bearing order) and rectangles. Clear clusters cost
+    one vectorised test over the points; only the others are ordered, cut and merged."""
+    depth, contains = beam_intrusion(rects, origin, points, labels)
+    bad = (depth > depth_m) | contains
+    if not bad.any():
+        return labels, rects
+    pieces_of: dict[int, list[tuple[IntArray, FloatArray]]] = {}
+    for c in np.flatnonzero(bad).tolist():
+        members = np.flatnonzero(labels == c)
+        runs = _straight_runs(members[_angular_order(points[members], origin)], points, straight_m)
+        pieces: list[tuple[IntArray, FloatArray]] = []
+        group, best_dir, best_len = runs[0], *_run_direction(points[runs[0]])
+        rect = _aligned_rectangle(points[group], best_dir, min_size_m)
+        for run in runs[1:]:
+            d, n = _run_direction(points[run])
+            cand = np.concatenate((group, run[1:]))
+            cdir = d if n > best_len else best_dir
+            crect = _aligned_rectangle(points[cand], cdir, min_size_m)
+            dep, ins = beam_intrusion(crect[None], origin, points[cand], np.zeros(cand.shape[0], np.int64))
+            if dep[0] <= depth_m and not ins[0]:
+                group, rect = cand, crect
+                if n > best_len:
+                    best_dir, best_len = d, n
+            else:
+                pieces.append((group, rect))
+                group, best_dir, best_len = run, d, n
+                rect = _aligned_rectangle(points[group], best_dir, min_size_m)
+        pieces.append((group, rect))
+        pieces_of[c] = pieces
+    new_labels = np.full(labels.shape[0], -1, np.int64)
+    out: list[FloatArray] = []
+    for c in range(int(rects.shape[0])):
+        if c not in pieces_of:
+            new_labels[labels == c] = len(out)
+            out.append(rects[c])
+            continue
+        for idx, rect in pieces_of[c]:
+            free = idx[new_labels[idx] < 0]
+            new_labels[free] = len(out)
+            out.append(rect)
+    return new_labels, np.stack(out)
 
 
 def polygon_distances(p: FloatArray, polygons: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -447,7 +654,9 @@ class ObstacleExtractor:
     ``eps_m``/``min_samples``: DBSCAN parameters (released SFM: 0.5 / 3); ``margin_m``:
     points within ``r + margin`` of a visible human or the target are removed (released
     target mask: r + 0.2 m); ``min_points_to_cluster``: below this many points nothing
-    is clustered (released ``scan_box``: 4).
+    is clustered (released ``scan_box``: 4); ``split``: split clusters whose rectangle is not
+    clear of the scan's free space (:func:`split_clusters`; needs the sensor ``origin`` in
+    :meth:`cluster`), ``False`` = one rectangle per cluster as released.
     """
 
     def __init__(
@@ -457,6 +666,7 @@ class ObstacleExtractor:
         margin_m: float = 0.2,
         backend: DbscanBackend = "kdtree",
         min_points_to_cluster: int = 4,
+        split: bool = True,
     ) -> None:
         if not (math.isfinite(eps_m) and eps_m > 0):
             raise ValueError(f"eps_m must be positive, got {eps_m!r}")
@@ -465,13 +675,15 @@ class ObstacleExtractor:
         self.margin_m = float(margin_m)
         self.backend: DbscanBackend = backend
         self.min_points_to_cluster = int(min_points_to_cluster)
+        self.split = bool(split)
 
     def points(self, scan: LidarScan, robot: RobotState, target: Person | None, humans: People) -> FloatArray:
         """World-frame scan points with the target's and humans' points removed."""
         return remove_people_points(scan_points_world(scan, robot), target, humans, self.margin_m)
 
-    def cluster(self, points: FloatArray) -> Obstacles:
-        """DBSCAN + rectangles of already-filtered world points."""
+    def cluster(self, points: FloatArray, origin: FloatArray | None = None) -> Obstacles:
+        """DBSCAN + rectangles of already-filtered world points; with the sensor position
+        ``origin`` (2,) and ``split``, non-convex clusters are split (:func:`split_clusters`)."""
         pts = readonly(points)
         if pts.shape[0] < self.min_points_to_cluster:
             return Obstacles(
@@ -482,6 +694,8 @@ class ObstacleExtractor:
             )
         labels = dbscan(pts, self.eps_m, self.min_samples, self.backend)
         polys = min_area_rectangles(pts, labels)
+        if self.split and origin is not None and polys.shape[0]:
+            labels, polys = split_clusters(pts, labels, polys, np.asarray(origin, float))
         if polys.shape[0]:
             # the vertex mean (bit-identical to polys.mean(axis=1)) without the reduction's overhead
             centres = polys[:, 0] + polys[:, 1]
@@ -496,4 +710,4 @@ class ObstacleExtractor:
         return Obstacles(points=pts, labels=labels, polygons=polys, centres=centres)
 
     def __call__(self, scan: LidarScan, robot: RobotState, target: Person | None, humans: People) -> Obstacles:
-        return self.cluster(self.points(scan, robot, target, humans))
+        return self.cluster(self.points(scan, robot, target, humans), origin=np.array([robot.x, robot.y]))

@@ -64,23 +64,58 @@ __all__ = [
     "sample_window",
     "waypoint",
     "window_counts",
+    "window_decelerations",
 ]
 
 _T = "paper Tab. appendixHyperparams (DWA)"
 
+#: Shared by DWA and DWA w/ Traj.: how fast the window may slow down.
+WINDOW_BRAKING = ParamSpec(
+    name="window_braking",
+    type="str",
+    default="robot",
+    choices=("robot", "accel"),
+    help="deceleration of the dynamic window: the robot's braking limit (ours: what the base can do) or its "
+    "acceleration limit both ways (released dwa.py / dwa_improve.py use acce for both); equal for the "
+    "default robot, different for robot=released (50x braking)",
+    released="accel",
+)
+#: Shared by DWA and DWA w/ Traj.: what is admissible when the robot is already inside the inflated margin.
+ESCAPE_INSIDE_MARGIN = ParamSpec(
+    name="escape_inside_margin",
+    type="bool",
+    default=True,
+    help="inside the inflated obstacle margin, rollouts that do not get closer stay admissible, so the robot "
+    "can drive out (ours); false = released: every such rollout is infeasible and the robot only rotates",
+    released=False,
+)
+
+
+def window_decelerations(robot: RobotSpec, braking: str = "robot") -> tuple[float, float]:
+    """(linear, angular) deceleration of the dynamic window: the robot's braking limits
+    (``robot``; default the acceleration limits) or its acceleration limits (``accel``, as the
+    released dwa.py / dwa_improve.py, which use ``acce`` both ways)."""
+    if braking == "accel":
+        return robot.a_max_mps2, robot.alpha_max_radps2
+    dec = robot.decel_max_mps2 if robot.decel_max_mps2 is not None else robot.a_max_mps2
+    adec = robot.alpha_decel_max_radps2 if robot.alpha_decel_max_radps2 is not None else robot.alpha_max_radps2
+    return dec, adec
+
 
 def dynamic_window(
-    v: float, w: float, robot: RobotSpec, dt: float, include_zero: bool = False
+    v: float, w: float, robot: RobotSpec, dt: float, include_zero: bool = False, braking: str = "robot"
 ) -> tuple[float, float, float, float]:
-    """(v_lo, v_hi, w_lo, w_hi) reachable within ``dt`` from (v, w) (m/s, rad/s)."""
-    dec = robot.decel_max_mps2 if robot.decel_max_mps2 is not None else robot.a_max_mps2
-    acc = robot.a_max_mps2
-    # speeding up in either direction is limited by a_max, slowing down by the deceleration
+    """(v_lo, v_hi, w_lo, w_hi) reachable within ``dt`` from (v, w) (m/s, rad/s); ``braking``
+    as :func:`window_decelerations`."""
+    dec, adec = window_decelerations(robot, braking)
+    acc, alpha = robot.a_max_mps2, robot.alpha_max_radps2
+    # speeding up in either direction is limited by the acceleration, slowing down by the deceleration
     up, down = (acc, dec) if v >= 0 else (dec, acc)
     v_lo = max(robot.v_min_mps, v - down * dt)
     v_hi = min(robot.v_max_mps, v + up * dt)
-    w_lo = max(-robot.w_max_radps, w - robot.alpha_max_radps2 * dt)
-    w_hi = min(robot.w_max_radps, w + robot.alpha_max_radps2 * dt)
+    w_up, w_down = (alpha, adec) if w >= 0 else (adec, alpha)
+    w_lo = max(-robot.w_max_radps, w - w_down * dt)
+    w_hi = min(robot.w_max_radps, w + w_up * dt)
     if include_zero:
         v_lo, v_hi, w_lo, w_hi = min(v_lo, 0.0), max(v_hi, 0.0), min(w_lo, 0.0), max(w_hi, 0.0)
     if v_lo > v_hi:  # executed speed outside the limits: nearest admissible value
@@ -219,15 +254,15 @@ def minmax(c: FloatArray) -> FloatArray:
     return (c - lo) / (hi - lo)
 
 
-def feasible(clear_future: FloatArray, clear_now: float) -> FloatArray:
+def feasible(clear_future: FloatArray, clear_now: float, escape: bool = True) -> FloatArray:
     """Which rollouts are collision-free: clearance > 0 at every future state (S, T).
 
     If the robot is already inside the inflated margin (``clear_now <= 0``, e.g. after a
     human stepped close), a rollout is admissible when it never gets closer than now;
-    otherwise every sample would be infeasible and the robot could only spin (the released
-    behaviour near walls with the 0.6 m inflation)."""
+    otherwise (``escape=False``, the released behaviour) every sample is infeasible and the
+    robot can only spin (near walls with the 0.6 m inflation)."""
     worst = clear_future.min(axis=1)
-    if clear_now > 0.0:
+    if clear_now > 0.0 or not escape:
         return worst > 0.0
     return worst >= clear_now - 1e-9
 
@@ -320,6 +355,7 @@ class DWAPlanner(FollowingPlanner):
             choices=("max", "arrival"),
             help="max: v_max - v (released); arrival: |v - min(v_max, sqrt(2 a_dec d_goal))|, slows to stop "
             "at the goal (ours; the one-step DWA otherwise overshoots and circles)",
+            released="max",
         ),
         ParamSpec(
             name="goal_motion",
@@ -329,7 +365,8 @@ class DWAPlanner(FollowingPlanner):
             help="pursue: the heading and arrival costs aim at the desired velocity u = v_goal + "
             "min(v_max, sqrt(2 a_dec d_goal)) unit(goal - state), v_goal = the target's velocity while it is "
             "followed, and the arrival speed is u projected on the heading (ours: a moving goal, no orbiting); "
-            "static: heading to the goal point, arrival speed along the distance alone (before this fix)",
+            "static: heading to the goal point, arrival speed along the distance alone (released heading cost)",
+            released="static",
         ),
         ParamSpec(
             name="pursuit_time_constant_s",
@@ -345,6 +382,7 @@ class DWAPlanner(FollowingPlanner):
             type="bool",
             default=False,
             help="clamp the window to contain v = w = 0, as the released dwa.py (admits impossible stops)",
+            released=True,
         ),
         ParamSpec(
             name="deadlock_recovery",
@@ -358,6 +396,7 @@ class DWAPlanner(FollowingPlanner):
             default=True,
             help="while giving way to the approaching target, score a reversing sample by its direction of travel "
             "(heading theta + pi, speed |v|), so that backing away can win (ours); false = always by the nose",
+            released=False,
         ),
         ParamSpec(
             name="target_braking_check",
@@ -366,7 +405,10 @@ class DWAPlanner(FollowingPlanner):
             help="with avoid_target, a sample is admissible only if the robot can still brake to a stop after it "
             "without touching the target's straight-line-predicted disk (Fox et al. 1997 admissible velocities; "
             "ours: the one-step horizon cannot see a target closing at 3 m/s); false = one-step check only",
+            released=False,
         ),
+        WINDOW_BRAKING,
+        ESCAPE_INSIDE_MARGIN,
     )
 
     def on_reset(self) -> None:
@@ -422,7 +464,7 @@ class DWAPlanner(FollowingPlanner):
         p = self.p
         r = obs.robot
         dt = obs.dt_s
-        win = dynamic_window(r.v, r.w, self.context.robot, dt, p["window_includes_zero"])
+        win = dynamic_window(r.v, r.w, self.context.robot, dt, p["window_includes_zero"], p["window_braking"])
         nw = window_counts(win, self._res_v, self._res_w)[1]
         V, W = sample_window(win, self._res_v, self._res_w)
         steps = max(1, round(p["horizon_s"] / dt))
@@ -438,8 +480,8 @@ class DWAPlanner(FollowingPlanner):
             c_fut = clearances(traj[:, 1:, :2], centres, radii)
         clear = c_fut - margin_r - margin_i  # (S, steps): future states only
         rs = self.context.robot
-        dec = rs.decel_max_mps2 if rs.decel_max_mps2 is not None else rs.a_max_mps2
-        ok = feasible(clear, clear_now)
+        dec = window_decelerations(rs, p["window_braking"])[0]
+        ok = feasible(clear, clear_now, p["escape_inside_margin"])
         if p["target_braking_check"] and per.avoid_target and per.target_position is not None and ok.any():
             assert per.target_velocity is not None
             rho = per.target_radius + self._radius + p["target_margin_m"]

@@ -41,6 +41,8 @@ from followbench.params import ParamSpec
 from followbench.types import FloatArray, Observation
 from followbench_planners.common.base import COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception
 from followbench_planners.reactive.dwa import (
+    ESCAPE_INSIDE_MARGIN,
+    WINDOW_BRAKING,
     clearances,
     dynamic_window,
     feasible,
@@ -144,6 +146,7 @@ class DWATrajPlanner(FollowingPlanner):
             type="bool",
             default=True,
             help="drop rollouts that collide at any state (ours); false = released 1e6-cost scoring",
+            released=False,
         ),
         ParamSpec(
             name="target_motion",
@@ -167,7 +170,10 @@ class DWATrajPlanner(FollowingPlanner):
             help="while the target's predicted path closes on the robot, track the escape point (aside and back "
             "along its path) instead of the following path, and score reversing rollouts by their direction of "
             "travel (theta + pi, |v|) (ours); false = always track the following path, by the nose",
+            released=False,
         ),
+        WINDOW_BRAKING,
+        ESCAPE_INSIDE_MARGIN,
     )
 
     def on_reset(self) -> None:
@@ -208,7 +214,7 @@ class DWATrajPlanner(FollowingPlanner):
             ref = np.repeat(np.array([[per.waypoint[0], per.waypoint[1], per.goal.theta]]), steps, axis=0)
         else:
             ref = self.reference_path(per, steps)
-        win = dynamic_window(r.v, r.w, self.context.robot, dt)
+        win = dynamic_window(r.v, r.w, self.context.robot, dt, braking=p["window_braking"])
         V, W = sample_window(win, self._res_v, self._res_w)
         traj = rollouts(r.x, r.y, r.theta, V, W, dt, steps)  # (S, steps + 1, 3)
         margin = self._radius + p["obstacle_inflation_m"]
@@ -235,7 +241,7 @@ class DWATrajPlanner(FollowingPlanner):
         inv = 1.0 / np.maximum(clear[:, 1:], 1e-6)
         c_obs = (inv * weights).sum(axis=1) / weights.sum()
         if p["exclude_colliding"]:
-            ok = feasible(clear[:, 1:], float(clear[0, 0]))
+            ok = feasible(clear[:, 1:], float(clear[0, 0]), p["escape_inside_margin"])
             if not ok.any():
                 v, w = rotate_in_place(per, win, r.theta)
                 return ControlOutput(v, w, np.array([[r.x, r.y]]), {"feasible": 0.0})

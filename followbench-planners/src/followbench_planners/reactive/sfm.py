@@ -209,12 +209,14 @@ class SFMPlanner(FollowingPlanner):
             default="surface",
             choices=("surface", "centre"),
             help="distance to an obstacle rectangle: boundary (paper's EDT readout) or centre (released)",
+            released="centre",
         ),
         ParamSpec(
             name="released_normalisation",
             type="bool",
             default=False,
             help="divide obstacle directions by the norm of the whole matrix, as the released sfm.py (a bug)",
+            released=True,
         ),
         ParamSpec(
             name="heading_w_max_radps",
@@ -239,6 +241,7 @@ class SFMPlanner(FollowingPlanner):
             choices=("never", "give_way", "always"),
             help="omni->diff drives backwards when u points behind the robot (|dtheta| > 90 deg): never (released "
             "omni_to_diff, turns in place), only while giving way to the approaching target (ours), or always",
+            released="never",
         ),
     )
 
