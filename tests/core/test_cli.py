@@ -147,7 +147,7 @@ def test_run_writes_log_and_prints_metrics(site, tmp_path) -> None:  # type: ign
         ),
         (
             ("--planner", "straight", "--scenario", "hallway", "--profile", "paperz"),
-            "error: unknown metric profile 'paperz' (known: followbench-v1, paper)\n",
+            "error: unknown metric profile 'paperz' (known: followbench, followbench-v1, paper)\n",
         ),
     ],
 )

@@ -129,3 +129,128 @@ def test_rectangle_distance_by_hand() -> None:
     assert d[0] == pytest.approx(np.sqrt(2.0)) and q[0] == pytest.approx([3.0, 1.0])
     d, _ = rectangle_distances(np.array([2.0, 0.5]), r)
     assert d[0] == 0.0
+
+
+# --------------------------------------------------------------------------- non-convex clusters
+
+
+def _extract(robot: RobotState, walls, split: bool = True):
+    scan = scan_of_segments(robot, walls)
+    return ObstacleExtractor(eps_m=0.5, min_samples=3, split=split)(scan, robot, None, people([]))
+
+
+def _covers(polys: np.ndarray, q: tuple[float, float]) -> bool:
+    """Whether any rectangle contains the point ``q``."""
+    return bool((rectangle_distances(np.asarray(q, float), polys)[0] <= 0.0).any())
+
+
+def _check_clear(ob, robot: RobotState) -> None:
+    from followbench_planners.common.perception import beam_intrusion
+
+    origin = np.array([robot.x, robot.y])
+    depth, contains = beam_intrusion(ob.polygons, origin, ob.points, ob.labels)
+    assert not contains.any() and float(depth.max()) <= 0.25
+    # every scan point lies on (within 3 cm of) the rectangle it was assigned to
+    for lab in np.unique(ob.labels[ob.labels >= 0]):
+        d = np.array([rectangle_distances(p, ob.polygons[lab : lab + 1])[0][0] for p in ob.points[ob.labels == lab]])
+        assert float(d.max()) < 0.03
+
+
+def test_room_corner_is_two_walls_not_a_box_around_the_robot() -> None:
+    """The cluttered room's back-following start: the robot 1.5 m behind the target at (2.5, 2.5),
+    facing the diagonal, in the corner of the 0.1 m boundary walls."""
+    robot = RobotState(x=1.44, y=1.44, theta=0.25 * np.pi)
+    walls = [((0.1, 0.1), (0.1, 29.9)), ((0.1, 0.1), (29.9, 0.1))]
+    released = _extract(robot, walls, split=False)
+    assert len(released) == 1 and _covers(released.polygons, (robot.x, robot.y))  # the released defect
+    ob = _extract(robot, walls)
+    assert len(ob) == 2 and not _covers(ob.polygons, (robot.x, robot.y))
+    assert not _covers(ob.polygons, (0.8, 0.8))  # the free space between the robot and the corner
+    _check_clear(ob, robot)
+    for poly in ob.polygons:  # each is one wall: thin, along x = 0.1 or y = 0.1
+        assert min(np.ptp(poly[:, 0]), np.ptp(poly[:, 1])) < 0.06
+
+
+def test_l_shaped_wall_seen_from_its_open_side() -> None:
+    """An L of two 3 m walls; the robot outside their bounding box, looking into the corner."""
+    robot = RobotState(x=-0.5, y=-0.5, theta=0.0)
+    walls = [((3.0, 0.0), (3.0, 3.0)), ((3.0, 3.0), (0.0, 3.0))]
+    released = _extract(robot, walls, split=False)
+    assert len(released) == 1 and _covers(released.polygons, (2.2, 2.2))  # free space in front of the corner
+    ob = _extract(robot, walls)
+    assert len(ob) == 2
+    for q in ((2.2, 2.2), (2.7, 2.7), (1.5, 1.5)):
+        assert not _covers(ob.polygons, q), q
+    _check_clear(ob, robot)
+
+
+def test_u_shaped_room_around_the_robot() -> None:
+    robot = RobotState(x=2.0, y=2.5, theta=0.5 * np.pi)
+    walls = [((0.0, 4.0), (0.0, 0.0)), ((0.0, 0.0), (4.0, 0.0)), ((4.0, 0.0), (4.0, 4.0))]
+    released = _extract(robot, walls, split=False)
+    assert len(released) == 1 and _covers(released.polygons, (robot.x, robot.y))
+    ob = _extract(robot, walls)
+    assert len(ob) >= 3
+    for q in ((robot.x, robot.y), (2.0, 1.0), (1.0, 2.0), (3.0, 2.0), (0.5, 0.5)):
+        assert not _covers(ob.polygons, q), q
+    _check_clear(ob, robot)
+
+
+def test_box_seen_across_its_corner_stays_one_box() -> None:
+    """A 1.6 x 0.8 m box rotated 30 deg, a corner toward the robot: two faces in view. GEOS's
+    minimum-area rectangle of those points lies across the faces (the released box, with free space
+    in front of them); the split cuts at the corner and merges the faces back into the box."""
+    robot = RobotState(x=0.0, y=0.0, theta=0.0)
+    c, a = np.array([3.0, 0.3]), np.radians(30.0)
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    corners = [tuple(c + rot @ np.array(v)) for v in ((-0.8, -0.4), (0.8, -0.4), (0.8, 0.4), (-0.8, 0.4))]
+    walls = [(corners[i], corners[(i + 1) % 4]) for i in range(4)]
+    mid = 0.5 * (np.array(corners[0]) + np.array(corners[3]))  # the short face toward the robot
+    front = tuple(mid + 0.1 * (rot @ np.array([-1.0, 0.0])))  # free space 0.1 m in front of it
+    released = _extract(robot, walls, split=False)
+    assert len(released) == 1 and _covers(released.polygons, front)
+    ob = _extract(robot, walls)
+    assert len(ob) == 1 and not _covers(ob.polygons, front)
+    box = shapely.Polygon(corners)
+    rect = shapely.Polygon(ob.polygons[0])
+    # along the faces: inside the box (its far faces are hidden), not across it
+    assert rect.difference(box.buffer(0.03)).area < 0.01 and rect.area > 0.5 * box.area
+    _check_clear(ob, robot)
+
+
+def test_split_off_reproduces_the_released_rectangles() -> None:
+    robot = RobotState(x=0.7, y=0.9, theta=0.0)
+    walls = [((0.0, 0.0), (0.0, 6.0)), ((0.0, 0.0), (6.0, 0.0)), ((2.0, 2.0), (2.5, 2.0)), ((2.5, 2.0), (2.5, 2.5))]
+    scan = scan_of_segments(robot, walls)
+    pts = perception.remove_people_points(perception.scan_points_world(scan, robot), None, people([]), 0.2)
+    ob = ObstacleExtractor(split=False).cluster(pts, origin=np.array([robot.x, robot.y]))
+    labels = dbscan(pts, 0.5, 3)
+    np.testing.assert_array_equal(ob.labels, labels)
+    np.testing.assert_allclose(ob.polygons, min_area_rectangles(pts, labels))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_beam_intrusion_matches_shapely(seed: int) -> None:
+    """The vectorised clip against shapely: length of each beam origin -> point inside its own
+    rectangle shrunk by erode_m, maximum per rectangle; containment of the origin."""
+    from followbench_planners.common.perception import beam_intrusion
+
+    rng = np.random.default_rng(seed)
+    k, m, erode = 5, 60, 0.035
+    rects = []
+    for _ in range(k):
+        c, w, h, a = rng.uniform(-3, 3, 2), rng.uniform(0.05, 3), rng.uniform(0.05, 3), rng.uniform(0, np.pi)
+        u, v = np.array([np.cos(a), np.sin(a)]), np.array([-np.sin(a), np.cos(a)])
+        rects.append([c - 0.5 * w * u - 0.5 * h * v, c + 0.5 * w * u - 0.5 * h * v, c + 0.5 * w * u + 0.5 * h * v])
+        rects[-1].append(rects[-1][0] + rects[-1][2] - rects[-1][1])
+    rects_a = np.array(rects)
+    pts = rng.uniform(-4, 4, (m, 2))
+    labels = rng.integers(-1, k, m)
+    origin = rng.uniform(-1, 1, 2)
+    depth, contains = beam_intrusion(rects_a, origin, pts, labels)
+    for j in range(k):
+        poly = shapely.Polygon(rects_a[j])
+        shrunk = poly.buffer(-erode, join_style="mitre")
+        want = max((shapely.LineString([origin, p]).intersection(shrunk).length for p in pts[labels == j]), default=0.0)
+        assert depth[j] == pytest.approx(want, abs=1e-9)
+        assert bool(contains[j]) == poly.covers(shapely.Point(origin))

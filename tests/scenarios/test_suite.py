@@ -17,6 +17,7 @@ PAPER = {
     "dynamic-f": 4 * 8 * 100,
     "layout-f": 4 * 8 * 100,
     "quick": 16 * 2 * 2,
+    "cistats": 2 * 100,
 }
 
 
@@ -81,7 +82,7 @@ def test_suite_file_and_overrides(tmp_path: Path) -> None:
         (
             "name: x\nseeds: 2\nscenario: []",
             "suite bad.yaml: scenario: unknown key; did you mean 'scenarios'? "
-            "(known: name, description, planners, seeds, follow, scenarios)",
+            "(known: name, description, planners, seeds, follow, scenarios, compat)",
         ),
         ("seeds: 2\nscenarios: [corridor]", "suite bad.yaml: name: expected a non-empty string, got None"),
         (
@@ -176,3 +177,11 @@ def test_suite_path_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None
     monkeypatch.setenv("FB_SUITE_PATH", str(tmp_path))
     assert "local" in bundled_suites()
     assert len(load_suite("local")) == 2
+
+
+def test_suite_compat_key() -> None:
+    base = {"name": "x", "seeds": 1, "scenarios": ["perpendicular"]}
+    assert parse_suite(base).compat is None
+    assert parse_suite({**base, "compat": "released"}).compat == "released"
+    with pytest.raises(SuiteError, match=r"compat: must be one of followbench, released, got 'paper'"):
+        parse_suite({**base, "compat": "paper"})

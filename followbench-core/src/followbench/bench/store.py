@@ -360,7 +360,7 @@ class ResultStore:
         names = [c for c in COLUMN_NAMES if c not in self._missing]
         sql = f"SELECT {', '.join(names)} FROM episodes {where} ORDER BY key"
         for tup in self._query(sql, tuple(args)):
-            row = dict.fromkeys(self._missing)
+            row: dict[str, Any] = dict.fromkeys(self._missing)
             row.update(zip(names, tup, strict=True))
             if decode:
                 for c in JSON_COLUMNS:

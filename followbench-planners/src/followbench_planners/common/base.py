@@ -81,6 +81,17 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         help="m; search goal this far behind the predicted target (released 0.2, *_planner_diff.py)",
     ),
     ParamSpec(
+        name="search_goal_motion",
+        type="str",
+        default="moving",
+        choices=("fixed", "moving"),
+        help="search goal: fixed = the CVKF prediction search_lookahead_s after the last sighting, held until "
+        "the target is seen again (released *_planner_diff.py); moving = it advances with the predicted "
+        "velocity, i.e. the prediction search_lookahead_s after now (ours: the search keeps walking the "
+        "target's way instead of stopping at a stale point)",
+        released="fixed",
+    ),
+    ParamSpec(
         name="track_drop_s",
         type="float",
         default=1.0,
@@ -374,6 +385,11 @@ class FollowingPlanner:
                 sg = self.searcher.goal(pred, rpos, heading if heading is not None else 0.0)
                 self._search_cache = (float(self.target_track.last_seen_s or 0.0), sg.goal)
             goal = self._search_cache[1]
+            if self.p["search_goal_motion"] == "moving":
+                # the prediction lookahead after *now*: the fixed goal moved on at the predicted velocity
+                age = t - self._search_cache[0]
+                v = pred.velocities[0]
+                goal = FollowGoal(goal.x + float(v[0]) * age, goal.y + float(v[1]) * age, goal.theta)
             mode = "search"
             # lost: the target's own scan points (if any) are not removed, so they are obstacles
             avoid, waypoint, give_way, closing = False, goal.position, False, False

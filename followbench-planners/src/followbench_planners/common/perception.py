@@ -41,7 +41,7 @@ import numpy as np
 import shapely
 from scipy.spatial import cKDTree
 
-from followbench.types import FloatArray, IntArray, LidarScan, People, Person, RobotState, readonly
+from followbench.types import BoolArray, FloatArray, IntArray, LidarScan, People, Person, RobotState, readonly
 
 __all__ = [
     "ObstacleExtractor",
@@ -354,7 +354,7 @@ def _thin_rectangles(a: FloatArray, b: FloatArray, width: float) -> FloatArray:
 
 def beam_intrusion(
     rects: FloatArray, origin: FloatArray, points: FloatArray, labels: IntArray, erode_m: float = 0.035
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, BoolArray]:
     """How far the scan's free space reaches into each rectangle.
 
     ``rects`` (K, 4, 2) rectangles (corner 0, edges 0->1 and 0->3), ``origin`` (2,) the sensor,
@@ -368,44 +368,28 @@ def beam_intrusion(
     a convex obstacle has its points on the faces toward the sensor (intrusion 0). One
     Liang-Barsky clip per point in its rectangle's frame, vectorised over the points."""
     k = int(rects.shape[0])
-    sel = labels >= 0
-    if k == 0 or not sel.any():
+    if k == 0 or labels.shape[0] == 0:
         return np.zeros(k), np.zeros(k, bool)
     a = np.asarray(origin, float)
     o = rects[:, 0]  # (K, 2)
-    u = rects[:, 1] - o
-    v = rects[:, 3] - o
-    lu = np.hypot(u[:, 0], u[:, 1])
-    lv = np.hypot(v[:, 0], v[:, 1])
-    ra = a - o
-    sa = (ra[:, 0] * u[:, 0] + ra[:, 1] * u[:, 1]) / np.maximum(lu, 1e-12)  # origin in the frame, m
-    ta = (ra[:, 0] * v[:, 0] + ra[:, 1] * v[:, 1]) / np.maximum(lv, 1e-12)
-    contains = (sa >= 0.0) & (sa <= lu) & (ta >= 0.0) & (ta <= lv)
-    lab = labels[sel]
-    pts = points[sel]
-    rb = pts - o[lab]  # (N, 2), each point in its own rectangle's frame
-    ul, vl = u[lab], v[lab]
-    lul, lvl = np.maximum(lu[lab], 1e-12), np.maximum(lv[lab], 1e-12)
-    sb = (rb[:, 0] * ul[:, 0] + rb[:, 1] * ul[:, 1]) / lul
-    tb = (rb[:, 0] * vl[:, 0] + rb[:, 1] * vl[:, 1]) / lvl
-    s0, t0 = sa[lab], ta[lab]
-    lam_in = np.zeros(lab.shape[0])
-    lam_out = np.ones(lab.shape[0])
-    for c0, c1, hi in ((s0, sb, lul - erode_m), (t0, tb, lvl - erode_m)):
-        d = c1 - c0
-        flat = np.abs(d) < 1e-12
-        dd = np.where(flat, 1.0, d)
-        l0 = (erode_m - c0) / dd
-        l1 = (hi - c0) / dd
-        in_slab = (c0 >= erode_m) & (c0 <= hi)
-        lo_ = np.where(flat, np.where(in_slab, -np.inf, np.inf), np.minimum(l0, l1))
-        hi_ = np.where(flat, np.where(in_slab, np.inf, -np.inf), np.maximum(l0, l1))
-        np.maximum(lam_in, lo_, out=lam_in)
-        np.minimum(lam_out, hi_, out=lam_out)
-    length = np.hypot(pts[:, 0] - a[0], pts[:, 1] - a[1])
-    inside = np.maximum(lam_out - lam_in, 0.0) * length
-    thin = (lu < 2.0 * erode_m) | (lv < 2.0 * erode_m)
-    inside[thin[lab]] = 0.0
+    axes = rects[:, (1, 3)] - o[:, None, :]  # (K, 2, 2): edges 0->1 and 0->3
+    lens = np.sqrt((axes * axes).sum(axis=2))  # (K, 2)
+    axes /= np.maximum(lens, 1e-12)[:, :, None]
+    ao = np.einsum("kij,kj->ki", axes, a - o)  # the origin in each rectangle's frame, m
+    contains = ((ao >= 0.0) & (ao <= lens)).all(axis=1)
+    sel = labels >= 0
+    lab, pts = (labels, points) if sel.all() else (labels[sel], points[sel])
+    if lab.shape[0] == 0:
+        return np.zeros(k), contains
+    c0 = ao[lab]  # (N, 2): beam start (the origin), per point in its rectangle's frame
+    d = np.einsum("nij,nj->ni", axes[lab], pts - o[lab]) - c0  # beam direction (end - start)
+    d[np.abs(d) < 1e-12] = 1e-12  # parallel to a slab: +-inf entry/exit, decided by the start
+    l0 = (erode_m - c0) / d
+    l1 = (lens[lab] - erode_m - c0) / d
+    lam_in = np.maximum(np.minimum(l0, l1).max(axis=1), 0.0)
+    lam_out = np.minimum(np.maximum(l0, l1).min(axis=1), 1.0)
+    inside = np.maximum(lam_out - lam_in, 0.0) * np.hypot(pts[:, 0] - a[0], pts[:, 1] - a[1])
+    inside[(lens < 2.0 * erode_m).any(axis=1)[lab]] = 0.0  # thinner than the erosion: nothing inside
     out = np.zeros(k)
     np.maximum.at(out, lab, inside)
     return out, contains
@@ -454,22 +438,35 @@ def _straight_runs(order: IntArray, points: FloatArray, straight_m: float) -> li
     return out
 
 
-def _aligned_rectangle(pts: FloatArray, direction: FloatArray, min_size_m: float) -> FloatArray:
+def _aligned_fit(
+    pts: FloatArray, direction: FloatArray, origin: FloatArray, min_size_m: float, erode_m: float = 0.035
+) -> tuple[FloatArray, float, bool]:
     """The bounding rectangle (4, 2), counter-clockwise, of ``pts`` with edges along the unit
-    vector ``direction`` and its normal, at least ``min_size_m`` in each dimension."""
-    e1 = direction
-    e2 = np.array([-direction[1], direction[0]])
-    a = pts @ e1
-    b = pts @ e2
-    a0, a1, b0, b1 = float(a.min()), float(a.max()), float(b.min()), float(b.max())
-    if a1 - a0 < min_size_m:
-        c = 0.5 * (a0 + a1)
-        a0, a1 = c - 0.5 * min_size_m, c + 0.5 * min_size_m
-    if b1 - b0 < min_size_m:
-        c = 0.5 * (b0 + b1)
-        b0, b1 = c - 0.5 * min_size_m, c + 0.5 * min_size_m
-    ab = np.array([[a0, b0], [a1, b0], [a1, b1], [a0, b1]])
-    return ab[:, :1] * e1 + ab[:, 1:] * e2
+    vector ``direction`` and its normal (at least ``min_size_m`` each way), with its
+    :func:`beam_intrusion` for these points (longest beam inside, m) and whether it contains the
+    origin: computed in the rectangle's own frame, where it is an axis-aligned box."""
+    e = np.array([[direction[0], direction[1]], [-direction[1], direction[0]]])  # rows: e1, e2
+    ab = pts @ e.T  # (N, 2) coordinates
+    lo, hi = ab.min(axis=0), ab.max(axis=0)
+    short = hi - lo < min_size_m
+    if short.any():
+        mid = 0.5 * (lo + hi)
+        lo = np.where(short, mid - 0.5 * min_size_m, lo)
+        hi = np.where(short, mid + 0.5 * min_size_m, hi)
+    box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+    rect = box @ e
+    c0 = e @ np.asarray(origin, float)
+    contains = bool(((c0 >= lo) & (c0 <= hi)).all())
+    if bool((hi - lo < 2.0 * erode_m).any()):
+        return rect, 0.0, contains
+    d = ab - c0
+    d[np.abs(d) < 1e-12] = 1e-12
+    l0 = (lo + erode_m - c0) / d
+    l1 = (hi - erode_m - c0) / d
+    lam_in = np.maximum(np.minimum(l0, l1).max(axis=1), 0.0)
+    lam_out = np.minimum(np.maximum(l0, l1).min(axis=1), 1.0)
+    depth = float((np.maximum(lam_out - lam_in, 0.0) * np.hypot(d[:, 0], d[:, 1])).max())
+    return rect, depth, contains
 
 
 def _run_direction(pts: FloatArray) -> tuple[FloatArray, float]:
@@ -500,7 +497,8 @@ def split_clusters(
     aligned with the longest run among them, stays clear. So the two faces of a box seen across
     its corner become the box again (GEOS may return the equal-area rectangle along the
     diagonal, half of it free space in front of the faces), while an L-shaped wall seen from
-    inside its corner, or a U-shaped room around the robot, stays one thin rectangle per wall.
+    inside its corner, or a U-shaped room around the robot, stays one thin rectangle per wall
+    (:func:`_aligned_fit`).
     Returns the new labels (each point in the first piece that holds it; clusters in their
     order, a replaced one by its pieces in bearing order) and rectangles. Clear clusters cost
     one vectorised test over the points; only the others are ordered, cut and merged."""
@@ -511,24 +509,24 @@ def split_clusters(
     pieces_of: dict[int, list[tuple[IntArray, FloatArray]]] = {}
     for c in np.flatnonzero(bad).tolist():
         members = np.flatnonzero(labels == c)
-        runs = _straight_runs(members[_angular_order(points[members], origin)], points, straight_m)
+        ordered = members[_angular_order(points[members], origin)]
+        runs = _straight_runs(ordered, points, straight_m)
         pieces: list[tuple[IntArray, FloatArray]] = []
         group, best_dir, best_len = runs[0], *_run_direction(points[runs[0]])
-        rect = _aligned_rectangle(points[group], best_dir, min_size_m)
+        rect = _aligned_fit(points[group], best_dir, origin, min_size_m)[0]
         for run in runs[1:]:
             d, n = _run_direction(points[run])
             cand = np.concatenate((group, run[1:]))
             cdir = d if n > best_len else best_dir
-            crect = _aligned_rectangle(points[cand], cdir, min_size_m)
-            dep, ins = beam_intrusion(crect[None], origin, points[cand], np.zeros(cand.shape[0], np.int64))
-            if dep[0] <= depth_m and not ins[0]:
+            crect, dep, ins = _aligned_fit(points[cand], cdir, origin, min_size_m)
+            if dep <= depth_m and not ins:
                 group, rect = cand, crect
                 if n > best_len:
                     best_dir, best_len = d, n
             else:
                 pieces.append((group, rect))
                 group, best_dir, best_len = run, d, n
-                rect = _aligned_rectangle(points[group], best_dir, min_size_m)
+                rect = _aligned_fit(points[group], best_dir, origin, min_size_m)[0]
         pieces.append((group, rect))
         pieces_of[c] = pieces
     new_labels = np.full(labels.shape[0], -1, np.int64)

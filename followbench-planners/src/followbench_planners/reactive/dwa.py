@@ -47,7 +47,7 @@ from typing import ClassVar
 import numpy as np
 
 from followbench.params import ParamSpec
-from followbench.types import FloatArray, Observation, RobotSpec
+from followbench.types import BoolArray, FloatArray, Observation, RobotSpec
 from followbench_planners.common.base import COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception, avoid_people
 
 __all__ = [
@@ -254,7 +254,7 @@ def minmax(c: FloatArray) -> FloatArray:
     return (c - lo) / (hi - lo)
 
 
-def feasible(clear_future: FloatArray, clear_now: float, escape: bool = True) -> FloatArray:
+def feasible(clear_future: FloatArray, clear_now: float, escape: bool = True) -> BoolArray:
     """Which rollouts are collision-free: clearance > 0 at every future state (S, T).
 
     If the robot is already inside the inflated margin (``clear_now <= 0``, e.g. after a
@@ -407,6 +407,17 @@ class DWAPlanner(FollowingPlanner):
             "ours: the one-step horizon cannot see a target closing at 3 m/s); false = one-step check only",
             released=False,
         ),
+        ParamSpec(
+            name="no_feasible",
+            type="str",
+            default="escape",
+            choices=("escape", "rotate"),
+            help="when no sample keeps the inflated margin (a person stepped into it): escape = the samples that "
+            "keep clear of contact, scored by the clearance without the inflation (ours: keeps moving); rotate = "
+            "stop and rotate in place toward the goal (released dwa.py, deterministic: with physical braking "
+            "the stop and restart leave the robot far behind the target)",
+            released="rotate",
+        ),
         WINDOW_BRAKING,
         ESCAPE_INSIDE_MARGIN,
     )
@@ -497,16 +508,22 @@ class DWAPlanner(FollowingPlanner):
                 okb = worst >= float(worst.max()) - 1e-9
             ok = np.zeros_like(ok)
             ok[sub[okb]] = True
+        escaped = False
+        if not ok.any() and p["no_feasible"] == "escape":
+            # nothing keeps the inflated margin (a person stepped into it): every sample that still
+            # keeps clear of contact stays admissible, scored by its clearance without the inflation
+            ok = feasible(clear + margin_i, clear_now + margin_i, p["escape_inside_margin"])
+            escaped = bool(ok.any())
         if not ok.any():
             v, w = rotate_in_place(per, win, r.theta)
-            return ControlOutput(v, w, np.array([[r.x, r.y]]), {"feasible": 0.0})
+            return ControlOutput(v, w, np.array([[r.x, r.y]]), {"feasible": 0.0, "escape": 0.0})
         idx = np.flatnonzero(ok)
         end = traj[idx, -1]
         wp = waypoint(per)
         rev = p["give_way_reverse"] and per.give_way
         pursue = p["goal_motion"] == "pursue" and not per.give_way
         # released: 1 / max(clearance at the last state, 1e-6)
-        c_obs = 1.0 / np.maximum(clear[idx, -1], 1e-6)
+        c_obs = 1.0 / np.maximum(clear[idx, -1] + (margin_i if escaped else 0.0), 1e-6)
         # distance still to go: via the detour point, if any
         via = math.hypot(per.goal.x - wp[0], per.goal.y - wp[1])
         dx, dy = wp[0] - end[:, 0], wp[1] - end[:, 1]
@@ -529,4 +546,5 @@ class DWAPlanner(FollowingPlanner):
         v, w = float(V[best]), float(W[best])
         if p["deadlock_recovery"] and abs(v) < 0.01 and abs(r.v) < 0.01:
             w = min(max(-self.context.robot.w_max_radps, win[2]), win[3])
-        return ControlOutput(v, w, traj[best, :, :2].copy(), {"feasible": float(idx.size)})
+        info = {"feasible": 0.0 if escaped else float(idx.size), "escape": float(escaped)}
+        return ControlOutput(v, w, traj[best, :, :2].copy(), info)

@@ -38,7 +38,7 @@ from typing import ClassVar
 import numpy as np
 
 from followbench.params import ParamSpec
-from followbench.types import FloatArray, Observation
+from followbench.types import BoolArray, FloatArray, Observation
 from followbench_planners.common.base import COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception
 from followbench_planners.reactive.dwa import (
     ESCAPE_INSIDE_MARGIN,
@@ -54,9 +54,29 @@ from followbench_planners.reactive.dwa import (
     sample_window,
 )
 
-__all__ = ["DWATrajPlanner"]
+__all__ = ["DWATrajPlanner", "longest_clear"]
 
 _T = "paper Tab. appendixHyperparams (DWA w/ Traj.)"
+
+
+def longest_clear(clear_future: FloatArray, clear_now: float, escape: bool = True) -> BoolArray:
+    """The rollouts that stay admissible longest (S,) when none stays admissible to the end of
+    the horizon (:func:`~followbench_planners.reactive.dwa.feasible`'s rule per state): a target or a
+    person walking at the robot makes every rollout collide within 2 s, and standing still is then
+    the worst choice. Empty when even the first state of every rollout is inadmissible."""
+    bad = ~feasible_states(clear_future, clear_now, escape)
+    first = np.where(bad.any(axis=1), bad.argmax(axis=1), bad.shape[1])  # states before the first collision
+    longest = int(first.max(initial=0))
+    if longest == 0:
+        return np.zeros(clear_future.shape[0], bool)
+    return first == longest
+
+
+def feasible_states(clear_future: FloatArray, clear_now: float, escape: bool = True) -> BoolArray:
+    """Per state (S, T): admissible under :func:`~followbench_planners.reactive.dwa.feasible`'s rule."""
+    if clear_now > 0.0 or not escape:
+        return clear_future > 0.0
+    return clear_future >= clear_now - 1e-9
 
 
 class DWATrajPlanner(FollowingPlanner):
@@ -172,6 +192,15 @@ class DWATrajPlanner(FollowingPlanner):
             "travel (theta + pi, |v|) (ours); false = always track the following path, by the nose",
             released=False,
         ),
+        ParamSpec(
+            name="no_feasible",
+            type="str",
+            default="escape",
+            choices=("escape", "rotate"),
+            help="when every rollout collides within the horizon (a target or a person walking at the robot): "
+            "escape = score only the rollouts that stay clear longest (ours: keep moving away); rotate = stop and "
+            "rotate in place toward the goal (before this fix: the target then walks into the standing robot)",
+        ),
         WINDOW_BRAKING,
         ESCAPE_INSIDE_MARGIN,
     )
@@ -240,11 +269,15 @@ class DWATrajPlanner(FollowingPlanner):
         weights = self._weights if self._weights.shape[0] == steps else np.linspace(0.5, 1.0, steps)
         inv = 1.0 / np.maximum(clear[:, 1:], 1e-6)
         c_obs = (inv * weights).sum(axis=1) / weights.sum()
+        escaped = 0.0
         if p["exclude_colliding"]:
             ok = feasible(clear[:, 1:], float(clear[0, 0]), p["escape_inside_margin"])
+            if not ok.any() and p["no_feasible"] == "escape":
+                ok = longest_clear(clear[:, 1:], float(clear[0, 0]), p["escape_inside_margin"])
+                escaped = 1.0
             if not ok.any():
                 v, w = rotate_in_place(per, win, r.theta)
-                return ControlOutput(v, w, np.array([[r.x, r.y]]), {"feasible": 0.0})
+                return ControlOutput(v, w, np.array([[r.x, r.y]]), {"feasible": 0.0, "escape": 0.0})
             idx = np.flatnonzero(ok)
         else:
             c_obs[clear[:, 0] <= 0.0] = 1e6
@@ -268,4 +301,5 @@ class DWATrajPlanner(FollowingPlanner):
         v, w = float(V[best]), float(W[best])
         if p["deadlock_recovery"] and abs(v) < 0.01 and abs(r.v) < 0.01:
             w = min(max(-self.context.robot.w_max_radps, win[2]), win[3])
-        return ControlOutput(v, w, traj[best, :, :2].copy(), {"feasible": float(idx.size)})
+        info = {"feasible": 0.0 if escaped else float(idx.size), "escape": escaped}
+        return ControlOutput(v, w, traj[best, :, :2].copy(), info)

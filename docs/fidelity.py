@@ -1,0 +1,159 @@
+"""Regenerate the tab:ciStats table of docs/fidelity.md (our defaults and ``--compat released``).
+
+The paper's Table "ciStats" scenes (back following at 1.5 m, 100 trials each): Perpendicular
+Crossing with 20 humans and Cluttered Space with 20 obstacles and 30 humans (the bundled suite
+``cistats``). This runs, into one results store (resumable: rerun to continue)::
+
+    fb bench cistats --planners sfm,dwa,dwa-traj --workers 2 --store STORE
+    fb bench cistats --planners sfm,dwa,dwa-traj --workers 2 --store STORE --compat released
+
+and prints the table (mean, 95 % percentile-bootstrap CI of the mean, and the failure breakdown)
+as Markdown; ``--update`` replaces the table between the ``cistats`` markers of docs/fidelity.md.
+The default rows use the ``paper`` profile, the released rows the release's ``followbench-v1``;
+``--also-paper`` adds the released runs evaluated with the ``paper`` profile (a third sweep, since a
+row's profile is part of its key).
+
+    python docs/fidelity.py --store cistats.sqlite --workers 2 [--update] [--seeds 100]
+
+``fb report STORE --out report/`` (and ``--profile followbench-v1`` for the released rows) makes the
+full report of the same store.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import zlib
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from followbench.bench.store import ResultStore
+from followbench.metrics.aggregate import summarize
+
+PLANNERS = ("sfm", "dwa", "dwa-traj")
+SCENES = (
+    ("perpendicular-v1", "Perpendicular Crossing, 20 humans"),
+    ("cluttered-v1", "Cluttered Space, 20 obst., 30 humans"),
+)
+METRICS = (("sr", "SR %"), ("asr", "ASR %"), ("ssr", "SSR %"), ("tin_tperson", "TinTPerson %"), ("jerk", "Jerk m/s³"))
+BEGIN, END = "<!-- cistats:begin -->", "<!-- cistats:end -->"
+#: The paper's MPC rows of tab:ciStats (SR %, TinTPerson % mean +- std, Jerk m/s^3 mean +- std).
+PAPER_ROWS = {
+    "perpendicular-v1": (
+        ("MPC", "47.0", "41.2 ± 34.9", "23.96 ± 11.03"),
+        ("MPC w/ Traj.", "52.0", "45.7 ± 37.4", "28.96 ± 14.62"),
+        ("MPC w/ DS.", "51.0", "44.1 ± 34.8", "23.66 ± 11.71"),
+    ),
+    "cluttered-v1": (
+        ("MPC", "44.0", "36.0 ± 23.8", "19.63 ± 6.51"),
+        ("MPC w/ Traj.", "52.0", "49.6 ± 31.1", "25.39 ± 10.49"),
+        ("MPC w/ DS.", "45.0", "36.0 ± 24.1", "19.94 ± 7.16"),
+    ),
+}
+
+
+def run_bench(store: str, workers: int, seeds: int | None, compat: str, profile: str | None) -> None:
+    cmd = [sys.executable, "-m", "followbench.cli.main", "bench", "cistats", "--planners", ",".join(PLANNERS)]
+    cmd += ["--workers", str(workers), "--store", store, "--compat", compat, "--json"]
+    if seeds is not None:
+        cmd += ["--seeds", str(seeds)]
+    if profile is not None:
+        cmd += ["--profile", profile]
+    print(" ".join(cmd[1:]), file=sys.stderr, flush=True)
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    print(json.dumps(json.loads(out)), file=sys.stderr)
+
+
+def _cell(values: list[float], label: str, digits: int) -> str:
+    rng = np.random.default_rng(zlib.crc32(label.encode()))
+    s = summarize(values, rng, n_boot=2000, level=0.95)
+    if s.mean is None:
+        return "n/a"
+    if s.ci_low is None:
+        return f"{s.mean:.{digits}f}"
+    return f"{s.mean:.{digits}f} [{s.ci_low:.{digits}f}, {s.ci_high:.{digits}f}]"
+
+
+def _failures(rows: list[dict[str, Any]]) -> str:
+    """How the unsuccessful episodes failed: first contact by kind, else a failed search."""
+    c: dict[str, int] = defaultdict(int)
+    for r in rows:
+        m = r["metrics"]
+        if r.get("success"):
+            continue
+        if r["termination"] == "collision":
+            hits = [k for k in ("obstacle", "human", "target") if (m.get(f"collisions_{k}") or 0) > 0]
+            c[f"coll. {hits[0] if hits else 'obstacle'}"] += 1
+        elif m.get("ssr") == 0.0:
+            c["search"] += 1
+        else:
+            c[str(r["termination"])] += 1
+    order = ("coll. obstacle", "coll. human", "coll. target", "search")
+    keys = [k for k in order if c.get(k)] + sorted(k for k in c if k not in order)
+    return ", ".join(f"{c[k]} {k}" for k in keys) or "none"
+
+
+def table(store: str) -> str:
+    with ResultStore(store, create=False) as st:
+        rows = st.rows()
+    groups: dict[tuple[str, str, str, str], list[dict[str, Any]]] = defaultdict(list)
+    for r in rows:
+        groups[(r["scenario"], r["planner"], r.get("compat") or "followbench", r["profile"])].append(r)
+    head = ["scene", "planner", "mode (profile)", "n", *(lab for _, lab in METRICS), "N_min", "failures"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    for scene, title in SCENES:
+        for planner in PLANNERS:
+            for compat, profile in (("followbench", "paper"), ("released", "followbench-v1"), ("released", "paper")):
+                rs = groups.get((scene, planner, compat, profile))
+                if not rs:
+                    continue
+                cells = []
+                for m, _ in METRICS:
+                    vals = [float(r["metrics"][m]) for r in rs if isinstance(r["metrics"].get(m), (int, float))]
+                    cells.append(_cell(vals, f"{scene}|{planner}|{compat}|{profile}|{m}", 2 if m == "jerk" else 1))
+                nmin = sorted({int(r["max_steps"]) // 2 for r in rs if r.get("max_steps")})
+                nm = f"{nmin[0]}" if len(nmin) == 1 else (f"{min(nmin)}-{max(nmin)}" if nmin else "?")
+                mode = "defaults" if compat == "followbench" else "--compat released"
+                lines.append(
+                    "| "
+                    + " | ".join([title, planner, f"{mode} ({profile})", str(len(rs)), *cells, nm, _failures(rs)])
+                    + " |"
+                )
+        for name, sr, tint, jerk in PAPER_ROWS[scene]:
+            lines.append(
+                f"| {title} | paper: {name} | (released code) | 100 | {sr} | | | {tint} (± std) | {jerk} (± std) | | |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--store", default="cistats.sqlite")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seeds", type=int, default=None, help="only the first N seeds (default: the suite's 100)")
+    ap.add_argument("--no-run", action="store_true", help="only print the table of what the store holds")
+    ap.add_argument("--also-paper", action="store_true", help="also evaluate the released runs with the paper profile")
+    ap.add_argument("--update", action="store_true", help="write the table into docs/fidelity.md")
+    a = ap.parse_args()
+    if not a.no_run:
+        run_bench(a.store, a.workers, a.seeds, "followbench", None)
+        run_bench(a.store, a.workers, a.seeds, "released", None)
+        if a.also_paper:
+            run_bench(a.store, a.workers, a.seeds, "released", "paper")
+    text = table(a.store)
+    print(text)
+    if a.update:
+        doc = Path(__file__).with_name("fidelity.md")
+        s = doc.read_text(encoding="utf-8")
+        i, j = s.index(BEGIN) + len(BEGIN), s.index(END)
+        doc.write_text(s[:i] + "\n" + text + s[j:], encoding="utf-8")
+        print(f"updated {doc}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
