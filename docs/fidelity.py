@@ -17,6 +17,12 @@ row's profile is part of its key).
 
 ``fb report STORE --out report/`` (and ``--profile followbench-v1`` for the released rows) makes the
 full report of the same store.
+
+    python docs/fidelity.py --nmin [--seeds 30]
+
+prints the N_min measurements of docs/fidelity.md ("Protocol lengths"): Perpendicular Crossing
+without humans (with and without the 1.0 m/s^2 acceleration limit), with 20 humans that walk their
+routes back (default) or stop, and the humans' route lengths.
 """
 
 from __future__ import annotations
@@ -131,6 +137,46 @@ def table(store: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def nmin_study(seeds: int) -> None:
+    from dataclasses import replace
+
+    from followbench.nmin import simulate_n_min
+    from followbench.runner import make_world
+
+    def stat(xs: list[float]) -> str:
+        a = np.asarray(xs, float)
+        return (
+            f"median {np.median(a):.0f}, p75 {np.percentile(a, 75):.0f}, range {a.min():.0f}-{a.max():.0f} (n={a.size})"
+        )
+
+    def unlimited(w: Any) -> Any:
+        return replace(
+            w,
+            target=replace(w.target, a_max_mps2=1e6),
+            humans=tuple(replace(h, a_max_mps2=1e6) for h in w.humans),
+        )
+
+    w0 = make_world("perpendicular", {"humans": 0}, 0).obj
+    print(f"route floor: 18 m at 1.5 m/s = {18 / 1.5 / 0.1:.0f} steps")
+    print(f"no humans: {simulate_n_min(w0, 0)} steps; accelerations unlimited: {simulate_n_min(unlimited(w0), 0)}")
+    for label, params, mod in (
+        ("20 humans, after_last=reverse", {"humans": 20}, None),
+        ("20 humans, after_last=stop", {"humans": 20, "after_last": "stop"}, None),
+        ("20 humans, accelerations unlimited", {"humans": 20}, unlimited),
+    ):
+        ns = []
+        for seed in range(seeds):
+            w = make_world("perpendicular", params, seed).obj
+            ns.append(simulate_n_min(mod(w) if mod else w, seed, limit_steps=3000))
+        print(f"{label}: {stat(ns)}")
+    lengths = [
+        float(np.hypot(h.waypoints[-1][0] - h.start[0], h.waypoints[-1][1] - h.start[1]))
+        for seed in range(seeds)
+        for h in make_world("perpendicular", {"humans": 20}, seed).obj.humans
+    ]
+    print(f"human route lengths, m: {stat(lengths)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--store", default="cistats.sqlite")
@@ -139,7 +185,11 @@ def main() -> None:
     ap.add_argument("--no-run", action="store_true", help="only print the table of what the store holds")
     ap.add_argument("--also-paper", action="store_true", help="also evaluate the released runs with the paper profile")
     ap.add_argument("--update", action="store_true", help="write the table into docs/fidelity.md")
+    ap.add_argument("--nmin", action="store_true", help="print the N_min measurements instead")
     a = ap.parse_args()
+    if a.nmin:
+        nmin_study(a.seeds or 30)
+        return
     if not a.no_run:
         run_bench(a.store, a.workers, a.seeds, "followbench", None)
         run_bench(a.store, a.workers, a.seeds, "released", None)

@@ -123,6 +123,10 @@ def test_dwa_rotates_in_place_deterministically_when_boxed_in() -> None:
     assert cmds[0].v == pytest.approx(0.8)  # as slow as the window allows
     assert cmds[0].w == pytest.approx(math.pi * 0.1)  # turning toward the goal (left), window limit
     assert cmds[0].debug is not None and cmds[0].debug.info["feasible"] == 0.0
+    # it escapes (no_feasible=escape): without the inflation it can still stop 0.1 m short of the wall
+    assert cmds[0].debug.info["escape"] == 1.0
+    rot = _plan(DWAPlanner(no_feasible="rotate"), [observation(robot, target, scan=scan)])
+    assert rot.debug is not None and rot.debug.info["escape"] == 0.0 and (rot.v, rot.w) == (0.8, math.pi * 0.1)
     # the released behaviour is kept with its stop-anywhere window: then v = 0 is admissible (and, aiming at
     # the goal point with the distance-only arrival speed, chosen; the pursuit cost projects the arrival speed
     # on the heading and takes a slow admissible one)
@@ -130,6 +134,42 @@ def test_dwa_rotates_in_place_deterministically_when_boxed_in() -> None:
     assert rel.v == pytest.approx(0.0, abs=0.02)
     rel = _plan(DWAPlanner(window_includes_zero=True), [observation(robot, target, scan=scan)])
     assert rel.debug is not None and rel.debug.info["feasible"] > 0.0 and 0.0 <= rel.v < 0.8
+
+
+def test_dwa_brakes_for_a_wall_it_could_not_stop_before() -> None:
+    """2 m/s toward a wall 1.5 m ahead: the one-step test with the 0.6 m inflation admits every sample of
+    the window [1.8, 2.0] m/s, but none can stop (2 m/s^2: 0.81-1.0 m) 0.1 m short of the wall from where
+    its step ends (1.5 - 0.18..0.2 - 0.445 m): the braking check leaves only the hardest braking."""
+    from followbench.types import RobotSpec
+
+    robot = RobotState(x=0.0, y=0.0, theta=0.0, v=2.0)
+    scan = scan_of_segments(robot, [((1.5, -3.0), (1.5, 3.0))])
+    target = Person(id=0, x=0.5, y=4.0, vx=0.0)
+    ctx = context()
+    fast = type(ctx)(
+        robot=RobotSpec(v_min_mps=-2.0, v_max_mps=2.0),
+        lidar=ctx.lidar,
+        visibility=ctx.visibility,
+        follow=ctx.follow,
+        dt_s=0.1,
+    )
+    for kw, brakes in (({}, True), ({"obstacle_braking_check": False, "velocity_cost": "max"}, False)):
+        planner = DWAPlanner(**kw)
+        planner.reset(fast, np.random.default_rng(0))
+        cmd = planner.plan(observation(robot, target, scan=scan))
+        if brakes:
+            assert cmd.v == pytest.approx(1.8)
+        else:
+            assert cmd.v > 1.8
+
+
+def test_dwa_traj_escapes_a_target_walking_at_it() -> None:
+    from followbench_planners.reactive.dwa_traj import longest_clear
+
+    clear = np.array([[0.5, 0.2, -0.1, -0.2], [0.5, 0.4, 0.1, -0.3], [0.4, 0.3, 0.2, -0.1], [-0.1, 0.5, 0.5, 0.5]])
+    # rows 1 and 2 stay clear for 3 states, row 0 for 2, row 3 for none
+    assert longest_clear(clear, 0.3).tolist() == [False, True, True, False]
+    assert not longest_clear(np.full((3, 4), -1.0), 0.3).any()
 
 
 def test_dwa_traj_tracks_a_curved_predicted_path() -> None:
@@ -152,9 +192,14 @@ def test_search_mode_heads_to_the_prediction() -> None:
     seen = [observation(robot, Person(id=0, x=0.1 * k, y=0.0, vx=1.0), step=k) for k in range(3)]
     lost = [observation(robot, None, step=3 + k) for k in range(3)]
     for cls in (SFMPlanner, DWAPlanner, DWATrajPlanner):
-        cmd = _plan(cls(), seen + lost)
+        # released: 0.2 m behind the prediction 2 s after the last sighting (t = 0.2 s, x = 0.2 m, 1 m/s), held
+        cmd = _plan(cls(search_goal_motion="fixed"), seen + lost)
         assert cmd.debug is not None and cmd.debug.mode == "search"
         assert cmd.debug.goal == pytest.approx((0.2 + 2.0 - 0.2, 0.0), abs=1e-6)
+        assert cmd.v > 0
+        # default: the prediction 2 s after now (t = 0.5 s): it moved on 0.3 m at the predicted 1 m/s
+        cmd = _plan(cls(), seen + lost)
+        assert cmd.debug is not None and cmd.debug.goal == pytest.approx((0.2 + 2.0 - 0.2 + 0.3, 0.0), abs=1e-6)
         assert cmd.v > 0
 
 

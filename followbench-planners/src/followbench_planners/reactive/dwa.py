@@ -69,6 +69,8 @@ __all__ = [
 
 _T = "paper Tab. appendixHyperparams (DWA)"
 
+#: DWA ``no_feasible=escape``: clearance (m) kept beyond the stopping distance once inside the inflated margin.
+ESCAPE_MARGIN_M = 0.1
 #: Shared by DWA and DWA w/ Traj.: how fast the window may slow down.
 WINDOW_BRAKING = ParamSpec(
     name="window_braking",
@@ -408,12 +410,23 @@ class DWAPlanner(FollowingPlanner):
             released=False,
         ),
         ParamSpec(
+            name="obstacle_braking_check",
+            type="bool",
+            default=True,
+            help="a sample is admissible only if after its step the robot can still brake to a stop (at a_dec) "
+            "0.1 m before contact with an obstacle point or a person (Fox et al. 1997 admissible velocities; ours: "
+            "the one-step horizon and the 0.6 m inflation do not stop a 2 m/s robot, whose stopping distance is "
+            "1 m); false = released one-step test",
+            released=False,
+        ),
+        ParamSpec(
             name="no_feasible",
             type="str",
             default="escape",
             choices=("escape", "rotate"),
             help="when no sample keeps the inflated margin (a person stepped into it): escape = the samples that "
-            "keep clear of contact, scored by the clearance without the inflation (ours: keeps moving); rotate = "
+            "could still brake to a stop 0.1 m before contact, scored by the clearance without the inflation "
+            "(ours: keeps moving); rotate = "
             "stop and rotate in place toward the goal (released dwa.py, deterministic: with physical braking "
             "the stop and restart leave the robot far behind the target)",
             released="rotate",
@@ -493,6 +506,22 @@ class DWAPlanner(FollowingPlanner):
         rs = self.context.robot
         dec = window_decelerations(rs, p["window_braking"])[0]
         ok = feasible(clear, clear_now, p["escape_inside_margin"])
+        # admissible velocities (Fox et al. 1997): after the sample's step the robot must still be able to
+        # brake to a stop (at a_dec) ESCAPE_MARGIN_M before contact, the inflation aside
+        stop = V * V / (2.0 * dec) + ESCAPE_MARGIN_M
+        can_stop = None
+        if p["obstacle_braking_check"]:
+            # static points and people, without the target (it walks on: target_braking_check below)
+            tgt = per.avoid_target and per.target_position is not None and radii.shape[0] > 0
+            sc, sr = (centres[:-1], radii[:-1]) if tgt else (centres, radii)
+            if not tgt:
+                c_stat = c_fut
+            elif steps == 1:
+                c_stat = np.repeat(clearances(traj[::nw, 1:, :2], sc, sr), nw, axis=0)
+            else:
+                c_stat = clearances(traj[:, 1:, :2], sc, sr)
+            can_stop = (c_stat - margin_r > stop[:, None]).all(axis=1)
+            ok &= can_stop
         if p["target_braking_check"] and per.avoid_target and per.target_position is not None and ok.any():
             assert per.target_velocity is not None
             rho = per.target_radius + self._radius + p["target_margin_m"]
@@ -510,9 +539,10 @@ class DWAPlanner(FollowingPlanner):
             ok[sub[okb]] = True
         escaped = False
         if not ok.any() and p["no_feasible"] == "escape":
-            # nothing keeps the inflated margin (a person stepped into it): every sample that still
-            # keeps clear of contact stays admissible, scored by its clearance without the inflation
-            ok = feasible(clear + margin_i, clear_now + margin_i, p["escape_inside_margin"])
+            # nothing keeps the inflated margin (a person stepped into it): a sample stays admissible
+            # when, without the inflation, it could still brake to a stop before contact (its
+            # stopping distance v^2 / 2 a_dec plus ESCAPE_MARGIN_M), scored by that clearance
+            ok = (clear + margin_i > stop[:, None]).all(axis=1)
             escaped = bool(ok.any())
         if not ok.any():
             v, w = rotate_in_place(per, win, r.theta)
