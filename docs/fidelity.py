@@ -23,6 +23,13 @@ full report of the same store.
 prints the N_min measurements of docs/fidelity.md ("Protocol lengths"): Perpendicular Crossing
 without humans (with and without the 1.0 m/s^2 acceleration limit), with 20 humans that walk their
 routes back (default) or stop, and the humans' route lengths.
+
+    python docs/fidelity.py --ab dwa perpendicular 20 [key=value ...]
+
+runs one planner configuration on the first N seeds of a tab:ciStats scene (``perpendicular`` or
+``cluttered``, back 1.5 m, profile ``paper``) and prints SR, ASR, SSR, TVR, TinTPerson, jerk, the
+mean executed speed (over the episode, and while the target is not visible) and the first contacts
+by kind: the planner comparisons of docs/fidelity.md ("The reactive planners' failure modes").
 """
 
 from __future__ import annotations
@@ -177,6 +184,34 @@ def nmin_study(seeds: int) -> None:
     print(f"human route lengths, m: {stat(lengths)}")
 
 
+def ab_study(planner: str, scene: str, n_seeds: int, assignments: list[str]) -> None:
+    from followbench.metrics import compute_metrics
+    from followbench.params import parse_assignments
+    from followbench.runner import make_planner, make_world, run_episode
+
+    params = parse_assignments(assignments)
+    sp = {"humans": 20} if scene == "perpendicular" else {"obstacles": 20, "humans": 30}
+    rows = []
+    for seed in range(n_seeds):
+        log = run_episode(make_planner(planner, params).obj, make_world(scene, sp, seed).obj, seed)
+        m = compute_metrics(log, "paper")
+        v, vis = log.robot_vel[1:, 0], np.asarray(log.target_visible[1:], bool)
+        hits = m["collisions"].detail["hits"]
+        row = {k: m[k].value for k in ("sr", "asr", "ssr", "tvr", "tin_tperson", "jerk")}
+        row.update(v=float(v.mean()), v_search=float(v[~vis].mean()) if (~vis).any() else None)
+        row["hit"] = hits[0]["kind"] if hits else None
+        rows.append(row)
+
+    def mean(k: str) -> str:
+        xs = [r[k] for r in rows if r[k] is not None]
+        return f"{np.mean(xs):.1f}" if xs else "n/a"
+
+    hit = {k: sum(r["hit"] == k for r in rows) for k in ("obstacle", "human", "target")}
+    cells = " ".join(f"{k} {mean(k)}" for k in ("sr", "asr", "ssr", "tvr", "tin_tperson", "jerk"))
+    print(f"{planner} {scene} {params or '(defaults)'} seeds 0-{n_seeds - 1}: {cells} speed {mean('v')} m/s")
+    print(f"  speed while searching {mean('v_search')} m/s; first contacts {hit}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--store", default="cistats.sqlite")
@@ -186,9 +221,15 @@ def main() -> None:
     ap.add_argument("--also-paper", action="store_true", help="also evaluate the released runs with the paper profile")
     ap.add_argument("--update", action="store_true", help="write the table into docs/fidelity.md")
     ap.add_argument("--nmin", action="store_true", help="print the N_min measurements instead")
+    ap.add_argument("--ab", nargs="+", metavar="ARG", help="PLANNER SCENE SEEDS [key=value ...]: one configuration")
     a = ap.parse_args()
     if a.nmin:
         nmin_study(a.seeds or 30)
+        return
+    if a.ab:
+        if len(a.ab) < 3:
+            ap.error("--ab needs PLANNER SCENE SEEDS [key=value ...]")
+        ab_study(a.ab[0], a.ab[1], int(a.ab[2]), a.ab[3:])
         return
     if not a.no_run:
         run_bench(a.store, a.workers, a.seeds, "followbench", None)

@@ -197,10 +197,14 @@ def test_search_mode_heads_to_the_prediction() -> None:
         assert cmd.debug is not None and cmd.debug.mode == "search"
         assert cmd.debug.goal == pytest.approx((0.2 + 2.0 - 0.2, 0.0), abs=1e-6)
         assert cmd.v > 0
-        # default: the prediction 2 s after now (t = 0.5 s): it moved on 0.3 m at the predicted 1 m/s
+        # default (moving): held while the robot is 3.5 m away from it ...
         cmd = _plan(cls(), seen + lost)
-        assert cmd.debug is not None and cmd.debug.goal == pytest.approx((0.2 + 2.0 - 0.2 + 0.3, 0.0), abs=1e-6)
-        assert cmd.v > 0
+        assert cmd.debug is not None and cmd.debug.goal == pytest.approx((2.0, 0.0), abs=1e-6)
+        # ... and walking on at the predicted 1 m/s once the robot got within 1 m of it (at t = 0.3 s)
+        near = RobotState(x=1.8, y=0.0, theta=0.0, v=0.5)
+        lost_near = [observation(near, None, step=3 + k) for k in range(3)]
+        cmd = _plan(cls(), seen + lost_near)
+        assert cmd.debug is not None and cmd.debug.goal == pytest.approx((2.0 + 0.2, 0.0), abs=1e-6)
 
 
 def test_never_seen_target_stands_still() -> None:

@@ -36,6 +36,9 @@ from followbench_planners.common.perception import ObstacleExtractor, Obstacles,
 from followbench_planners.common.search import TargetSearch
 from followbench_planners.common.tracking import BatchedCVKF, KFParams, TargetTracker, TrackPrediction
 
+#: m; ``search_goal_motion=moving``: the held search goal starts to move once the robot is this close.
+SEARCH_REACH_M = 1.0
+
 __all__ = ["COMMON_PARAMS", "ControlOutput", "FollowingPlanner", "Perception", "avoid_people", "omni_to_diff"]
 
 COMMON_PARAMS: tuple[ParamSpec, ...] = (
@@ -86,9 +89,9 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         default="moving",
         choices=("fixed", "moving"),
         help="search goal: fixed = the CVKF prediction search_lookahead_s after the last sighting, held until "
-        "the target is seen again (released *_planner_diff.py); moving = it advances with the predicted "
-        "velocity, i.e. the prediction search_lookahead_s after now (ours: the search keeps walking the "
-        "target's way instead of stopping at a stale point)",
+        "the target is seen again (released *_planner_diff.py); moving = held until the robot gets within 1 m "
+        "of it, then it walks on at the predicted velocity (ours: the search goes on the target's way instead "
+        "of waiting at a stale point)",
         released="fixed",
     ),
     ParamSpec(
@@ -324,6 +327,7 @@ class FollowingPlanner:
         else:
             self.extractor = None
         self._search_cache: tuple[float, FollowGoal] | None = None
+        self._search_reached_s: float | None = None
         self.detour = TargetDetour(
             give_way_horizon_s=p["give_way_horizon_s"], turn_rate=p["give_way_turn_rate"], step_s=context.dt_s
         )
@@ -384,12 +388,17 @@ class FollowingPlanner:
             if self._search_cache is None or self._search_cache[0] != self.target_track.last_seen_s:
                 sg = self.searcher.goal(pred, rpos, heading if heading is not None else 0.0)
                 self._search_cache = (float(self.target_track.last_seen_s or 0.0), sg.goal)
+                self._search_reached_s = None
             goal = self._search_cache[1]
             if self.p["search_goal_motion"] == "moving":
-                # the prediction lookahead after *now*: the fixed goal moved on at the predicted velocity
-                age = t - self._search_cache[0]
-                v = pred.velocities[0]
-                goal = FollowGoal(goal.x + float(v[0]) * age, goal.y + float(v[1]) * age, goal.theta)
+                # held until the robot gets there; then, the target still unseen, it walks on at the
+                # predicted velocity from where it was (the prediction is all there is to go on)
+                if self._search_reached_s is None and math.hypot(goal.x - robot.x, goal.y - robot.y) <= SEARCH_REACH_M:
+                    self._search_reached_s = t
+                if self._search_reached_s is not None:
+                    age = t - self._search_reached_s
+                    v = pred.velocities[0]
+                    goal = FollowGoal(goal.x + float(v[0]) * age, goal.y + float(v[1]) * age, goal.theta)
             mode = "search"
             # lost: the target's own scan points (if any) are not removed, so they are obstacles
             avoid, waypoint, give_way, closing = False, goal.position, False, False
