@@ -154,3 +154,18 @@ def test_fb_run_compat_released_records_the_mode(tmp_path) -> None:
     assert log.header["planner"]["params"]["goal_variant"] == "released"
     assert log.header["robot"]["limit_rule"] == "released"
     assert log.header["n_min_steps"] == 76  # released Perpendicular H5
+
+
+def test_every_released_option_of_the_builtin_components_is_named_in_fidelity_md() -> None:
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "fidelity.md").read_text(encoding="utf-8")
+    reg = get_registry()
+    named = []
+    for kind, names in (("planner", ("sfm", "dwa", "dwa-traj")), ("scenario", ("perpendicular", "cluttered"))):
+        for name in names:
+            cls = reg.load(kind, name)
+            specs = planner_params_spec(cls) if kind == "planner" else cls.params_spec
+            named += [s.name for s in specs if s.has_released]
+    missing = sorted({n for n in named if f"`{n}=" not in doc and f"`{n}`" not in doc and f"({n}" not in doc})
+    assert not missing, missing
