@@ -46,13 +46,19 @@ PAPER_MS = {"sfm": 0.1, "dwa": 3.3, "dwa-traj": 11.5}
 TARGET_MS = {"sfm": 0.05, "dwa": 0.5, "dwa-traj": 1.5, "perception": 0.3}
 
 
-def raycast(robot: RobotState, spec: LidarSpec, walls_y: tuple[float, ...], discs: np.ndarray) -> LidarScan:
+def raycast(
+    robot: RobotState, spec: LidarSpec, walls_y: tuple[float, ...], discs: np.ndarray, walls_x: tuple[float, ...] = ()
+) -> LidarScan:
     a = np.asarray(spec.angles()) + robot.theta
     d = np.column_stack((np.cos(a), np.sin(a)))
     r = np.full(a.shape, spec.range_max_m)
     for wy in walls_y:
         with np.errstate(divide="ignore", invalid="ignore"):
             t = (wy - robot.y) / d[:, 1]
+        r = np.where((t > 0) & (t < r), t, r)
+    for wx in walls_x:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (wx - robot.x) / d[:, 0]
         r = np.where((t > 0) & (t < r), t, r)
     o = np.array([robot.x, robot.y])
     for cx, cy, rad in discs:
@@ -91,6 +97,33 @@ def episode(steps: int, n_humans: int, seed: int = 0) -> list[Observation]:
         out.append(
             Observation(
                 step=k, t_s=t, dt_s=0.1, robot=robot, scan=scan, target=tgt, humans=humans, follow=FollowConfig()
+            )
+        )
+    return out
+
+
+def corner_episode(steps: int) -> list[Observation]:
+    """The cluttered room's back-following start: the robot 1.5 m behind the target, facing the
+    diagonal, in the corner of two walls (x = 0.1, y = 0.1); every scan is one L-shaped cluster that
+    ``split_clusters`` cuts into the two walls."""
+    spec = LidarSpec()
+    out = []
+    for k in range(steps):
+        t = 0.1 * k
+        s = 1.44 + 0.02 * math.sin(0.2 * k)  # the robot sways a little, so the scans differ
+        robot = RobotState(x=s, y=s, theta=0.25 * math.pi, v=0.2, w=0.0)
+        tgt = Person(id=0, x=s + 1.06, y=s + 1.06, vx=0.7, vy=0.7)
+        scan = raycast(robot, spec, (0.1,), np.array([[tgt.x, tgt.y, 0.3]]), walls_x=(0.1,))
+        out.append(
+            Observation(
+                step=k,
+                t_s=t,
+                dt_s=0.1,
+                robot=robot,
+                scan=scan,
+                target=tgt,
+                humans=People.empty(),
+                follow=FollowConfig(),
             )
         )
     return out
@@ -170,6 +203,18 @@ def main() -> None:
     print(
         f"{'shared perception + prediction':31s} {fmt(summary(rounds))} ms   (target <= {TARGET_MS['perception']} ms)"
     )
+    corner = corner_episode(args.steps)
+    for label, scene, split in (
+        ("  same, split_clusters=false", obs, False),
+        ("  room corner (split each step)", corner, True),
+        ("  room corner, split off", corner, False),
+    ):
+        rounds = []
+        for _ in range(args.rounds):
+            per = _PerceptionOnly(split_clusters=split)
+            per.reset(context(), np.random.default_rng(0))
+            rounds.append(call_times(per.perceive, scene))
+        print(f"{label:31s} {fmt(summary(rounds))} ms")
     print(
         f"\n{'planner':9s} {'plan() ms':>20s} {'perceive ms':>20s} {'control ms':>20s} "
         f"{'target ms':>10s} {'paper ms':>9s}"

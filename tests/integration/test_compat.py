@@ -169,3 +169,40 @@ def test_every_released_option_of_the_builtin_components_is_named_in_fidelity_md
             named += [s.name for s in specs if s.has_released]
     missing = sorted({n for n in named if f"`{n}=" not in doc and f"`{n}`" not in doc and f"({n}" not in doc})
     assert not missing, missing
+
+
+def test_suite_compat_key_and_the_cli_flag(tmp_path) -> None:
+    from click.testing import CliRunner
+
+    from followbench.bench.sweep import jobs_from_suite
+    from followbench.cli.main import cli
+    from followbench.suite import parse_suite
+
+    data = {"name": "t", "seeds": 2, "follow": [{"mode": "back"}], "scenarios": [{"scenario": "perpendicular"}]}
+    rel = jobs_from_suite(parse_suite({**data, "compat": "released"}), ["dwa"])
+    assert {j.compat for j in rel} == {"released"} and {j.profile for j in rel} == {"followbench-v1"}
+    assert dict(rel[0].planner_params)["no_feasible"] == "rotate"
+    assert {j.compat for j in jobs_from_suite(parse_suite(data), ["dwa"])} == {"followbench"}
+    # the flag wins over the suite
+    assert {
+        j.compat for j in jobs_from_suite(parse_suite({**data, "compat": "released"}), ["dwa"], compat="followbench")
+    } == {"followbench"}
+    path = tmp_path / "t.yaml"
+    path.write_text("name: t\nseeds: 2\nfollow: [{mode: back}]\nscenarios: [perpendicular]\n", encoding="utf-8")
+    res = CliRunner().invoke(
+        cli,
+        [
+            "bench",
+            str(path),
+            "--planners",
+            "dwa",
+            "--compat",
+            "released",
+            "--dry-run",
+            "--json",
+            "--store",
+            str(tmp_path / "s.sqlite"),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.output)["to_run"] == 2

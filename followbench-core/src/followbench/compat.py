@@ -23,7 +23,7 @@ results-store key) and in the episode log header (``compat``). See docs/fidelity
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,7 +37,6 @@ __all__ = [
     "apply_compat",
     "check_compat",
     "compat_profile",
-    "released_differences",
 ]
 
 DEFAULT_COMPAT = "followbench"
@@ -95,9 +94,3 @@ def apply_compat(
     p = {**compat_values(_specs(planner_cls, "params"), mode), **dict(planner_params or {})}
     s = {**compat_values(_specs(scenario_cls, "params_spec"), mode), **dict(scenario_params or {})}
     return CompatParams(mode, p, s, profile if profile is not None else compat_profile(mode))
-
-
-def released_differences(specs: Sequence[ParamSpec]) -> list[tuple[str, Any, Any]]:
-    """(name, default, released value) of every parameter whose released value differs from
-    its default (for listings and docs)."""
-    return [(s.name, s.default, s.released) for s in specs if s.has_released and s.released != s.default]
