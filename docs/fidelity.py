@@ -129,8 +129,13 @@ def table(store: str) -> str:
                 for m, _ in METRICS:
                     vals = [float(r["metrics"][m]) for r in rs if isinstance(r["metrics"].get(m), (int, float))]
                     cells.append(_cell(vals, f"{scene}|{planner}|{compat}|{profile}|{m}", 2 if m == "jerk" else 1))
-                nmin = sorted({int(r["max_steps"]) // 2 for r in rs if r.get("max_steps")})
-                nm = f"{nmin[0]}" if len(nmin) == 1 else (f"{min(nmin)}-{max(nmin)}" if nmin else "?")
+                nmin = [int(r["max_steps"]) // 2 for r in rs if r.get("max_steps")]
+                if not nmin:
+                    nm = "?"
+                elif min(nmin) == max(nmin):
+                    nm = f"{nmin[0]}"
+                else:
+                    nm = f"{int(np.median(nmin))} ({min(nmin)}-{max(nmin)})"
                 mode = "defaults" if compat == "followbench" else "--compat released"
                 lines.append(
                     "| "

@@ -27,11 +27,11 @@ from followbench.bench.store import ResultStore  # noqa: E402
 PLANNERS = ("sfm", "dwa", "dwa-traj")
 
 #: planner -> (episodes ended by a collision with an obstacle, a human, the target;
-#: mean ASR %, mean TVR %), profile ``paper``, this version
+#: mean ASR %, mean TVR %), profile ``paper`` (TVR over N_max), this version
 MEASURED: dict[str, tuple[int, int, int, float, float]] = {
-    "sfm": (3, 1, 0, 93.8, 95.8),
-    "dwa": (0, 2, 0, 96.9, 84.5),
-    "dwa-traj": (0, 0, 1, 98.4, 89.7),
+    "sfm": (3, 1, 0, 93.8, 93.6),
+    "dwa": (0, 3, 0, 95.3, 87.6),
+    "dwa-traj": (0, 0, 1, 98.4, 89.3),
 }
 COUNT_TOL = 2  # episodes, per kind
 PCT_TOL = 3.0  # percentage points
