@@ -26,10 +26,11 @@ routes back (default) or stop, and the humans' route lengths.
 
     python docs/fidelity.py --ab dwa perpendicular 20 [key=value ...]
 
-runs one planner configuration on the first N seeds of a tab:ciStats scene (``perpendicular`` or
-``cluttered``, back 1.5 m, profile ``paper``) and prints SR, ASR, SSR, TVR, TinTPerson, jerk, the
-mean executed speed (over the episode, and while the target is not visible) and the first contacts
-by kind: the planner comparisons of docs/fidelity.md ("The reactive planners' failure modes").
+runs one planner configuration (``scenario.key=value`` for the scene's parameters) on the first N
+seeds of a tab:ciStats scene (``perpendicular`` or ``cluttered``, back 1.5 m, profile ``paper``) and
+prints SR, ASR, SSR, TVR, TinTPerson, jerk, the mean executed speed (over the episode, and while the
+target is not visible) and the first contacts by kind: the planner comparisons of docs/fidelity.md
+("The reactive planners' failure modes").
 """
 
 from __future__ import annotations
@@ -194,8 +195,10 @@ def ab_study(planner: str, scene: str, n_seeds: int, assignments: list[str]) -> 
     from followbench.params import parse_assignments
     from followbench.runner import make_planner, make_world, run_episode
 
-    params = parse_assignments(assignments)
-    sp = {"humans": 20} if scene == "perpendicular" else {"obstacles": 20, "humans": 30}
+    given = parse_assignments(assignments)
+    params = {k: v for k, v in given.items() if not k.startswith("scenario.")}
+    sp: dict[str, Any] = {"humans": 20} if scene == "perpendicular" else {"obstacles": 20, "humans": 30}
+    sp.update({k[len("scenario.") :]: v for k, v in given.items() if k.startswith("scenario.")})
     rows = []
     for seed in range(n_seeds):
         log = run_episode(make_planner(planner, params).obj, make_world(scene, sp, seed).obj, seed)
@@ -213,7 +216,7 @@ def ab_study(planner: str, scene: str, n_seeds: int, assignments: list[str]) -> 
 
     hit = {k: sum(r["hit"] == k for r in rows) for k in ("obstacle", "human", "target")}
     cells = " ".join(f"{k} {mean(k)}" for k in ("sr", "asr", "ssr", "tvr", "tin_tperson", "jerk"))
-    print(f"{planner} {scene} {params or '(defaults)'} seeds 0-{n_seeds - 1}: {cells} speed {mean('v')} m/s")
+    print(f"{planner} {scene} {given or '(defaults)'} seeds 0-{n_seeds - 1}: {cells} speed {mean('v')} m/s")
     print(f"  speed while searching {mean('v_search')} m/s; first contacts {hit}")
 
 
