@@ -253,7 +253,7 @@ def test_an_internal_error_is_one_line_and_fb_traceback_shows_it(toy: Path, monk
         raise ZeroDivisionError("a bug")
 
     monkeypatch.setattr(commands, "_check_profile", bug)
-    args = ("run", "--planner", "chaser", "--scenario", "toy")
+    args = ("run", "--planner", "chaser", "--scenario", "toy", "--profile", "paper")
     err = one_line_error(fb(*args), code=3)
     assert err == (
         "error: internal error: ZeroDivisionError: a bug (a bug in followbench or a plugin; run with "

@@ -32,11 +32,11 @@ PLANNERS = ("sfm", "dwa", "dwa-traj")
 SLOW_PLANNERS = ("adap-rpf", "rl") if importlib.util.find_spec("torch") is not None else ()
 
 #: planner -> (episodes ended by a collision with an obstacle, a human, the target;
-#: mean ASR %, mean TVR %), profile ``paper``, this version
+#: mean ASR %, mean TVR %), profile ``paper`` (TVR over N_max), this version
 MEASURED: dict[str, tuple[int, int, int, float, float]] = {
-    "sfm": (3, 1, 0, 93.8, 95.8),
-    "dwa": (0, 2, 0, 96.9, 84.5),
-    "dwa-traj": (0, 0, 1, 98.4, 89.7),
+    "sfm": (3, 1, 0, 93.8, 93.6),
+    "dwa": (0, 3, 0, 95.3, 87.6),
+    "dwa-traj": (0, 0, 1, 98.4, 89.3),
     "adap-rpf": (0, 0, 0, 100.0, 99.3),
     "rl": (0, 0, 14, 78.1, 66.4),
 }

@@ -8,7 +8,11 @@ Schema version 1::
              scenario_version, scenario_params (JSON), family, seed, follow, distance, side,
              n_humans, profile, realtime, simulator, termination, success, error, steps,
              max_steps, wall_s, cpu_s, plan_time_mean_ms, metrics (JSON), not_available (JSON),
-             versions (JSON), log_path, worker, finished_at)
+             versions (JSON), log_path, worker, finished_at, compat)
+
+``compat`` (``followbench`` / ``released``, :mod:`followbench.compat`) was added after the first
+stores were written: opening a store without it adds the column (its rows read as ``NULL``,
+i.e. ``followbench``, the only mode there was).
 
 Durability: WAL journal, ``synchronous=NORMAL`` (a committed transaction survives the
 process being killed; only a power loss can lose the last ones). Rows are written with
@@ -94,8 +98,11 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("log_path", "TEXT"),
     ("worker", "TEXT"),
     ("finished_at", "TEXT"),
+    ("compat", "TEXT"),
 )
 COLUMN_NAMES: tuple[str, ...] = tuple(c for c, _ in COLUMNS)
+#: Columns added to schema 1 after the first stores were written (an older store gets them, ``NULL``).
+ADDED_COLUMNS: frozenset[str] = frozenset({"compat"})
 #: Columns holding JSON text (decoded by :meth:`ResultStore.rows`).
 JSON_COLUMNS: tuple[str, ...] = ("planner_params", "scenario_params", "metrics", "not_available", "versions")
 
@@ -137,6 +144,7 @@ class ResultStore:
         self._claiming = False
         self._beat_stop: threading.Event | None = None
         self._conn: Any = None
+        self._missing: set[str] = set()  # added columns a read-only older store lacks (read as NULL)
         if not self.path.exists():
             if not create or readonly:
                 raise StoreError(f"{self.label}: no such results store")
@@ -229,7 +237,7 @@ class ResultStore:
             have = {str(r[1]) for r in c.execute("PRAGMA table_info(episodes)").fetchall()}
         except sqlite3.DatabaseError as exc:
             raise StoreError(f"{self.label}: damaged results store (unreadable episodes table: {exc})") from None
-        missing = [name for name in COLUMN_NAMES if name not in have]
+        missing = [name for name in COLUMN_NAMES if name not in have and name not in ADDED_COLUMNS]
         if missing:
             raise StoreError(
                 f"{self.label}: damaged results store (table episodes lacks column(s) {', '.join(missing)})"
@@ -237,7 +245,30 @@ class ResultStore:
         self._claiming = "claims" in tables and "owners" in tables
         if not self.readonly:
             self._pragmas()
+        self._add_missing_columns(have)
         self.meta = meta
+
+    def _add_missing_columns(self, have: set[str]) -> None:
+        """Columns added to schema 1 after a store was created (:data:`ADDED_COLUMNS`): added as
+        ``NULL``; a read-only store is read with them ``NULL``."""
+        absent = {n for n in ADDED_COLUMNS if n not in have}
+        if not absent:
+            return
+        if self.readonly:
+            self._missing = absent
+            return
+        try:
+            for name, kind in COLUMNS:
+                if name in absent:
+                    try:
+                        self._conn.execute(f"ALTER TABLE episodes ADD COLUMN {name} {kind}")
+                    except sqlite3.OperationalError as exc:  # another driver added it first
+                        if "duplicate column" not in str(exc).lower():
+                            raise
+        except sqlite3.OperationalError as exc:  # a read-only file opened for writing: reading still works
+            if "readonly" not in str(exc).lower() and "read-only" not in str(exc).lower():
+                raise StoreError(f"{self.label}: cannot upgrade the results store ({exc})") from None
+            self._missing = absent
 
     def _pragmas(self) -> None:
         try:
@@ -533,9 +564,11 @@ class ResultStore:
 
     def iter_rows(self, *, decode: bool = True, where: str = "", args: Sequence[Any] = ()) -> Iterator[dict[str, Any]]:
         """Rows as dicts (JSON columns decoded with ``decode``), ordered by key."""
-        sql = f"SELECT {', '.join(COLUMN_NAMES)} FROM episodes {where} ORDER BY key"
+        names = [c for c in COLUMN_NAMES if c not in self._missing]
+        sql = f"SELECT {', '.join(names)} FROM episodes {where} ORDER BY key"
         for tup in self._query(sql, tuple(args)):
-            row = dict(zip(COLUMN_NAMES, tup, strict=True))
+            row: dict[str, Any] = dict.fromkeys(self._missing)
+            row.update(zip(names, tup, strict=True))
             if decode:
                 for c in JSON_COLUMNS:
                     row[c] = self._decode(row, c)

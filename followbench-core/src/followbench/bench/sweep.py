@@ -132,16 +132,19 @@ def jobs_from_suite(
     planners: Sequence[str] | None = None,
     *,
     seeds: int | None = None,
-    profile: str = "paper",
+    profile: str | None = None,
     realtime: bool = False,
     max_steps: int | None = None,
     simulator: str = "reference",
     registry: Any = None,
+    compat: str | None = None,
 ) -> list[EpisodeJob]:
     """Every (planner x episode) job of ``suite`` (a :class:`followbench.suite.Suite`), in
     the suite's order, planners innermost (so an interrupted sweep has comparable data for
     every planner). Validates every name and parameter before returning; duplicates
-    (same key) are dropped. ``seeds``: keep only the first ``seeds`` seeds of each entry."""
+    (same key) are dropped. ``seeds``: keep only the first ``seeds`` seeds of each entry.
+    ``compat``: the compatibility mode (default the suite's ``compat``, else ``followbench``);
+    ``profile`` ``None``: the mode's profile (:func:`followbench.compat.compat_profile`)."""
     factory = JobFactory(registry)
     names = select_planners(getattr(suite, "planners", None), planners, factory.registry)
     if seeds is not None and seeds < 1:
@@ -160,6 +163,8 @@ def jobs_from_suite(
     else:  # a suite-like object without the counting API
         episodes = suite.episodes()
         keep = None if seeds is None else _first_seeds(suite, seeds)
+    if compat is None:
+        compat = getattr(suite, "compat", None)
     jobs: dict[str, EpisodeJob] = {}
     for ep in episodes:
         if keep is not None and ep.seed not in keep.get(ep.scenario, ()):
@@ -175,6 +180,7 @@ def jobs_from_suite(
                     realtime=realtime,
                     max_steps=max_steps,
                     simulator=simulator,
+                    compat=compat,
                 )
             except UnknownNameError as exc:
                 raise UnknownNameError(f"suite {source}: {exc}") from None

@@ -211,7 +211,19 @@ def timeout_options(f: Any) -> Any:
 )
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--max-steps", type=click.IntRange(min=1), default=None, help="Override N_max.")
-@click.option("--profile", default="paper", show_default=True, help="Metric profile: paper or followbench-v1.")
+@click.option(
+    "--profile",
+    default=None,
+    help="Metric profile: paper (default), followbench or followbench-v1 (default with --compat released).",
+)
+@click.option(
+    "--compat",
+    type=click.Choice(["followbench", "released"]),
+    default="followbench",
+    show_default=True,
+    help="released: every released behaviour (robot, N_min, planner options, metric profile; docs/fidelity.md); "
+    "explicit -p values and --profile win.",
+)
 @click.option("--realtime", is_flag=True, help="Slow planners pay: overruns hold the last command.")
 @timeout_options
 @click.option(
@@ -236,7 +248,8 @@ def run_cmd(
     distance: float | None,
     seed: int,
     max_steps: int | None,
-    profile: str,
+    profile: str | None,
+    compat: str,
     realtime: bool,
     call_timeout: float | None,
     episode_timeout: float | None,
@@ -264,17 +277,18 @@ def run_cmd(
     _set_once(s_params, "distance", distance, "--distance")
     from followbench.metrics import results_dict
 
-    profile = _check_profile(profile)
     job = JobFactory(reg).make(
         f"{p_entry.dist}:{p_entry.name}",
         f"{s_entry.dist}:{s_entry.name}",
         seed,
         planner_params=p_params,
         scenario_params=s_params,
-        profile=profile,
+        profile=_check_profile(profile) if profile is not None else None,
+        compat=compat,
         realtime=realtime,
         max_steps=max_steps,
     )
+    profile = job.profile
     limits = TimeLimits.merge({"call_s": call_timeout, "episode_s": episode_timeout})
     sp = dict(job.scenario_params)
     mode, dist = sp.get("follow", "back"), float(sp.get("distance", 1.5))
@@ -295,6 +309,7 @@ def run_cmd(
         "planner": job.planner,
         "scenario": job.scenario,
         "seed": seed,
+        "compat": job.compat,
         "follow": mode,
         "distance_m": dist,
         "termination": termination,
@@ -320,7 +335,7 @@ def run_cmd(
             rows,
             ["metric", "value", "unit"],
             title=f"{summary['planner']} on {summary['scenario']} (seed {seed}, {mode} "
-            f"{dist:g} m, profile {profile}): {termination} after {summary['steps']} steps",
+            f"{dist:g} m, profile {profile}, compat {job.compat}): {termination} after {summary['steps']} steps",
         )
         if summary["log"]:
             click.echo(f"log: {summary['log']}")
