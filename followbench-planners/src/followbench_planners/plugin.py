@@ -23,3 +23,8 @@ def followbench_register_planners(registry: Any) -> None:
         "followbench_planners.reactive.dwa_traj:DWATrajPlanner",
         summary="DWA w/ Traj.: 2 s rollouts tracking the CVKF-predicted target path",
     )
+    registry.register(
+        "bso-hfc",
+        "followbench_planners.bso_hfc.planner:BSOHFCPlanner",
+        summary="BSO-HFC: Hybrid A* + B-spline optimisation + OSQP MPC tracker (Lyu & Wu 2025)",
+    )

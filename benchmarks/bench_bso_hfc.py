@@ -1,0 +1,191 @@
+"""Per-call timing of BSO-HFC (``bso-hfc``) over a recorded episode set, beside the paper's.
+
+Recording: closed-loop episodes of the ``quick`` suite's scenario types (small crowds, back
+and side following at 1.5 m, seed 0 by default; ``--scenarios`` picks a subset), run by the
+reference simulator with ``bso-hfc`` driving; every observation is kept. Timing: each episode's
+observations are replayed open loop into a fresh planner (so every round sees the same
+inputs; ``plan()`` depends only on them), ``--rounds`` times; we report the median and p95 of
+``plan()`` over every call, and the stage medians from ``PlanDebug.info`` (map = occupancy grid
++ EDT; A* = front-end goal + Hybrid A* + fallback; optimiser = seed, timing, guidance and
+L-BFGS-B; tracker = reference + QP update + OSQP), plus the shared perception (plan() minus the
+four stages). Calls that stand still (hold, a loss being confirmed with ``lost_action=stop``,
+never seen) are in plan() and counted separately.
+
+    python benchmarks/bench_bso_hfc.py [--rounds 3] [--seed 0] [--scenarios corridor,cluttered]
+
+Paper (Tab. planTime, i9-12900K, released code): 19.76 +- 32.3 ms (mean +- variance as printed).
+Targets (2-core CI machine): median <= 5 ms, p95 <= 15 ms.
+
+BLAS threads are pinned to one (as ``fb bench`` workers do): a threaded OpenBLAS on a small
+machine makes scipy's L-BFGS-B several times slower.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from followbench.runner import make_world, run_episode  # noqa: E402
+from followbench.types import Command, Observation, PlannerContext  # noqa: E402
+from followbench_planners.bso_hfc.planner import MODES, BSOHFCPlanner  # noqa: E402
+
+PAPER_MS = (19.76, 32.3)
+TARGET_MEDIAN_MS, TARGET_P95_MS = 5.0, 15.0
+
+#: the quick suite's scenarios and their crowd sizes (followbench-scenarios suites/quick.yaml)
+QUICK: dict[str, dict[str, Any]] = {
+    "two-triangle": {},
+    "two-square": {},
+    "u-turn": {},
+    "figure-eight": {},
+    "l-turn-30": {},
+    "l-turn-45": {},
+    "l-turn-60": {},
+    "back-and-forth": {},
+    "parallel": {"humans": 5},
+    "perpendicular": {"humans": 5},
+    "circular": {"humans": 5},
+    "random": {"humans": 5},
+    "corridor": {"humans": 4},
+    "doorway": {"humans": 2},
+    "intersection": {"humans": 2},
+    "cluttered": {"humans": 10, "obstacles": 10},
+}
+STAGES = ("map_ms", "astar_ms", "spline_ms", "mpc_ms")
+IDLE = {MODES["hold"], MODES["lost"], MODES["idle"]}
+
+
+class _Recorder:
+    """Drives the episode with a real planner and keeps what it was given."""
+
+    def __init__(self, planner: BSOHFCPlanner) -> None:
+        self.planner = planner
+        self.context: PlannerContext | None = None
+        self.observations: list[Observation] = []
+
+    def reset(self, context: PlannerContext, rng: np.random.Generator) -> None:
+        self.context = context
+        self.planner.reset(context, rng)
+
+    def plan(self, obs: Observation) -> Command:
+        self.observations.append(obs)
+        return self.planner.plan(obs)
+
+
+def record(seed: int, scenarios: list[str]) -> list[tuple[str, PlannerContext, list[Observation]]]:
+    out = []
+    for name in scenarios:
+        for follow in ("back", "side"):
+            world = make_world(name, {**QUICK[name], "follow": follow, "distance": 1.5}, seed).obj
+            rec = _Recorder(BSOHFCPlanner())
+            log = run_episode(rec, world, seed)
+            assert rec.context is not None
+            end = str(log.header.get("termination", "?"))
+            out.append((f"{name}/{follow} ({len(rec.observations)} steps, {end})", rec.context, rec.observations))
+    return out
+
+
+def replay(episodes: list[tuple[str, PlannerContext, list[Observation]]], rounds: int) -> dict[str, Any]:
+    total: list[float] = []
+    stages: dict[str, list[float]] = {k: [] for k in STAGES}
+    rest: list[float] = []
+    idle: list[float] = []
+    expansions: list[float] = []
+    iterations: list[float] = []
+    mpc_iter: list[float] = []
+    for _ in range(rounds):
+        for _, ctx, observations in episodes:
+            planner = BSOHFCPlanner()
+            planner.reset(ctx, np.random.default_rng(0))
+            for obs in observations:
+                t0 = time.perf_counter()
+                cmd = planner.plan(obs)
+                dt = (time.perf_counter() - t0) * 1e3
+                total.append(dt)
+                info = cmd.debug.info if cmd.debug is not None else {}
+                if "map_ms" in info:
+                    for k in STAGES:
+                        stages[k].append(info[k])
+                    rest.append(dt - sum(info[k] for k in STAGES))
+                    expansions.append(info["astar_expansions"])
+                    iterations.append(info["spline_iterations"])
+                    mpc_iter.append(info["mpc_iterations"])
+                elif info.get("bso_mode", MODES["idle"]) in IDLE:
+                    idle.append(dt)
+    return {
+        "total": total,
+        "stages": stages,
+        "rest": rest,
+        "idle": idle,
+        "expansions": expansions,
+        "iterations": iterations,
+        "mpc_iter": mpc_iter,
+    }
+
+
+def _p(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q)) if values else float("nan")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--scenarios", default=",".join(QUICK), help="comma-separated subset of the quick suite's")
+    args = ap.parse_args()
+    names = [s for s in args.scenarios.split(",") if s]
+    unknown = sorted(set(names) - set(QUICK))
+    if unknown:
+        ap.error(f"unknown scenario(s) {unknown}; choose from {sorted(QUICK)}")
+    t0 = time.perf_counter()
+    episodes = record(args.seed, names)
+    n = sum(len(o) for _, _, o in episodes)
+    print(f"recorded {len(episodes)} episodes, {n} plan() calls, in {time.perf_counter() - t0:.0f} s:")
+    for label, _, _ in episodes:
+        print(f"  {label}")
+    r = replay(episodes, args.rounds)
+    tot = r["total"]
+    med, p95 = statistics.median(tot), _p(tot, 95)
+    print(f"\nplan() over {len(tot)} calls ({args.rounds} rounds), ms:")
+    print(f"  {'':<34}{'median':>8}{'p95':>8}{'mean':>8}{'max':>8}")
+    print(f"  {'plan()':<34}{med:>8.2f}{p95:>8.2f}{statistics.fmean(tot):>8.2f}{max(tot):>8.2f}")
+    planned = len(r["rest"])
+    labels = {
+        "map_ms": "local map + EDT",
+        "astar_ms": "front end (goal + Hybrid A*)",
+        "spline_ms": "B-spline optimiser",
+        "mpc_ms": "MPC tracker (OSQP)",
+    }
+    for k in STAGES:
+        v = r["stages"][k]
+        print(f"  {labels[k]:<34}{_p(v, 50):>8.3f}{_p(v, 95):>8.3f}{statistics.fmean(v):>8.3f}{max(v):>8.3f}")
+    v = r["rest"]
+    print(f"  {'shared perception + glue':<34}{_p(v, 50):>8.3f}{_p(v, 95):>8.3f}{statistics.fmean(v):>8.3f}{max(v):>8.3f}")
+    if r["idle"]:
+        v = r["idle"]
+        print(f"  {'standing still (hold / lost)':<34}{_p(v, 50):>8.3f}{_p(v, 95):>8.3f}{statistics.fmean(v):>8.3f}")
+    print(
+        f"\n  {planned} planned calls: A* expansions median {_p(r['expansions'], 50):.0f}, p95 "
+        f"{_p(r['expansions'], 95):.0f}, max {max(r['expansions'], default=0):.0f}; L-BFGS-B iterations median "
+        f"{_p(r['iterations'], 50):.0f}, p95 {_p(r['iterations'], 95):.0f}; OSQP iterations median "
+        f"{_p(r['mpc_iter'], 50):.0f}"
+    )
+    print(f"\npaper (i9-12900K, released code): {PAPER_MS[0]} +- {PAPER_MS[1]} ms")
+    print(
+        f"target (2-core machine): median <= {TARGET_MEDIAN_MS} ms: {'met' if med <= TARGET_MEDIAN_MS else 'NOT met'}; "
+        f"p95 <= {TARGET_P95_MS} ms: {'met' if p95 <= TARGET_P95_MS else 'NOT met'}"
+    )
+
+
+if __name__ == "__main__":
+    main()
