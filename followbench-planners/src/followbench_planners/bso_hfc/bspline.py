@@ -13,8 +13,8 @@ Released (MedlarTea/follow-bench ``socialRPF/BSO_HFC_planner/bspline_opt.py``, p
 * cost ``w_c sum max(0, d_thr - D(P_i))^2`` over the inner points (D: bilinear distance
   transform) ``+ w_g sum |P_i - g_i|^2`` (g: the guidance path resampled to ``n_ctrl``
   points) ``+ w_s sum |J_k|^2 + w_d (sum max(0, |V|^2 - v_max^2)^2 + sum max(0, |A|^2 -
-  a_max^2)^2)`` over the velocity, acceleration and jerk control points that involve an inner
-  point; weights 40 / 1.5 / 20 / 0.02, d_thr 4.0 m, v_max 2.0 m/s, a_max 1.0 m/s^2;
+  a_max^2)^2)`` over the velocity V, acceleration A and jerk J control points that involve an
+  inner point; weights 40 / 1.5 / 20 / 0.02, d_thr 4.0 m, v_max 2.0 m/s, a_max 1.0 m/s^2;
 * scipy L-BFGS-B, at most 60 iterations.
 
 What we do differently (each behind a switch, ``released`` value in brackets):
@@ -29,6 +29,11 @@ What we do differently (each behind a switch, ``released`` value in brackets):
   equal arc length and took differences over ``dt`` as if the knots were uniform, so the
   first and last spans really ran 3x faster than ``v_ref`` and the feasibility terms did not
   see it;
+* ``smoothness="polygon"`` [``"timed"``]: the jerk term is the third difference of the
+  control polygon (m), as in Fast-Planner and EGO-Planner (Zhou et al. 2019, 2021). The
+  release divided it by ``dt^3``, so ``w_s`` counted ``1 / dt^6`` times (1e4 to 1e6 at the
+  usual 0.1 - 0.4 s knot spacings) and swamped the clearance and guidance terms: the
+  optimiser only smoothed the A* path between its fixed ends, even into obstacles;
 * ``accept="best"`` [``"success"``]: keep the optimiser's point whenever it lowers the cost;
   the release discarded it unless scipy reported success, which it does not when the 60
   iterations run out;
@@ -71,6 +76,7 @@ class SplineParams:
     v_max_mps: float = 2.0
     a_max_mps2: float = 1.0
     timing: str = "clamped"
+    smoothness: str = "polygon"
     accept: str = "best"
     time_reallocation: bool = True
 
@@ -131,6 +137,8 @@ class SplineOptimizer:
             raise ValueError(f"a degree-{p.degree} spline with fixed ends needs >= {2 * p.degree + 1} control points")
         if p.timing not in ("clamped", "released"):
             raise ValueError(f"timing must be clamped or released, got {p.timing!r}")
+        if p.smoothness not in ("polygon", "timed"):
+            raise ValueError(f"smoothness must be polygon or timed, got {p.smoothness!r}")
         if p.accept not in ("best", "success"):
             raise ValueError(f"accept must be best or success, got {p.accept!r}")
         self.params = p
@@ -223,7 +231,8 @@ class SplineOptimizer:
         gap = np.maximum(0.0, p.d_thr_m - dist)
         e = X - guide[free]
         inv = 1.0 / dt
-        J = (self.w3 @ P) * inv**3
+        js = inv**3 if p.smoothness == "timed" else 1.0
+        J = (self.w3 @ P) * js
         V = (self.w1 @ P) * inv
         A = (self.w2 @ P) * (inv * inv)
         hv = np.maximum(0.0, (V * V).sum(axis=1) - p.v_max_mps**2)
@@ -237,7 +246,7 @@ class SplineOptimizer:
         if not gradient:
             return f, None
         assert dgrad is not None
-        G = (2.0 * p.w_s * inv**3) * (self.w3.T @ J)
+        G = (2.0 * p.w_s * js) * (self.w3.T @ J)
         G += self.w1.T @ ((4.0 * p.w_d * inv) * hv[:, None] * V)
         G += self.w2.T @ ((4.0 * p.w_d * inv * inv) * ha[:, None] * A)
         g = G[free]
@@ -329,8 +338,9 @@ class _Problem:
     """One optimisation's cost in the inner points X (F, 2), terms pre-assembled:
 
     * guidance + smoothness: ``tr(X^T H X) + 2 tr(X^T B) + c`` with
-      ``H = w_s / dt^6 Q_ff + w_g I`` and ``B = w_s / dt^6 Q_fc P_fixed - w_g G``, Q the jerk
-      Gram matrix ``D3^T D3`` over the jerk rows that touch X;
+      ``H = s Q_ff + w_g I`` and ``B = s Q_fc P_fixed - w_g G``, Q the jerk Gram matrix
+      ``D3^T D3`` over the jerk rows that touch X, ``s = w_s`` (``polygon``) or
+      ``w_s / dt^6`` (``timed``);
     * feasibility: ``Y = K X + k``, the velocity (1 / dt) and acceleration (1 / dt^2) rows
       that touch X, each paying ``w_d max(0, |y|^2 - limit^2)^2``;
     * collision: ``w_c max(0, d_thr - D(X_i))^2`` with the bilinear distance D inside the
@@ -345,7 +355,7 @@ class _Problem:
         Pc = ctrl.copy()
         Pc[free] = 0.0
         inv = 1.0 / dt
-        s6 = p.w_s * inv**6
+        s6 = p.w_s * inv**6 if p.smoothness == "timed" else p.w_s
         Q = opt.smooth_q
         G = guide[free]
         F = len(free)

@@ -14,6 +14,13 @@ As released (MedlarTea/follow-bench ``socialRPF/BSO_HFC_planner/hybrid_astar.py`
   ``goal_tolerance`` (0.2 m) of the goal;
 * at most ``max_expansions`` (900) states are expanded.
 
+``heuristic="obstacle"`` (ours; the release: ``"euclidean"``): the cost-to-go estimate is the
+larger of the straight-line distance and the 8-connected grid distance to the goal through the
+cells whose centres keep the clearance (one Dijkstra from the goal, scipy's csgraph, computed
+only when the straight segment is blocked): the "holonomic with obstacles" heuristic of Hybrid
+A* (Dolgov et al. 2008). With the straight-line distance alone the search fills the bowl in
+front of an obstacle: 900 expansions do not get round a 2 m wall 1.5 m ahead.
+
 The result always says what happened (:class:`AStarResult.status`): ``direct``, ``found``,
 or no path: ``start_blocked``, ``goal_blocked``, ``exhausted`` (the reachable space is
 searched out: boxed in), ``budget`` (900 expansions spent). :func:`fallback_path` is the
@@ -28,6 +35,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from followbench.types import FloatArray
 from followbench_planners.common.occupancy import OccupancyGrid
@@ -48,6 +58,7 @@ class HybridAStarParams:
     goal_tolerance_m: float = 0.2
     max_expansions: int = 900
     clearance_m: float = 0.445
+    heuristic: str = "obstacle"
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,6 +142,27 @@ def hybrid_astar(
 
     f = _Field(grid)
     n = f.n
+    h2d = _grid_distance(grid, (gx, gy), R) if params.heuristic == "obstacle" else None
+    if h2d is not None:
+        h2 = h2d.tolist()
+        inv_res = 1.0 / grid.resolution_m
+        hc = float(grid.half_cells)
+
+        def heuristic(x: float, y: float) -> float:
+            e = math.hypot(gx - x, gy - y)
+            r = round(y * inv_res + hc)
+            c = round(x * inv_res + hc)
+            if 0 <= r < n and 0 <= c < n:
+                d = h2[r * n + c]
+                if d > e and d != math.inf:
+                    return d
+            return e
+
+    else:
+
+        def heuristic(x: float, y: float) -> float:
+            return math.hypot(gx - x, gy - y)
+
     nth = max(8, math.ceil(_TWO_PI / params.heading_resolution_rad - 1e-9))
     res_th = params.heading_resolution_rad
     step = params.step_m
@@ -149,7 +181,7 @@ def hybrid_astar(
     k0 = node(sx, sy, sth)
     best[k0] = 0.0
     heap: list[tuple[float, float, int, float, float, float, int]] = [
-        (math.hypot(gx - sx, gy - sy), 0.0, k0, sx, sy, sth, -1)
+        (heuristic(sx, sy), 0.0, k0, sx, sy, sth, -1)
     ]
     expansions = 0
     while heap and expansions < params.max_expansions:
@@ -179,8 +211,50 @@ def hybrid_astar(
             old = best.get(k2)
             if old is None or g2 < old:
                 best[k2] = g2
-                heapq.heappush(heap, (g2 + math.hypot(gx - x2, gy - y2), g2, k2, x2, y2, th2, key))
+                heapq.heappush(heap, (g2 + heuristic(x2, y2), g2, k2, x2, y2, th2, key))
     return AStarResult(None, expansions, "exhausted" if not heap else "budget")
+
+
+_GRAPHS: dict[int, tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], FloatArray]] = {}
+
+
+def _grid_graph(n: int) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], FloatArray]:
+    """The 8-connected n x n grid's directed edges (from, to, length in cells), sorted by
+    ``from`` (cached per size)."""
+    hit = _GRAPHS.get(n)
+    if hit is None:
+        idx = np.arange(n * n).reshape(n, n)
+        a_l, b_l, w_l = [], [], []
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                if dr == 0 and dc == 0:
+                    continue
+                a = idx[max(0, -dr) : n - max(0, dr), max(0, -dc) : n - max(0, dc)]
+                b = idx[max(0, dr) : n + min(0, dr), max(0, dc) : n + min(0, dc)]
+                a_l.append(a.ravel())
+                b_l.append(b.ravel())
+                w_l.append(np.full(a.size, math.hypot(dr, dc)))
+        a_all, b_all, w_all = np.concatenate(a_l), np.concatenate(b_l), np.concatenate(w_l)
+        order = np.lexsort((b_all, a_all))
+        hit = (a_all[order], b_all[order], w_all[order])
+        _GRAPHS[n] = hit
+    return hit
+
+
+def _grid_distance(grid: OccupancyGrid, goal: tuple[float, float], clearance: float) -> FloatArray:
+    """Shortest 8-connected distance (m) from every cell to the goal's cell through the cells
+    whose centre keeps ``clearance`` (the goal's cell always counts); inf where unreachable."""
+    n = grid.size
+    frm, to, w = _grid_graph(n)
+    valid = grid.distance_m.ravel() >= clearance
+    rows, cols, _ = grid.cells(np.array([goal]))
+    g = int(rows[0]) * n + int(cols[0])
+    valid[g] = True
+    keep = valid[frm] & valid[to]
+    indptr = np.zeros(n * n + 1, np.intp)
+    np.cumsum(np.bincount(frm[keep], minlength=n * n), out=indptr[1:])
+    graph = csr_matrix((w[keep] * grid.resolution_m, to[keep], indptr), shape=(n * n, n * n))
+    return np.asarray(dijkstra(graph, directed=True, indices=g), float)
 
 
 def _segment_ok_np(grid: OccupancyGrid, x0: float, y0: float, x1: float, y1: float, clearance: float) -> bool:

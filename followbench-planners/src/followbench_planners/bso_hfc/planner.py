@@ -61,7 +61,7 @@ _Y = "released bso_hfc_params.yaml"
 _D = "released bso_hfc_planner_diff.py"
 
 #: ``info["bso_mode"]`` codes.
-MODES = {"track": 0.0, "lost": 1.0, "search": 2.0, "reacquire": 3.0, "hold": 4.0, "idle": 5.0}
+MODES = {"track": 0.0, "lost": 1.0, "search": 2.0, "reacquire": 3.0, "hold": 4.0, "idle": 5.0, "give_way": 6.0}
 _ASTAR_STATUS = {"direct": 0.0, "found": 1.0, "start_blocked": 2.0, "goal_blocked": 3.0, "exhausted": 4.0, "budget": 5.0}
 
 
@@ -151,6 +151,15 @@ BSO_PARAMS: tuple[ParamSpec, ...] = (
     ),
     _f("astar_goal_tolerance_m", 0.2, 0.0, 5.0, f"m; the search ends this close to the goal ({_Y}: 0.2)"),
     _i("astar_max_expansions", 900, 1, 1_000_000, f"most states expanded per plan ({_T}: 900)"),
+    ParamSpec(
+        name="astar_heuristic",
+        type="str",
+        default="obstacle",
+        choices=("obstacle", "euclidean"),
+        help="cost-to-go: max of straight-line and obstacle-aware grid distance (ours, Dolgov et al. 2008); "
+        "euclidean = released: 900 expansions do not get round a 2 m wall",
+        released="euclidean",
+    ),
     # ---- B-spline
     _i("spline_degree", 3, 2, 5, f"B-spline degree p ({_T}: 3, cubic)"),
     _i("n_ctrl", 10, 7, 40, f"control points ({_T}: 10)"),
@@ -171,6 +180,15 @@ BSO_PARAMS: tuple[ParamSpec, ...] = (
         help="clamped = the clamped knots' own derivatives and a Greville-placed seed (ours: constant speed "
         "d_j / dt); released = equal-arc seed and uniform differences (the end spans run 3x faster)",
         released="released",
+    ),
+    ParamSpec(
+        name="spline_smoothness",
+        type="str",
+        default="polygon",
+        choices=("polygon", "timed"),
+        help="jerk term on the control polygon's third differences (ours, Fast-Planner / EGO-Planner); timed = "
+        "released: over dt^3, which weights it 1/dt^6 and swamps the clearance and guidance terms",
+        released="timed",
     ),
     ParamSpec(
         name="spline_accept",
@@ -221,6 +239,15 @@ BSO_PARAMS: tuple[ParamSpec, ...] = (
         help="keep the predicted v, w within the robot's limits in the QP (ours); false = released: only the "
         "command is clipped",
         released=False,
+    ),
+    ParamSpec(
+        name="mpc_linearisation",
+        type="str",
+        default="rollout",
+        choices=("rollout", "reference"),
+        help="linearise the tracker about the robot's predicted motion (ours); reference = released: about the "
+        "reference, wrong where it heads away from the robot (a path behind it)",
+        released="reference",
     ),
     ParamSpec(
         name="mpc_accept_max_iter",
@@ -285,6 +312,7 @@ class BSOHFCPlanner(FollowingPlanner):
             goal_tolerance_m=p["astar_goal_tolerance_m"],
             max_expansions=p["astar_max_expansions"],
             clearance_m=self.radius,
+            heuristic=p["astar_heuristic"],
         )
         v_hi = rs.v_max_mps
         self.spline = SplineOptimizer(
@@ -301,6 +329,7 @@ class BSOHFCPlanner(FollowingPlanner):
                 v_max_mps=min(p["spline_v_max_mps"], v_hi),
                 a_max_mps2=min(p["spline_a_max_mps2"], rs.a_max_mps2),
                 timing=p["spline_timing"],
+                smoothness=p["spline_smoothness"],
                 accept=p["spline_accept"],
                 time_reallocation=p["time_reallocation"],
             )
@@ -343,6 +372,7 @@ class BSOHFCPlanner(FollowingPlanner):
                 alpha_max_radps2=max(0.2, rs.alpha_max_radps2),
                 velocity_constraints=p["mpc_velocity_constraints"],
                 accept_max_iter=p["mpc_accept_max_iter"],
+                linearisation=p["mpc_linearisation"],
             )
         )
         self.history: deque[tuple[float, float]] = deque(maxlen=p["history_length"])
@@ -425,12 +455,58 @@ class BSOHFCPlanner(FollowingPlanner):
             occupy_c, occupy_r = [], []
         if hold:
             return self._output(0.0, 0.0, "hold", None, {})
+        if mode in ("track", "reacquire") and p["avoid_target"] and per.give_way and per.waypoint is not None:
+            return self._give_way(obs, per, occupy_c, occupy_r)
         if p["human_discs"] and len(obs.humans):
             occupy_c.append(np.asarray(obs.humans.positions, float))
             occupy_r.append(np.asarray(obs.humans.radii, float))
         if occupy_c:
             occupy = (np.vstack(occupy_c), np.concatenate(occupy_r))
         return self._plan(obs, mode, goal_w, guide_w, d, clear, occupy)
+
+    def _give_way(
+        self, obs: Observation, per: Perception, occupy_c: list[FloatArray], occupy_r: list[FloatArray]
+    ) -> ControlOutput:
+        """Get out of the target's way (ours; the release had no such mode): the target walks
+        into the robot, who has right of way over nobody. Track a straight reference to the
+        shared sidestep point (:class:`~followbench_planners.common.following.TargetDetour`:
+        aside and back along the target's path), forwards if it lies ahead, backwards
+        otherwise, at the robot's top speed, cut where it would come closer than the robot's
+        radius to an obstacle (or closer than it is now)."""
+        assert per.waypoint is not None
+        robot = obs.robot
+        t0 = time.perf_counter()
+        if self.p["human_discs"] and len(obs.humans):
+            occupy_c = [*occupy_c, np.asarray(obs.humans.positions, float)]
+            occupy_r = [*occupy_r, np.asarray(obs.humans.radii, float)]
+        occupy = (np.vstack(occupy_c), np.concatenate(occupy_r)) if occupy_c else None
+        grid = self.mapper.build_from_scan(obs.scan, robot, occupy=occupy)
+        e = grid.to_local(per.waypoint[None, :])[0]
+        dist = float(np.hypot(*e))
+        m = max(2, math.ceil(dist / grid.resolution_m))
+        pts = np.linspace(0.0, 1.0, m + 1)[:, None] * e[None, :]
+        clear = grid.clearance(pts)
+        ok = clear >= min(self.radius, float(clear[0]))
+        end = int(np.argmin(ok)) if not ok.all() else m + 1
+        pts = pts[: max(end, 1)]
+        forward = e[0] >= 0.0
+        heading = math.atan2(e[1], e[0]) if forward else math.atan2(-e[1], -e[0])
+        v = self.context.robot.v_max_mps if self.context is not None else 1.0
+        seg = np.hypot(*np.diff(pts, axis=0).T) if len(pts) > 1 else np.zeros(0)
+        times = np.concatenate(([0.0], np.cumsum(seg) / v))
+        t1 = time.perf_counter()
+        trk = self.tracker.track(pts, np.full(len(pts), heading), times, robot.v, robot.w, reverse=not forward)
+        t2 = time.perf_counter()
+        if not trk.solved:
+            self.failures += 1
+        info = {
+            "mpc_iterations": float(trk.iterations),
+            "mpc_solved": 1.0 if trk.solved else 0.0,
+            "mpc_failures": float(self.failures),
+            "map_ms": (t1 - t0) * 1e3,
+            "mpc_ms": (t2 - t1) * 1e3,
+        }
+        return self._output(trk.v, trk.w, "give_way", grid.to_world(pts), info)
 
     def _follow_target(self, obs: Observation, per: Perception) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(planning target, guidance path (world), desired pose) while the target is seen."""

@@ -13,40 +13,43 @@ __all__ = ["AdaptiveTiming", "IncrementalPID", "TimingParams"]
 
 
 class IncrementalPID:
-    """Incremental (velocity-form) PID: each update adds
+    """The released incremental PID: each update adds
     ``kp (e - e1) + ki e dt + kd (e - 2 e1 + e2) / dt`` to the output (e1, e2: the previous
-    two errors), as released.
+    two errors, zero at the start).
 
-    ``out_min`` / ``out_max`` clamp the accumulated output (anti-windup of the velocity
-    form: an output held at a limit stops integrating). The release had none: after a
-    long lag the integral kept the reference speed saturated long after the robot caught up.
+    Summed up, that output is the positional PID ``kp e + I + kd (e - e1) / dt`` with the
+    integral ``I = sum ki e dt``, which is how it is computed here (the same numbers), so that
+    anti-windup can act on the integral alone: ``i_min`` / ``i_max`` clamp ``I``
+    (conditional integration). The release had no bound: after the robot lagged for a while
+    the integral held the reference speed at its maximum long after it had caught up.
     """
 
     def __init__(
-        self, kp: float, ki: float, kd: float, out_min: float = -math.inf, out_max: float = math.inf
+        self, kp: float, ki: float, kd: float, i_min: float = -math.inf, i_max: float = math.inf
     ) -> None:
         self.kp, self.ki, self.kd = float(kp), float(ki), float(kd)
-        self.out_min, self.out_max = float(out_min), float(out_max)
+        self.i_min, self.i_max = float(i_min), float(i_max)
         self.reset()
 
     def reset(self) -> None:
         self.e1 = 0.0
-        self.e2 = 0.0
+        self.integral = 0.0
         self.output = 0.0
 
     def update(self, error: float, dt: float) -> float:
         dt = max(float(dt), 1e-6)
         e = float(error)
-        self.output += self.kp * (e - self.e1) + self.ki * e * dt + self.kd * (e - 2.0 * self.e1 + self.e2) / dt
-        self.output = min(max(self.output, self.out_min), self.out_max)
-        self.e2, self.e1 = self.e1, e
+        self.integral = min(max(self.integral + self.ki * e * dt, self.i_min), self.i_max)
+        self.output = self.kp * e + self.integral + self.kd * (e - self.e1) / dt
+        self.e1 = e
         return self.output
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class TimingParams:
     """``v_ref`` nominal speed (m/s) the PID corrects, within [``v_min``, ``v_max``];
-    gains; ``d_j_min``: the smallest control-point spacing used (m); ``anti_windup``."""
+    gains; ``d_j_min``: the smallest control-point spacing used (m); ``anti_windup``: the
+    PID's integral is kept within ``[v_min - v_ref, v_max - v_ref]``."""
 
     v_ref: float = 1.2
     v_min: float = 0.0

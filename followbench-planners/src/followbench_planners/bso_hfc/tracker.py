@@ -26,6 +26,11 @@ Differences (``released`` value in brackets):
   built the dense QP in Python loops and a new OSQP solver every call);
 * ``velocity_constraints`` [false]: the predicted v and w are kept within the robot's limits
   (no reverse: v >= 0) inside the QP; the release only clipped the command afterwards;
+* ``linearisation="rollout"`` [``"reference"``]: the position rows are linearised about the
+  robot's predicted motion (the previous solution shifted by a step, from the measured state),
+  as in real-time-iteration MPC; the release linearised about the reference itself, which is
+  wrong wherever the reference heads away from the robot's heading (a reference behind the
+  robot made driving forward look like approaching it);
 * ``accept_max_iter`` [false]: a solve that stops at ``max_iter`` still gives its iterate
   (clipped to the input box); the release then fell back to the reference's own
   accelerations, open loop.
@@ -74,6 +79,7 @@ class TrackerParams:
     alpha_max_radps2: float = math.pi
     velocity_constraints: bool = True
     accept_max_iter: bool = True
+    linearisation: str = "rollout"
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,7 +101,8 @@ def reference_from_samples(
     """Reference states (N + 1, 5) = (x, y, yaw, v, w) and inputs (N, 2) = (a_v, a_w) at
     ``dt_s`` steps from a time-stamped path (released ``_build_reference``): positions and
     (unwrapped) headings interpolated in time and held at the end, speed and turn rate from
-    forward differences, accelerations from theirs."""
+    forward differences, accelerations from theirs. The speed is negative where the path runs
+    against its heading (a reversing reference; the release's paths never did)."""
     pts = np.asarray(samples, float).reshape(-1, 2)
     t = np.asarray(times_s, float).reshape(-1) - float(times_s[0])
     yaw_s = np.unwrap(np.asarray(headings, float).reshape(-1))
@@ -107,7 +114,9 @@ def reference_from_samples(
     x = np.interp(tk, t, pts[:, 0])
     y = np.interp(tk, t, pts[:, 1])
     yaw = np.interp(tk, t, yaw_s)
-    speed = np.hypot(np.diff(x), np.diff(y)) / dt_s  # (N + 1,)
+    dx, dy = np.diff(x), np.diff(y)
+    # signed: negative where the path runs against its heading (a reversing reference)
+    speed = np.copysign(np.hypot(dx, dy), dx * np.cos(yaw[:-1]) + dy * np.sin(yaw[:-1]) + 0.0) / dt_s  # (N + 1,)
     w = np.diff(yaw) / dt_s
     states = np.column_stack((x[:-1], y[:-1], yaw[:-1], speed, w))
     inputs = np.column_stack((np.diff(speed), np.diff(w))) / dt_s  # (N, 2)
@@ -122,6 +131,8 @@ class MPCTracker:
         N, dt = p.horizon, p.dt_s
         if N < 2:
             raise ValueError(f"tracker horizon must be >= 2, got {N}")
+        if p.linearisation not in ("rollout", "reference"):
+            raise ValueError(f"linearisation must be rollout or reference, got {p.linearisation!r}")
         nu = 2 * N
         self.N, self.nu = N, nu
         # v_k = v0 + dt sum_{j<k} a_v,j ; w_k likewise with a_w (k = 0 .. N)
@@ -187,19 +198,38 @@ class MPCTracker:
     # ------------------------------------------------------------------ one call
 
     def track(
-        self, samples: FloatArray, headings: FloatArray, times_s: FloatArray, v0: float, w0: float
+        self,
+        samples: FloatArray,
+        headings: FloatArray,
+        times_s: FloatArray,
+        v0: float,
+        w0: float,
+        reverse: bool = False,
     ) -> TrackerResult:
         """Track a time-stamped path (robot frame, starting at the robot) from the measured
-        speed ``v0`` (m/s) and turn rate ``w0`` (rad/s)."""
+        speed ``v0`` (m/s) and turn rate ``w0`` (rad/s); ``reverse`` allows v < 0 for this
+        call (giving way)."""
         p = self.params
+        v_lo = p.v_min_mps if reverse else self.v_lo
         N, dt = self.N, p.dt_s
         xr, ur = reference_from_samples(samples, headings, times_s, N, dt)
         # the robot's yaw (0) aligned with the reference's first heading (released _align_angle)
         yaw0 = xr[0, 2] + ((0.0 - xr[0, 2] + math.pi) % (2.0 * math.pi) - math.pi)
         k = np.arange(N + 1)
         yaw_c = yaw0 + k * dt * w0  # constant part of yaw_k
-        psi = xr[:N, 2]
-        vnext = xr[:N, 3] + ur[:, 0] * dt
+        shifted = (
+            np.concatenate((self.prev_solution[2:], self.prev_solution[-2:])) if self.prev_solution is not None else None
+        )
+        if p.linearisation == "rollout":
+            # about the predicted motion: the previous solution shifted (else constant v, w) from the robot
+            a = (shifted if shifted is not None else np.zeros(self.nu)).reshape(-1, 2)
+            vbar = v0 + dt * np.cumsum(a[:, 0])  # v_1 .. v_N
+            wbar = w0 + dt * np.cumsum(a[:, 1])
+            psi = np.concatenate(([yaw0], yaw0 + dt * np.cumsum(wbar[:-1])))  # yaw_0 .. yaw_{N-1}
+            vnext = vbar
+        else:  # released: about the reference
+            psi = xr[:N, 2]
+            vnext = xr[:N, 3] + ur[:, 0] * dt
         c, s = np.cos(psi), np.sin(psi)
         # p_{k+1} = p_k + dt cos(psi_k) v_{k+1} - dt v'_k sin(psi_k) (yaw_k - psi_k)   (and y)
         Vn = self.Lv[1:]  # v_{j+1}, j = 0..N-1
@@ -227,21 +257,19 @@ class MPCTracker:
         nu = self.nu
         l[:nu], u[:nu] = self._box_l, self._box_u
         if p.velocity_constraints:
-            l[nu : nu + N] = self.v_lo - v0
-            u[nu : nu + N] = p.v_max_mps - v0
-            l[nu + N :] = -p.w_max_radps - w0
-            u[nu + N :] = p.w_max_radps - w0
+            # v_k, w_k within the limits, relaxed to what the acceleration limits can reach from v0, w0
+            reach_v = p.a_max_mps2 * dt * k[1:]
+            reach_w = p.alpha_max_radps2 * dt * k[1:]
+            l[nu : nu + N] = np.minimum(v_lo, v0 + reach_v) - v0
+            u[nu : nu + N] = np.maximum(p.v_max_mps, v0 - reach_v) - v0
+            l[nu + N :] = np.minimum(-p.w_max_radps, w0 + reach_w) - w0
+            u[nu + N :] = np.maximum(p.w_max_radps, w0 - reach_w) - w0
         else:
             l[nu:] = -1e30
             u[nu:] = 1e30
         self.solver.update(Px=P[self._iu], q=q, l=l, u=u)
         if p.warm_start:
-            x_ws = (
-                np.concatenate((self.prev_solution[2:], self.prev_solution[-2:]))
-                if self.prev_solution is not None
-                else np.clip(u_ref, self._box_l, self._box_u)
-            )
-            self.solver.warm_start(x=x_ws)
+            self.solver.warm_start(x=shifted if shifted is not None else np.clip(u_ref, self._box_l, self._box_u))
         res = self.solver.solve(raise_error=False)
         status = int(res.info.status_val)
         x = res.x
@@ -255,24 +283,23 @@ class MPCTracker:
         else:
             U = np.clip(u_ref, self._box_l, self._box_u)  # released: the reference's own inputs
         self.prev_input = U[:2].copy()
-        v_lo = self.v_lo
         v_cmd = min(max(v0 + U[0] * dt, v_lo), p.v_max_mps)
         w_cmd = min(max(w0 + U[1] * dt, -p.w_max_radps), p.w_max_radps)
         return TrackerResult(
             v=float(v_cmd),
             w=float(w_cmd),
-            predicted=self.rollout(v0, w0, U),
+            predicted=self.rollout(v0, w0, U, v_lo),
             iterations=int(res.info.iter),
             status=status,
             solved=bool(solved),
         )
 
-    def rollout(self, v0: float, w0: float, U: FloatArray) -> FloatArray:
+    def rollout(self, v0: float, w0: float, U: FloatArray, v_lo: float | None = None) -> FloatArray:
         """Nonlinear rollout (N + 1, 2) of an input sequence from the origin (released)."""
         p = self.params
         dt = p.dt_s
         a = U.reshape(-1, 2)
-        v = np.clip(v0 + dt * np.cumsum(a[:, 0]), self.v_lo, p.v_max_mps)
+        v = np.clip(v0 + dt * np.cumsum(a[:, 0]), self.v_lo if v_lo is None else v_lo, p.v_max_mps)
         w = np.clip(w0 + dt * np.cumsum(a[:, 1]), -p.w_max_radps, p.w_max_radps)
         yaw = dt * np.cumsum(w)
         yaw_prev = np.concatenate(([0.0], yaw[:-1]))

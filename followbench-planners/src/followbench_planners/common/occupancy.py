@@ -354,7 +354,8 @@ class OccupancyMapper:
             r0 = np.rint(ly[sel] / res).astype(np.intp)[:, None] + dr[None, :]
             c0 = np.rint(lx[sel] / res).astype(np.intp)[:, None] + dc[None, :]
             # cell centres within the radius of the true centre
-            inside = ((c0 * res - lx[sel][:, None]) ** 2 + (r0 * res - ly[sel][:, None]) ** 2) <= rad * rad
+            d2 = (c0 * res - lx[sel][:, None]) ** 2 + (r0 * res - ly[sel][:, None]) ** 2
+            inside = d2 <= rad * rad + 1e-9  # boundary cells count (and survive rounding)
             rows, cols = r0 + h, c0 + h
             inside &= (rows >= 0) & (rows < n) & (cols >= 0) & (cols < n)
             occupied[rows[inside], cols[inside]] = True
