@@ -253,14 +253,14 @@ def test_optimised_spline_keeps_clearance_where_a_feasible_one_exists() -> None:
 
 def test_optimiser_clears_an_obstacle_corner() -> None:
     """A wall end on the A* path: the seed's inner points are 0.47 m from it, and 0.55 m is
-    feasible. With the collision term dominant (w_c 4000) the inner control points (which the
-    term is evaluated on, as released) keep 0.55 m. (With the paper's w_c 40 against w_s 20
-    smoothness wins this trade: the clearance term is a soft one.)"""
+    feasible. With the collision term dominant (w_c 4000 against the polygon's jerk) the inner
+    control points (which the term is evaluated on, as released) keep 0.55 m. (With the paper's
+    balance smoothness wins this trade: the clearance term is a soft one.)"""
     g = grid_of(((-3.5, 1.5), (3.5, 1.5)), ((-3.5, -1.5), (3.5, -1.5)), ((1.5, -0.2), (1.5, 1.5)))
     a = hybrid_astar(g, (0.0, 0.0, 0.0), (3.0, 0.0), HybridAStarParams(clearance_m=R_ROBOT))
     assert a.path is not None
     thr = 0.55
-    strong = SplineOptimizer(SplineParams(d_thr_m=thr, w_c=4000.0))
+    strong = SplineOptimizer(SplineParams(d_thr_m=thr, w_c=4000.0, smoothness="polygon"))
     seed = strong.seed(a.path[:, :2])
     guide = strong.guidance(a.path[:, :2])
     assert g.clearance(seed[strong.free]).min() < 0.5
@@ -429,7 +429,7 @@ def test_registered_and_documented() -> None:
     assert get_registry().load("planner", "bso-hfc") is BSOHFCPlanner
     assert all(spec.help for spec in BSOHFCPlanner.params)
     released = compat_values(BSOHFCPlanner.params, "released")
-    assert set(released) >= {"spline_timing", "spline_smoothness", "pid_anti_windup", "lost_action"}
+    assert set(released) >= {"spline_timing", "astar_heuristic", "pid_anti_windup", "lost_action", "mpc_linearisation"}
     BSOHFCPlanner(**released)
 
 

@@ -17,6 +17,15 @@ Released (MedlarTea/follow-bench ``socialRPF/BSO_HFC_planner/bspline_opt.py``, p
   inner point; weights 40 / 1.5 / 20 / 0.02, d_thr 4.0 m, v_max 2.0 m/s, a_max 1.0 m/s^2;
 * scipy L-BFGS-B, at most 60 iterations.
 
+The jerk is taken over ``dt^3`` (``smoothness="timed"``, released), so ``w_s`` counts
+``1 / dt^6`` times: 1e4 to 1e6 at the usual 0.1 - 0.4 s knot spacings. The smoothness term then
+outweighs the clearance and guidance terms wherever they disagree, and the optimiser mostly
+smooths the A* path between its fixed ends; the paper's weights (and d_thr = 4 m) are tuned to
+that balance. ``smoothness="polygon"`` takes the control polygon's third differences instead
+(Fast-Planner, EGO-Planner; Zhou et al. 2019, 2021): with the same weights the 4 m clearance
+term then dominates and bends the path away from everything within 4 m, the followed person
+included, so it is an option, not the default.
+
 What we do differently (each behind a switch, ``released`` value in brackets):
 
 * ``analytic gradients`` (the release let L-BFGS-B difference the cost numerically, 17
@@ -29,14 +38,13 @@ What we do differently (each behind a switch, ``released`` value in brackets):
   equal arc length and took differences over ``dt`` as if the knots were uniform, so the
   first and last spans really ran 3x faster than ``v_ref`` and the feasibility terms did not
   see it;
-* ``smoothness="polygon"`` [``"timed"``]: the jerk term is the third difference of the
-  control polygon (m), as in Fast-Planner and EGO-Planner (Zhou et al. 2019, 2021). The
-  release divided it by ``dt^3``, so ``w_s`` counted ``1 / dt^6`` times (1e4 to 1e6 at the
-  usual 0.1 - 0.4 s knot spacings) and swamped the clearance and guidance terms: the
-  optimiser only smoothed the A* path between its fixed ends, even into obstacles;
 * ``accept="best"`` [``"success"``]: keep the optimiser's point whenever it lowers the cost;
   the release discarded it unless scipy reported success, which it does not when the 60
   iterations run out;
+* ``collision_check=true`` [false]: the optimised curve is checked at its samples; if it comes
+  closer to an obstacle than the robot's radius (``clearance_m``) where the seed's curve did
+  not, the seed is kept. With the released smoothness scaling (below) the optimiser otherwise
+  cuts the A* detour straight through the obstacle it went round;
 * ``time_reallocation=true`` [false]: after the optimisation, if the sampled spline is faster
   than ``v_max`` or accelerates harder than ``a_max``, stretch ``dt`` by
   ``max(v / v_max, sqrt(a / a_max))`` (Zhou et al. 2019, Fast-Planner), so that the spline
@@ -76,9 +84,11 @@ class SplineParams:
     v_max_mps: float = 2.0
     a_max_mps2: float = 1.0
     timing: str = "clamped"
-    smoothness: str = "polygon"
+    smoothness: str = "timed"
     accept: str = "best"
     time_reallocation: bool = True
+    collision_check: bool = True
+    clearance_m: float = 0.445
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,8 +96,8 @@ class SplineResult:
     """The optimised spline (grid frame): ``control_points`` (N, 2), knot spacing ``dt_s``
     (after any time reallocation), ``samples`` (S, 2) at ``times_s`` (S,), the tangent
     headings (S,), sampled speed (S,) and acceleration norm (S,), the optimiser's
-    ``iterations`` and ``evaluations``, the costs before and after, and the
-    reallocation factor (1 = none)."""
+    ``iterations`` and ``evaluations``, the costs before and after, the reallocation factor
+    (1 = none) and whether the optimised points were ``rejected`` by the collision check."""
 
     control_points: FloatArray
     dt_s: float
@@ -101,6 +111,7 @@ class SplineResult:
     cost_seed: float
     cost: float
     reallocation: float
+    rejected: bool = False
 
 
 def resample_polyline(points: FloatArray, fractions: FloatArray) -> FloatArray:
@@ -279,8 +290,19 @@ class SplineOptimizer:
             iterations, evaluations = int(res.nit), int(res.nfev)
             ok = res.x is not None and np.all(np.isfinite(res.x)) and math.isfinite(float(res.fun))
             if ok and (bool(res.success) if p.accept == "success" else float(res.fun) <= f0):
-                ctrl[self.free] = np.asarray(res.x).reshape(-1, 2)
-                best_f = float(res.fun)
+                cand = ctrl.copy()
+                cand[self.free] = np.asarray(res.x).reshape(-1, 2)
+                rejected = False
+                if p.collision_check:
+                    # the optimised curve may not come closer to an obstacle than the robot's
+                    # radius where the seed's curve did not
+                    c_opt = float(grid.clearance(self.basis @ cand).min())
+                    if c_opt < p.clearance_m and c_opt < float(grid.clearance(self.basis @ ctrl).min()):
+                        rejected = True
+                if not rejected:
+                    ctrl, best_f = cand, float(res.fun)
+                else:
+                    return self.evaluate(ctrl, dt, iterations, evaluations, f0, f0, rejected=True)
         return self.evaluate(ctrl, dt, iterations, evaluations, f0, best_f)
 
     def evaluate(
@@ -291,6 +313,7 @@ class SplineOptimizer:
         evaluations: int = 0,
         cost_seed: float = float("nan"),
         cost: float = float("nan"),
+        rejected: bool = False,
     ) -> SplineResult:
         """Samples, headings, speed and acceleration of the spline ``ctrl`` with spacing
         ``dt``; with ``time_reallocation`` the spacing is first stretched to the limits."""
@@ -331,6 +354,7 @@ class SplineOptimizer:
             cost_seed=float(cost_seed),
             cost=float(cost),
             reallocation=float(factor),
+            rejected=rejected,
         )
 
 

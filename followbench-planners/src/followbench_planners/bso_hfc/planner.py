@@ -184,11 +184,10 @@ BSO_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         name="spline_smoothness",
         type="str",
-        default="polygon",
-        choices=("polygon", "timed"),
-        help="jerk term on the control polygon's third differences (ours, Fast-Planner / EGO-Planner); timed = "
-        "released: over dt^3, which weights it 1/dt^6 and swamps the clearance and guidance terms",
-        released="timed",
+        default="timed",
+        choices=("timed", "polygon"),
+        help="jerk over dt^3, so w_s counts 1/dt^6 (released; the weights are tuned to it); polygon = the "
+        "control polygon's third differences (Fast-Planner / EGO-Planner), clearance then dominates",
     ),
     ParamSpec(
         name="spline_accept",
@@ -198,6 +197,14 @@ BSO_PARAMS: tuple[ParamSpec, ...] = (
         help="keep the optimised points whenever they lower the cost (ours); success = released: only when "
         "scipy reports success (not when the iterations run out)",
         released="success",
+    ),
+    ParamSpec(
+        name="spline_collision_check",
+        type="bool",
+        default=True,
+        help="keep the seed when the optimised curve comes within the robot radius of an obstacle where the "
+        "seed's did not (ours); false = released: the smoothing can cut the A* detour through the obstacle",
+        released=False,
     ),
     ParamSpec(
         name="time_reallocation",
@@ -332,6 +339,8 @@ class BSOHFCPlanner(FollowingPlanner):
                 smoothness=p["spline_smoothness"],
                 accept=p["spline_accept"],
                 time_reallocation=p["time_reallocation"],
+                collision_check=p["spline_collision_check"],
+                clearance_m=self.radius,
             )
         )
         v_lo_ref = min(max(p["v_ref_min_mps"], 0.0), v_hi)
@@ -381,6 +390,7 @@ class BSOHFCPlanner(FollowingPlanner):
         self.reacquire_count = 0
         self.anchor: FloatArray | None = None
         self.failures = 0
+        self.give_way_sign = 0.0
 
     # ------------------------------------------------------------------ modes
 
@@ -455,8 +465,9 @@ class BSOHFCPlanner(FollowingPlanner):
             occupy_c, occupy_r = [], []
         if hold:
             return self._output(0.0, 0.0, "hold", None, {})
-        if mode in ("track", "reacquire") and p["avoid_target"] and per.give_way and per.waypoint is not None:
+        if mode in ("track", "reacquire") and p["avoid_target"] and per.give_way:
             return self._give_way(obs, per, occupy_c, occupy_r)
+        self.give_way_sign = 0.0
         if p["human_discs"] and len(obs.humans):
             occupy_c.append(np.asarray(obs.humans.positions, float))
             occupy_r.append(np.asarray(obs.humans.radii, float))
@@ -467,13 +478,16 @@ class BSOHFCPlanner(FollowingPlanner):
     def _give_way(
         self, obs: Observation, per: Perception, occupy_c: list[FloatArray], occupy_r: list[FloatArray]
     ) -> ControlOutput:
-        """Get out of the target's way (ours; the release had no such mode): the target walks
-        into the robot, who has right of way over nobody. Track a straight reference to the
-        shared sidestep point (:class:`~followbench_planners.common.following.TargetDetour`:
-        aside and back along the target's path), forwards if it lies ahead, backwards
-        otherwise, at the robot's top speed, cut where it would come closer than the robot's
-        radius to an obstacle (or closer than it is now)."""
-        assert per.waypoint is not None
+        """Get out of the target's way (ours; the release had no such mode): while the shared
+        give-way test holds (the target, who does not yield, walks into the robot:
+        :class:`~followbench_planners.common.following.TargetDetour`), drive straight along the
+        robot's axis, forwards or backwards, whichever keeps farther from the target's
+        predicted path (straight and turning, ``give_way_horizon_s``) over the next 1.5 s at
+        full speed, the choice kept while the two are within 0.1 m; the line is cut where it
+        would come closer than the robot's radius to an obstacle (or than it is now). A
+        differential drive cannot step sideways, and turning first costs the time it has not
+        got."""
+        assert self.context is not None and per.target_position is not None and per.target_velocity is not None
         robot = obs.robot
         t0 = time.perf_counter()
         if self.p["human_discs"] and len(obs.humans):
@@ -481,32 +495,50 @@ class BSOHFCPlanner(FollowingPlanner):
             occupy_r = [*occupy_r, np.asarray(obs.humans.radii, float)]
         occupy = (np.vstack(occupy_c), np.concatenate(occupy_r)) if occupy_c else None
         grid = self.mapper.build_from_scan(obs.scan, robot, occupy=occupy)
-        e = grid.to_local(per.waypoint[None, :])[0]
-        dist = float(np.hypot(*e))
-        m = max(2, math.ceil(dist / grid.resolution_m))
-        pts = np.linspace(0.0, 1.0, m + 1)[:, None] * e[None, :]
-        clear = grid.clearance(pts)
-        ok = clear >= min(self.radius, float(clear[0]))
-        end = int(np.argmin(ok)) if not ok.all() else m + 1
-        pts = pts[: max(end, 1)]
-        forward = e[0] >= 0.0
-        heading = math.atan2(e[1], e[0]) if forward else math.atan2(-e[1], -e[0])
-        v = self.context.robot.v_max_mps if self.context is not None else 1.0
-        seg = np.hypot(*np.diff(pts, axis=0).T) if len(pts) > 1 else np.zeros(0)
-        times = np.concatenate(([0.0], np.cumsum(seg) / v))
+        vmax = self.context.robot.v_max_mps
+        dt = obs.dt_s
+        times = dt * np.arange(1, 16)
+        tgt = self.detour.predict(per.target_position, per.target_velocity, times)
+        tgt_l = grid.to_local(tgt)
+        res = grid.resolution_m
+        best: tuple[float, float, FloatArray] | None = None
+        for sign in (1.0, -1.0):
+            xs = sign * np.arange(0.0, vmax * times[-1] + 1e-9, res)
+            line = np.column_stack((xs, np.zeros_like(xs)))
+            clear = grid.clearance(line)
+            ok = clear >= min(self.radius, float(clear[0]))
+            stop = int(np.argmin(ok)) if not ok.all() else len(line)
+            line = line[: max(stop, 1)]
+            reach = float(abs(line[-1, 0]))
+            x = sign * np.minimum(vmax * times, reach)
+            score = float(np.hypot(tgt_l[:, 0] - x, tgt_l[:, 1]).min())
+            if sign == self.give_way_sign:
+                score += 0.1  # hysteresis: keep the direction chosen
+            if best is None or score > best[0]:
+                best = (score, sign, line)
+        assert best is not None
+        _, sign, line = best
+        self.give_way_sign = sign
+        if len(line) < 2:
+            line = np.zeros((2, 2))
+        seg = np.hypot(*np.diff(line, axis=0).T)
+        tt = np.concatenate(([0.0], np.cumsum(seg) / vmax))
+        if tt[-1] <= 0.0:
+            tt = dt * np.arange(len(line))
         t1 = time.perf_counter()
-        trk = self.tracker.track(pts, np.full(len(pts), heading), times, robot.v, robot.w, reverse=not forward)
+        trk = self.tracker.track(line, np.zeros(len(line)), tt, robot.v, robot.w, reverse=sign < 0)
         t2 = time.perf_counter()
         if not trk.solved:
             self.failures += 1
         info = {
+            "give_way_sign": sign,
             "mpc_iterations": float(trk.iterations),
             "mpc_solved": 1.0 if trk.solved else 0.0,
             "mpc_failures": float(self.failures),
             "map_ms": (t1 - t0) * 1e3,
             "mpc_ms": (t2 - t1) * 1e3,
         }
-        return self._output(trk.v, trk.w, "give_way", grid.to_world(pts), info)
+        return self._output(trk.v, trk.w, "give_way", grid.to_world(line), info)
 
     def _follow_target(self, obs: Observation, per: Perception) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(planning target, guidance path (world), desired pose) while the target is seen."""
@@ -611,6 +643,7 @@ class BSOHFCPlanner(FollowingPlanner):
             "spline_cost": spl.cost,
             "spline_reallocation": spl.reallocation,
             "spline_parked": 1.0 if parked else 0.0,
+            "spline_rejected": 1.0 if spl.rejected else 0.0,
             "v_ref": v_ref,
             "knot_dt_s": spl.dt_s,
             "mpc_iterations": float(trk.iterations),
