@@ -126,7 +126,7 @@ def bench(session: nox.Session) -> None:
     _install(session, *ALL_DISTS, "examples/followbench-myplanner")
     session.install("pyrvo", "pytest-benchmark")
     irsim = _irsim_python(session)
-    for script in ("bench_simulator.py", "bench_crowd.py", "bench_planners.py", "bench_sweep.py"):
+    for script in ("bench_simulator.py", "bench_crowd.py", "bench_planners.py", "bench_bso_hfc.py", "bench_sweep.py"):
         extra = ("--irsim-python", irsim) if script == "bench_simulator.py" else ()
         session.run("python", f"benchmarks/{script}", *extra, *session.posargs)
 

@@ -8,8 +8,8 @@ inputs; ``plan()`` depends only on them), ``--rounds`` times; we report the medi
 ``plan()`` over every call, and the stage medians from ``PlanDebug.info`` (map = occupancy grid
 + EDT; A* = front-end goal + Hybrid A* + fallback; optimiser = seed, timing, guidance and
 L-BFGS-B; tracker = reference + QP update + OSQP), plus the shared perception (plan() minus the
-four stages). Calls that stand still (hold, a loss being confirmed with ``lost_action=stop``,
-never seen) are in plan() and counted separately.
+four stages). Calls that give way (map + tracker only) or stand still (hold, never seen) are
+in plan() and listed separately.
 
     python benchmarks/bench_bso_hfc.py [--rounds 3] [--seed 0] [--scenarios corridor,cluttered]
 
@@ -100,6 +100,7 @@ def replay(episodes: list[tuple[str, PlannerContext, list[Observation]]], rounds
     stages: dict[str, list[float]] = {k: [] for k in STAGES}
     rest: list[float] = []
     idle: list[float] = []
+    give_way: list[float] = []
     expansions: list[float] = []
     iterations: list[float] = []
     mpc_iter: list[float] = []
@@ -113,13 +114,15 @@ def replay(episodes: list[tuple[str, PlannerContext, list[Observation]]], rounds
                 dt = (time.perf_counter() - t0) * 1e3
                 total.append(dt)
                 info = cmd.debug.info if cmd.debug is not None else {}
-                if "map_ms" in info:
+                if "spline_ms" in info:
                     for k in STAGES:
                         stages[k].append(info[k])
                     rest.append(dt - sum(info[k] for k in STAGES))
                     expansions.append(info["astar_expansions"])
                     iterations.append(info["spline_iterations"])
                     mpc_iter.append(info["mpc_iterations"])
+                elif "map_ms" in info:
+                    give_way.append(dt)
                 elif info.get("bso_mode", MODES["idle"]) in IDLE:
                     idle.append(dt)
     return {
@@ -127,6 +130,7 @@ def replay(episodes: list[tuple[str, PlannerContext, list[Observation]]], rounds
         "stages": stages,
         "rest": rest,
         "idle": idle,
+        "give_way": give_way,
         "expansions": expansions,
         "iterations": iterations,
         "mpc_iter": mpc_iter,
@@ -156,7 +160,7 @@ def main() -> None:
     r = replay(episodes, args.rounds)
     tot = r["total"]
     med, p95 = statistics.median(tot), _p(tot, 95)
-    print(f"\nplan() over {len(tot)} calls ({args.rounds} rounds), ms:")
+    print(f"\nplan() over {len(tot)} calls ({args.rounds} rounds), ms (stages: the planned calls):")
     print(f"  {'':<34}{'median':>8}{'p95':>8}{'mean':>8}{'max':>8}")
     print(f"  {'plan()':<34}{med:>8.2f}{p95:>8.2f}{statistics.fmean(tot):>8.2f}{max(tot):>8.2f}")
     planned = len(r["rest"])
@@ -171,11 +175,13 @@ def main() -> None:
         print(f"  {labels[k]:<34}{_p(v, 50):>8.3f}{_p(v, 95):>8.3f}{statistics.fmean(v):>8.3f}{max(v):>8.3f}")
     v = r["rest"]
     print(f"  {'shared perception + glue':<34}{_p(v, 50):>8.3f}{_p(v, 95):>8.3f}{statistics.fmean(v):>8.3f}{max(v):>8.3f}")
-    if r["idle"]:
-        v = r["idle"]
-        print(f"  {'standing still (hold / lost)':<34}{_p(v, 50):>8.3f}{_p(v, 95):>8.3f}{statistics.fmean(v):>8.3f}")
+    for key, label in (("give_way", "giving way (map + tracker)"), ("idle", "standing still (hold / lost)")):
+        v = r[key]
+        if v:
+            print(f"  {label:<34}{_p(v, 50):>8.3f}{_p(v, 95):>8.3f}{statistics.fmean(v):>8.3f}{max(v):>8.3f}")
     print(
-        f"\n  {planned} planned calls: A* expansions median {_p(r['expansions'], 50):.0f}, p95 "
+        f"\n  {planned} planned calls, {len(r['give_way'])} giving way, {len(r['idle'])} standing still; "
+        f"A* expansions median {_p(r['expansions'], 50):.0f}, p95 "
         f"{_p(r['expansions'], 95):.0f}, max {max(r['expansions'], default=0):.0f}; L-BFGS-B iterations median "
         f"{_p(r['iterations'], 50):.0f}, p95 {_p(r['iterations'], 95):.0f}; OSQP iterations median "
         f"{_p(r['mpc_iter'], 50):.0f}"

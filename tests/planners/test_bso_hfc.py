@@ -170,8 +170,21 @@ def test_astar_reports_no_path_when_boxed_in() -> None:
 
 
 def test_astar_blocked_start_and_goal() -> None:
+    """0.2 m from a wall (radius 0.445): released, no path and a one-point fallback; ours backs
+    out (it may move while it comes no closer) but never through the wall."""
     g = grid_of(((0.2, -1.0), (0.2, 1.0)))
-    assert hybrid_astar(g, (0.0, 0.0, 0.0), (-2.0, 0.0), HybridAStarParams()).status == "start_blocked"
+    released = HybridAStarParams(escape=False)
+    assert hybrid_astar(g, (0.0, 0.0, 0.0), (-2.0, 0.0), released).status == "start_blocked"
+    assert len(fallback_path(g, (-2.0, 0.0), released)) == 1
+    res = hybrid_astar(g, (0.0, 0.0, math.pi), (-2.0, 0.0), HybridAStarParams())
+    assert res.status == "direct" and res.path is not None
+    res = hybrid_astar(g, (0.0, 0.0, 0.0), (-2.0, 1.5), HybridAStarParams())
+    assert res.found and res.path is not None
+    dense = resample_polyline(res.path[:, :2], np.linspace(0.0, 1.0, 300))
+    assert g.clearance(dense).min() >= g.clearance([[0.0, 0.0]])[0] - 1e-9
+    res = hybrid_astar(g, (0.0, 0.0, 0.0), (2.0, 0.0), HybridAStarParams())
+    assert res.path is None or g.clearance(resample_polyline(res.path[:, :2], np.linspace(0, 1, 300))).min() > 0.15
+    assert len(fallback_path(g, (-2.0, 0.0), HybridAStarParams())) > 10
     assert hybrid_astar(g, (-1.0, 0.0, 0.0), (0.25, 0.5), HybridAStarParams()).status == "goal_blocked"
 
 

@@ -59,7 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import BSpline
-from scipy.optimize import minimize
+from scipy.optimize import fmin_l_bfgs_b
 
 from followbench.types import FloatArray
 from followbench_planners.common.occupancy import OccupancyGrid
@@ -279,19 +279,14 @@ class SplineOptimizer:
         iterations = evaluations = 0
         best_f = f0
         if math.isfinite(f0):
-            res = minimize(
-                prob,
-                x0,
-                jac=True,
-                method="L-BFGS-B",
-                bounds=[(-hs, hs)] * x0.size,
-                options={"maxiter": p.max_iter},
-            )
-            iterations, evaluations = int(res.nit), int(res.nfev)
-            ok = res.x is not None and np.all(np.isfinite(res.x)) and math.isfinite(float(res.fun))
-            if ok and (bool(res.success) if p.accept == "success" else float(res.fun) <= f0):
+            # scipy's L-BFGS-B (minimize(method="L-BFGS-B") with the same defaults, less set-up)
+            xr, fr, d = fmin_l_bfgs_b(prob, x0, bounds=[(-hs, hs)] * x0.size, maxiter=p.max_iter)
+            iterations, evaluations = int(d["nit"]), int(d["funcalls"])
+            fr = float(fr)
+            ok = np.all(np.isfinite(xr)) and math.isfinite(fr)
+            if ok and (d["warnflag"] == 0 if p.accept == "success" else fr <= f0):
                 cand = ctrl.copy()
-                cand[self.free] = np.asarray(res.x).reshape(-1, 2)
+                cand[self.free] = np.asarray(xr).reshape(-1, 2)
                 rejected = False
                 if p.collision_check:
                     # the optimised curve may not come closer to an obstacle than the robot's
@@ -300,7 +295,7 @@ class SplineOptimizer:
                     if c_opt < p.clearance_m and c_opt < float(grid.clearance(self.basis @ ctrl).min()):
                         rejected = True
                 if not rejected:
-                    ctrl, best_f = cand, float(res.fun)
+                    ctrl, best_f = cand, fr
                 else:
                     return self.evaluate(ctrl, dt, iterations, evaluations, f0, f0, rejected=True)
         return self.evaluate(ctrl, dt, iterations, evaluations, f0, best_f)
@@ -363,15 +358,19 @@ class _Problem:
 
     * guidance + smoothness: ``tr(X^T H X) + 2 tr(X^T B) + c`` with
       ``H = s Q_ff + w_g I`` and ``B = s Q_fc P_fixed - w_g G``, Q the jerk Gram matrix
-      ``D3^T D3`` over the jerk rows that touch X, ``s = w_s`` (``polygon``) or
-      ``w_s / dt^6`` (``timed``);
+      ``D3^T D3`` over the jerk rows that touch X, ``s = w_s / dt^6`` (``timed``) or ``w_s``
+      (``polygon``);
     * feasibility: ``Y = K X + k``, the velocity (1 / dt) and acceleration (1 / dt^2) rows
       that touch X, each paying ``w_d max(0, |y|^2 - limit^2)^2``;
     * collision: ``w_c max(0, d_thr - D(X_i))^2`` with the bilinear distance D inside the
       window (the box bounds keep X there).
+
+    Evaluated in plain Python floats: for 4 points and 11 feasibility rows that is 3x faster
+    than the same arithmetic as small numpy calls. :meth:`SplineOptimizer.cost` is the direct
+    numpy definition it is tested against.
     """
 
-    __slots__ = ("B", "H", "K", "c", "dthr", "e", "h", "inv", "k", "lim2", "n", "off", "wc", "wd")
+    __slots__ = ("B", "H", "c", "dthr", "e", "h", "inv", "k", "krows", "lim2", "n", "wc", "wd")
 
     def __init__(self, opt: SplineOptimizer, ctrl: FloatArray, guide: FloatArray, grid: OccupancyGrid, dt: float) -> None:
         p = opt.params
@@ -383,43 +382,74 @@ class _Problem:
         Q = opt.smooth_q
         G = guide[free]
         F = len(free)
-        self.H = s6 * Q[np.ix_(free, free)] + p.w_g * np.eye(F)
-        self.B = s6 * (Q[free] @ Pc) - p.w_g * G
+        self.H: list[list[float]] = (s6 * Q[np.ix_(free, free)] + p.w_g * np.eye(F)).tolist()
+        self.B: list[list[float]] = (s6 * (Q[free] @ Pc) - p.w_g * G).tolist()
         self.c = s6 * float((Pc * (Q @ Pc)).sum()) + p.w_g * float((G * G).sum())
         K1, K2 = opt.w1[:, free] * inv, opt.w2[:, free] * (inv * inv)
-        self.K = np.vstack((K1, K2))
-        self.k = np.vstack(((opt.w1 @ Pc) * inv, (opt.w2 @ Pc) * (inv * inv)))
-        self.lim2 = np.concatenate((np.full(K1.shape[0], p.v_max_mps**2), np.full(K2.shape[0], p.a_max_mps2**2)))
+        K = np.vstack((K1, K2))
+        self.krows = [[(int(j), float(K[i, j])) for j in np.flatnonzero(K[i])] for i in range(K.shape[0])]
+        self.k: list[list[float]] = np.vstack(((opt.w1 @ Pc) * inv, (opt.w2 @ Pc) * (inv * inv))).tolist()
+        self.lim2 = [p.v_max_mps**2] * K1.shape[0] + [p.a_max_mps2**2] * K2.shape[0]
         self.wd, self.wc, self.dthr = p.w_d, p.w_c, p.d_thr_m
-        self.e = grid.distance_m.ravel()
-        self.n = n = grid.size
+        self.e: list[float] = grid.distance_m.ravel().tolist()
+        self.n = grid.size
         self.inv = 1.0 / grid.resolution_m
         self.h = float(grid.half_cells)
-        self.off = np.array([0, 1, n, n + 1])
 
     def __call__(self, x: FloatArray) -> tuple[float, FloatArray]:
-        X = x.reshape(-1, 2)
-        T = self.H @ X
-        f = float((X * (T + 2.0 * self.B)).sum()) + self.c
-        g = 2.0 * (T + self.B)
-        Y = self.K @ X + self.k
-        hinge = np.maximum((Y * Y).sum(axis=1) - self.lim2, 0.0)
-        f += self.wd * float(hinge @ hinge)
-        g += self.K.T @ ((4.0 * self.wd) * hinge[:, None] * Y)
-        # bilinear distance and its gradient inside the cell (x -> column, y -> row)
-        n = self.n
-        XI = X * self.inv + self.h
-        i0 = np.minimum(XI.astype(np.intp), n - 2)
-        w = XI - i0
-        v = self.e.take((i0[:, 1] * n + i0[:, 0])[:, None] + self.off)
-        wx, wy = w[:, 0], w[:, 1]
-        d01 = v[:, 1] - v[:, 0]
-        d23 = v[:, 3] - v[:, 2]
-        top = v[:, 0] + wx * d01
-        bottom = v[:, 2] + wx * d23
-        gap = np.maximum(self.dthr - (top + wy * (bottom - top)), 0.0)
-        f += self.wc * float(gap @ gap)
-        s = (-2.0 * self.wc * self.inv) * gap
-        g[:, 0] += s * ((1.0 - wy) * d01 + wy * d23)
-        g[:, 1] += s * (bottom - top)
-        return f, g.ravel()
+        xs = x.tolist()
+        X = xs[0::2]
+        Y = xs[1::2]
+        F = len(X)
+        gx = [0.0] * F
+        gy = [0.0] * F
+        f = self.c
+        for i in range(F):
+            Hi = self.H[i]
+            tx = ty = 0.0
+            for j in range(F):
+                hij = Hi[j]
+                tx += hij * X[j]
+                ty += hij * Y[j]
+            bx, by = self.B[i]
+            f += X[i] * (tx + 2.0 * bx) + Y[i] * (ty + 2.0 * by)
+            gx[i] = 2.0 * (tx + bx)
+            gy[i] = 2.0 * (ty + by)
+        wd = self.wd
+        for row, (yx, yy), lim in zip(self.krows, self.k, self.lim2, strict=True):
+            for j, kj in row:
+                yx += kj * X[j]
+                yy += kj * Y[j]
+            hv = yx * yx + yy * yy - lim
+            if hv > 0.0:
+                f += wd * hv * hv
+                s = 4.0 * wd * hv
+                for j, kj in row:
+                    gx[j] += s * kj * yx
+                    gy[j] += s * kj * yy
+        e, n, inv, hc = self.e, self.n, self.inv, self.h
+        dthr, wc = self.dthr, self.wc
+        for i in range(F):
+            cf = X[i] * inv + hc
+            rf = Y[i] * inv + hc
+            c0 = min(int(cf), n - 2)
+            r0 = min(int(rf), n - 2)
+            wx = cf - c0
+            wy = rf - r0
+            idx = r0 * n + c0
+            v00 = e[idx]
+            v10 = e[idx + n]
+            d01 = e[idx + 1] - v00
+            d23 = e[idx + n + 1] - v10
+            top = v00 + wx * d01
+            bottom = v10 + wx * d23
+            gap = dthr - (top + wy * (bottom - top))
+            if gap > 0.0:
+                f += wc * gap * gap
+                s = -2.0 * wc * inv * gap
+                gx[i] += s * ((1.0 - wy) * d01 + wy * d23)
+                gy[i] += s * (bottom - top)
+        g = np.empty(2 * F)
+        g[0::2] = gx
+        g[1::2] = gy
+        return f, g

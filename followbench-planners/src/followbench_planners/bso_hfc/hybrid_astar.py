@@ -14,6 +14,12 @@ As released (MedlarTea/follow-bench ``socialRPF/BSO_HFC_planner/hybrid_astar.py`
   ``goal_tolerance`` (0.2 m) of the goal;
 * at most ``max_expansions`` (900) states are expanded.
 
+``escape=True`` (ours; the release: no path when the robot's own clearance is below the
+radius): a robot already closer than the radius to an obstacle may move as long as it comes no
+closer (a motion must keep ``min(radius, the clearance where it starts)``), so it can back out;
+the release reported no path and its fallback (which starts with the same test) a path of one
+point, and the robot stood still for good.
+
 ``heuristic="obstacle"`` (ours; the release: ``"euclidean"``): the cost-to-go estimate is the
 larger of the straight-line distance and the 8-connected grid distance to the goal through the
 cells whose centres keep the clearance (one Dijkstra from the goal, scipy's csgraph, computed
@@ -59,6 +65,7 @@ class HybridAStarParams:
     max_expansions: int = 900
     clearance_m: float = 0.445
     heuristic: str = "obstacle"
+    escape: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,11 +140,13 @@ def hybrid_astar(
     sx, sy, sth = (float(v) for v in start)
     gx, gy = float(goal[0]), float(goal[1])
     ends = grid.clearance(np.array([[sx, sy], [gx, gy]]))
-    if ends[0] < R:
+    if ends[0] < R and not params.escape:
         return AStarResult(None, 0, "start_blocked")
     if ends[1] < R:
         return AStarResult(None, 0, "goal_blocked")
-    if _segment_ok_np(grid, sx, sy, gx, gy, R):
+    # a motion may not end or pass closer than min(R, the clearance where it starts)
+    thr0 = min(R, float(ends[0]))
+    if _segment_ok_np(grid, sx, sy, gx, gy, thr0):
         return AStarResult(np.array([[sx, sy, sth], [gx, gy, math.atan2(gy - sy, gx - sx)]]), 0, "direct")
 
     f = _Field(grid)
@@ -180,12 +189,12 @@ def hybrid_astar(
     came: dict[int, tuple[int, float, float, float]] = {}
     k0 = node(sx, sy, sth)
     best[k0] = 0.0
-    heap: list[tuple[float, float, int, float, float, float, int]] = [
-        (heuristic(sx, sy), 0.0, k0, sx, sy, sth, -1)
+    heap: list[tuple[float, float, int, float, float, float, int, float]] = [
+        (heuristic(sx, sy), 0.0, k0, sx, sy, sth, -1, thr0)
     ]
     expansions = 0
     while heap and expansions < params.max_expansions:
-        _, g, key, x, y, th, parent = heapq.heappop(heap)
+        _, g, key, x, y, th, parent, thr = heapq.heappop(heap)
         if key < 0 or closed[key]:
             continue
         expansions += 1
@@ -193,7 +202,7 @@ def hybrid_astar(
         came[key] = (parent, x, y, th)
         if math.hypot(gx - x, gy - y) <= tol:
             return AStarResult(_reconstruct(came, key), expansions, "found")
-        if f.segment_ok(x, y, gx, gy, R):
+        if f.segment_ok(x, y, gx, gy, thr):
             path = _reconstruct(came, key)
             end = np.array([[gx, gy, math.atan2(gy - y, gx - x)]])
             return AStarResult(np.vstack((path, end)), expansions, "found")
@@ -203,7 +212,7 @@ def hybrid_astar(
             th2 = (th2 + math.pi) % _TWO_PI - math.pi
             x2 = x + step * math.cos(th2)
             y2 = y + step * math.sin(th2)
-            if not f.segment_ok(x, y, x2, y2, R):
+            if not f.segment_ok(x, y, x2, y2, thr):
                 continue
             k2 = node(x2, y2, th2)
             if k2 < 0 or closed[k2]:
@@ -211,7 +220,8 @@ def hybrid_astar(
             old = best.get(k2)
             if old is None or g2 < old:
                 best[k2] = g2
-                heapq.heappush(heap, (g2 + heuristic(x2, y2), g2, k2, x2, y2, th2, key))
+                thr2 = R if thr >= R else min(R, f.at(x2, y2))
+                heapq.heappush(heap, (g2 + heuristic(x2, y2), g2, k2, x2, y2, th2, key, thr2))
     return AStarResult(None, expansions, "exhausted" if not heap else "budget")
 
 
@@ -283,6 +293,8 @@ def fallback_path(grid: OccupancyGrid, goal: tuple[float, float], params: Hybrid
     (K, 3); a single pose (the origin) when nothing is free."""
     f = _Field(grid)
     R = params.clearance_m
+    if params.escape:
+        R = min(R, f.at(0.0, 0.0))
     g = (float(goal[0]), float(goal[1]))
     best = _line_prefix(f, (0.0, 0.0), g, min(params.step_m, f.res), R)
     best_err = math.hypot(best[-1][0] - g[0], best[-1][1] - g[1])

@@ -136,8 +136,8 @@ BSO_PARAMS: tuple[ParamSpec, ...] = (
         name="pid_anti_windup",
         type="bool",
         default=True,
-        help="clamp the PID's accumulated output to the reference-speed range (ours); false = released: "
-        "unbounded, the integral winds up while the speed is saturated",
+        help="keep the PID's integral within the reference-speed range (ours); false = released: unbounded, it "
+        "winds up while the speed is saturated (16 m/s after 2 s 1 m behind)",
         released=False,
     ),
     # ---- hybrid A*
@@ -151,6 +151,14 @@ BSO_PARAMS: tuple[ParamSpec, ...] = (
     ),
     _f("astar_goal_tolerance_m", 0.2, 0.0, 5.0, f"m; the search ends this close to the goal ({_Y}: 0.2)"),
     _i("astar_max_expansions", 900, 1, 1_000_000, f"most states expanded per plan ({_T}: 900)"),
+    ParamSpec(
+        name="astar_escape",
+        type="bool",
+        default=True,
+        help="a robot already within its radius of an obstacle may move while it comes no closer (ours); "
+        "false = released: no path and a one-point fallback, it stands still for good",
+        released=False,
+    ),
     ParamSpec(
         name="astar_heuristic",
         type="str",
@@ -320,6 +328,7 @@ class BSOHFCPlanner(FollowingPlanner):
             max_expansions=p["astar_max_expansions"],
             clearance_m=self.radius,
             heuristic=p["astar_heuristic"],
+            escape=p["astar_escape"],
         )
         v_hi = rs.v_max_mps
         self.spline = SplineOptimizer(
