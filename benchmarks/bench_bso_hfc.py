@@ -12,6 +12,12 @@ four stages). Calls that give way (map + tracker only) or stand still (hold, nev
 in plan() and listed separately.
 
     python benchmarks/bench_bso_hfc.py [--rounds 3] [--seed 0] [--scenarios corridor,cluttered]
+    python benchmarks/bench_bso_hfc.py --outcomes released [--workers 2]
+
+``--outcomes followbench|released`` runs the ``quick`` suite's 64 episodes instead (as ``fb bench
+quick --planners bso-hfc`` does, profile ``paper``) with the defaults or with every released value
+(``compat=released``: ``followbench.params.compat_values``) and prints the episodes ended by a
+collision (obstacle / human / target), the mean ASR and TVR: the effect of the fixes together.
 
 Paper (Tab. planTime, i9-12900K, released code): 19.76 +- 32.3 ms (mean +- variance as printed).
 Targets (2-core CI machine): median <= 5 ms, p95 <= 15 ms.
@@ -137,6 +143,45 @@ def replay(episodes: list[tuple[str, PlannerContext, list[Observation]]], rounds
     }
 
 
+def _run_job(job: Any) -> dict[str, Any]:
+    from followbench.bench.jobs import run_job
+
+    return run_job(job)
+
+
+def outcomes(compat: str, workers: int) -> None:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from followbench.bench.jobs import JobFactory
+    from followbench.params import compat_values
+    from followbench.suite import load_suite
+
+    params = compat_values(BSOHFCPlanner.params, compat)
+    factory = JobFactory()
+    jobs = [
+        factory.make("bso-hfc", e.scenario, e.seed, planner_params=params, scenario_params=e.scenario_params())
+        for e in load_suite("quick").episodes()
+    ]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        rows = list(pool.map(_run_job, jobs, chunksize=1))
+    ended = {k: 0 for k in ("obstacle", "human", "target")}
+    for r in rows:
+        for k in ended:
+            if r["termination"] == "collision" and r["metrics"][f"collisions_{k}"] > 0:
+                ended[k] += 1
+    other = [(r["scenario"], r["follow"], r["seed"], r["termination"]) for r in rows]
+    other = [o for o in other if o[3] not in ("completed", "collision")]
+    asr = statistics.fmean(float(r["metrics"]["asr"]) for r in rows)
+    tvr = statistics.fmean(float(r["metrics"]["tvr"]) for r in rows)
+    print(f"bso-hfc, quick suite, compat={compat} ({len(rows)} episodes, {time.perf_counter() - t0:.0f} s):")
+    kinds = " / ".join(str(ended[k]) for k in ("obstacle", "human", "target"))
+    print(f"  ended by a collision (obstacle / human / target): {kinds}")
+    print(f"  mean ASR {asr:.1f} %, mean TVR {tvr:.1f} %; other terminations: {other or 'none'}")
+    if params:
+        print("  released values: " + ", ".join(f"{k}={v}" for k, v in sorted(params.items())))
+
+
 def _p(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else float("nan")
 
@@ -146,7 +191,12 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--scenarios", default=",".join(QUICK), help="comma-separated subset of the quick suite's")
+    ap.add_argument("--outcomes", choices=("followbench", "released"), help="run the quick suite's outcomes instead")
+    ap.add_argument("--workers", type=int, default=2, help="processes for --outcomes")
     args = ap.parse_args()
+    if args.outcomes:
+        outcomes(args.outcomes, args.workers)
+        return
     names = [s for s in args.scenarios.split(",") if s]
     unknown = sorted(set(names) - set(QUICK))
     if unknown:
@@ -174,7 +224,9 @@ def main() -> None:
         v = r["stages"][k]
         print(f"  {labels[k]:<34}{_p(v, 50):>8.3f}{_p(v, 95):>8.3f}{statistics.fmean(v):>8.3f}{max(v):>8.3f}")
     v = r["rest"]
-    print(f"  {'shared perception + glue':<34}{_p(v, 50):>8.3f}{_p(v, 95):>8.3f}{statistics.fmean(v):>8.3f}{max(v):>8.3f}")
+    print(
+        f"  {'shared perception + glue':<34}{_p(v, 50):>8.3f}{_p(v, 95):>8.3f}{statistics.fmean(v):>8.3f}{max(v):>8.3f}"
+    )
     for key, label in (("give_way", "giving way (map + tracker)"), ("idle", "standing still (hold / lost)")):
         v = r[key]
         if v:

@@ -1,8 +1,9 @@
 """The bundled ``quick`` suite, run to the end by every built-in planner (issue 7, "Done when").
 
-``fb bench quick --planners sfm,dwa,dwa-traj --workers 2``: all 16 paper scenario types,
-small crowds, 2 seeds, back and side following at 1.5 m, 64 episodes per planner (about a
-minute on 2 cores). Every episode must run to its end or to a collision (no planner error,
+``fb bench quick --planners sfm,dwa,dwa-traj,bso-hfc --workers 2``: all 16 paper scenario
+types, small crowds, 2 seeds, back and side following at 1.5 m, 64 episodes per planner (about
+a minute on 2 cores for the three reactive planners; bso-hfc, at a few ms per plan, adds the
+most). Every episode must run to its end or to a collision (no planner error,
 no crash, no timeout), and the per-planner outcome must match ``MEASURED``: how many
 episodes ended in a collision (by kind) and the mean ASR and TVR. The crowd and layout
 scenes do make the planners collide sometimes (the benchmark's point); a change in those
@@ -24,7 +25,7 @@ pytest.importorskip("followbench_scenarios")
 
 from followbench.bench.store import ResultStore  # noqa: E402
 
-PLANNERS = ("sfm", "dwa", "dwa-traj")
+PLANNERS = ("sfm", "dwa", "dwa-traj", "bso-hfc")
 
 #: planner -> (episodes ended by a collision with an obstacle, a human, the target;
 #: mean ASR %, mean TVR %), profile ``paper``, this version
@@ -32,6 +33,7 @@ MEASURED: dict[str, tuple[int, int, int, float, float]] = {
     "sfm": (3, 1, 0, 93.8, 95.8),
     "dwa": (0, 2, 0, 96.9, 84.5),
     "dwa-traj": (0, 0, 1, 98.4, 89.7),
+    "bso-hfc": (0, 0, 0, 100.0, 97.8),
 }
 COUNT_TOL = 2  # episodes, per kind
 PCT_TOL = 3.0  # percentage points

@@ -3,6 +3,7 @@ the OSQP tracker, and the planner (modes, contract, released switches)."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -27,7 +28,7 @@ R_ROBOT = 0.445  # circumradius of the default 0.7 x 0.55 m robot
 
 
 def segment_points(p: tuple[float, float], q: tuple[float, float], step: float = 0.05) -> np.ndarray:
-    n = max(2, int(math.ceil(math.hypot(q[0] - p[0], q[1] - p[1]) / step)) + 1)
+    n = max(2, math.ceil(math.hypot(q[0] - p[0], q[1] - p[1]) / step) + 1)
     a = np.linspace(0.0, 1.0, n)[:, None]
     return np.asarray(p, float) + a * (np.asarray(q, float) - np.asarray(p, float))
 
@@ -112,7 +113,7 @@ def test_clearance_gradient_matches_finite_differences(x: float, y: float, fx: f
     g = grid_of(((-1.0, 2.0), (2.5, 1.0)), ((0.5, -3.0), (1.0, -0.5)))
     # a point strictly inside a cell (the bilinear interpolant is smooth there)
     p = np.array([(math.floor(x / 0.1) + fx) * 0.1, (math.floor(y / 0.1) + fy) * 0.1])
-    d, grad = g.clearance_gradient(p[None, :])
+    _, grad = g.clearance_gradient(p[None, :])
     assert grad is not None
     eps = 1e-6
     num = [
@@ -154,7 +155,12 @@ def test_astar_finds_a_path_round_a_wall() -> None:
 
 
 def test_astar_reports_no_path_when_boxed_in() -> None:
-    box = (((-1.0, -1.0), (1.0, -1.0)), ((1.0, -1.0), (1.0, 1.0)), ((1.0, 1.0), (-1.0, 1.0)), ((-1.0, 1.0), (-1.0, -1.0)))
+    box = (
+        ((-1.0, -1.0), (1.0, -1.0)),
+        ((1.0, -1.0), (1.0, 1.0)),
+        ((1.0, 1.0), (-1.0, 1.0)),
+        ((-1.0, 1.0), (-1.0, -1.0)),
+    )
     g = grid_of(*box)
     res = hybrid_astar(g, (0.0, 0.0, 0.0), (2.5, 0.0), HybridAStarParams(clearance_m=0.3))
     assert res.path is None and not res.found
@@ -241,7 +247,9 @@ def test_spline_analytic_gradient_matches_finite_differences(timing: str, smooth
             for i in range(x.size):
                 e = np.zeros_like(x)
                 e[i] = 1e-7
-                num[i] = (sp.cost(x + e, ctrl, guide, g, dt, False)[0] - sp.cost(x - e, ctrl, guide, g, dt, False)[0]) / 2e-7
+                num[i] = (
+                    sp.cost(x + e, ctrl, guide, g, dt, False)[0] - sp.cost(x - e, ctrl, guide, g, dt, False)[0]
+                ) / 2e-7
             assert grad is not None
             np.testing.assert_allclose(grad, num, rtol=1e-5, atol=1e-4 * max(1.0, np.abs(num).max()))
 
@@ -334,10 +342,10 @@ def test_pid_raises_the_speed_when_the_target_pulls_away_and_lowers_it_when_clos
     timing = AdaptiveTiming(TimingParams())
     away = [timing.update(d, 1.5, 0.1) for d in (1.5, 1.52, 1.55, 1.6)]
     assert away[0] == pytest.approx(1.2)
-    assert away[1] > 1.2 and all(b >= a for a, b in zip(away, away[1:])) and away[-1] <= 1.8
+    assert away[1] > 1.2 and all(b >= a for a, b in itertools.pairwise(away)) and away[-1] <= 1.8
     timing.reset()
     close = [timing.update(d, 1.5, 0.1) for d in (1.5, 1.48, 1.45, 1.4)]
-    assert close[1] < 1.2 and all(b <= a for a, b in zip(close, close[1:])) and close[-1] >= 0.0
+    assert close[1] < 1.2 and all(b <= a for a, b in itertools.pairwise(close)) and close[-1] >= 0.0
     # the knot spacing follows: dt = max(d_j, 0.15) / v_ref
     assert timing.knot_spacing(0.3, 1.2) == pytest.approx(0.25)
     assert timing.knot_spacing(0.05, 1.0) == pytest.approx(0.15)

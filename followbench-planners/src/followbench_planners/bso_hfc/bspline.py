@@ -64,7 +64,7 @@ from scipy.optimize import fmin_l_bfgs_b
 from followbench.types import FloatArray
 from followbench_planners.common.occupancy import OccupancyGrid
 
-__all__ = ["SplineParams", "SplineResult", "SplineOptimizer", "resample_polyline"]
+__all__ = ["SplineOptimizer", "SplineParams", "SplineResult", "resample_polyline"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -372,7 +372,9 @@ class _Problem:
 
     __slots__ = ("B", "H", "c", "dthr", "e", "h", "inv", "k", "krows", "lim2", "n", "wc", "wd")
 
-    def __init__(self, opt: SplineOptimizer, ctrl: FloatArray, guide: FloatArray, grid: OccupancyGrid, dt: float) -> None:
+    def __init__(
+        self, opt: SplineOptimizer, ctrl: FloatArray, guide: FloatArray, grid: OccupancyGrid, dt: float
+    ) -> None:
         p = opt.params
         free = opt.free
         Pc = ctrl.copy()

@@ -120,10 +120,7 @@ class _Field:
         m = max(2, math.ceil(length / self.res))
         dx = (x1 - x0) / m
         dy = (y1 - y0) / m
-        for k in range(1, m):
-            if self.at(x0 + k * dx, y0 + k * dy) < clearance:
-                return False
-        return True
+        return all(self.at(x0 + k * dx, y0 + k * dy) >= clearance for k in range(1, m))
 
     def key(self, x: float, y: float) -> tuple[int, int]:
         return round(y * self.inv + self.h), round(x * self.inv + self.h)

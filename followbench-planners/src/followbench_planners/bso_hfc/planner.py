@@ -54,7 +54,7 @@ from followbench_planners.bso_hfc.tracker import MPCTracker, TrackerParams
 from followbench_planners.common.base import COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception
 from followbench_planners.common.occupancy import OccupancyGrid, OccupancyMapper, OccupancyParams
 
-__all__ = ["BSOHFCPlanner", "MODES"]
+__all__ = ["MODES", "BSOHFCPlanner"]
 
 _T = "paper Tab. appendixHyperparams"
 _Y = "released bso_hfc_params.yaml"
@@ -62,7 +62,14 @@ _D = "released bso_hfc_planner_diff.py"
 
 #: ``info["bso_mode"]`` codes.
 MODES = {"track": 0.0, "lost": 1.0, "search": 2.0, "reacquire": 3.0, "hold": 4.0, "idle": 5.0, "give_way": 6.0}
-_ASTAR_STATUS = {"direct": 0.0, "found": 1.0, "start_blocked": 2.0, "goal_blocked": 3.0, "exhausted": 4.0, "budget": 5.0}
+_ASTAR_STATUS = {
+    "direct": 0.0,
+    "found": 1.0,
+    "start_blocked": 2.0,
+    "goal_blocked": 3.0,
+    "exhausted": 4.0,
+    "budget": 5.0,
+}
 
 
 def _f(name: str, default: float, low: float, high: float, help: str, **kw: Any) -> ParamSpec:
@@ -179,7 +186,9 @@ BSO_PARAMS: tuple[ParamSpec, ...] = (
     _f("w_s", 20.0, 0.0, 1e6, f"smoothness (jerk) weight omega_s ({_T}: 20)"),
     _f("w_d", 0.02, 0.0, 1e6, f"dynamic-feasibility weight omega_d ({_T}: 0.02)"),
     _f("spline_v_max_mps", 2.0, 0.01, 10.0, f"m/s; spline speed limit v_max, at most the robot's ({_T}: 2.0)"),
-    _f("spline_a_max_mps2", 1.0, 0.01, 20.0, f"m/s^2; spline acceleration limit a_max, at most the robot's ({_T}: 1.0)"),
+    _f(
+        "spline_a_max_mps2", 1.0, 0.01, 20.0, f"m/s^2; spline acceleration limit a_max, at most the robot's ({_T}: 1.0)"
+    ),
     ParamSpec(
         name="spline_timing",
         type="str",
@@ -676,7 +685,9 @@ class BSOHFCPlanner(FollowingPlanner):
         norm = float(np.hypot(*g))
         if norm > 1e-9 and (abs(g[0]) > hs or abs(g[1]) > hs):
             # where the ray leaves the window, pulled back by the robot radius
-            scale = min(hs / abs(g[0]) if abs(g[0]) > 1e-9 else math.inf, hs / abs(g[1]) if abs(g[1]) > 1e-9 else math.inf)
+            scale = min(
+                hs / abs(g[0]) if abs(g[0]) > 1e-9 else math.inf, hs / abs(g[1]) if abs(g[1]) > 1e-9 else math.inf
+            )
             g = g * scale - max(self.radius, grid.resolution_m) * g / norm
         g = np.clip(g, -hs, hs)
         if grid.clearance(g[None, :])[0] >= self.radius:

@@ -24,9 +24,7 @@ class IncrementalPID:
     the integral held the reference speed at its maximum long after it had caught up.
     """
 
-    def __init__(
-        self, kp: float, ki: float, kd: float, i_min: float = -math.inf, i_max: float = math.inf
-    ) -> None:
+    def __init__(self, kp: float, ki: float, kd: float, i_min: float = -math.inf, i_max: float = math.inf) -> None:
         self.kp, self.ki, self.kd = float(kp), float(ki), float(kd)
         self.i_min, self.i_max = float(i_min), float(i_max)
         self.reset()

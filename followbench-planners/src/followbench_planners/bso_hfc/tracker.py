@@ -218,7 +218,9 @@ class MPCTracker:
         k = np.arange(N + 1)
         yaw_c = yaw0 + k * dt * w0  # constant part of yaw_k
         shifted = (
-            np.concatenate((self.prev_solution[2:], self.prev_solution[-2:])) if self.prev_solution is not None else None
+            np.concatenate((self.prev_solution[2:], self.prev_solution[-2:]))
+            if self.prev_solution is not None
+            else None
         )
         if p.linearisation == "rollout":
             # about the predicted motion: the previous solution shifted (else constant v, w) from the robot
@@ -274,9 +276,7 @@ class MPCTracker:
         status = int(res.info.status_val)
         x = res.x
         usable = x is not None and np.all(np.isfinite(x))
-        solved = usable and (
-            status in _OK or (p.accept_max_iter and status == osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
-        )
+        solved = usable and (status in _OK or (p.accept_max_iter and status == osqp.SolverStatus.OSQP_MAX_ITER_REACHED))
         if solved:
             U = np.clip(np.asarray(x, float), self._box_l, self._box_u)
             self.prev_solution = U.copy()

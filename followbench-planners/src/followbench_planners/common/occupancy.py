@@ -208,7 +208,7 @@ class OccupancyMapper:
         self.params.validate()
         res = self.params.resolution_m
         half = self.params.half_size_m if self.params.half_size_m is not None else range_max_m / math.sqrt(2.0)
-        self.half_cells = max(1, int(math.floor(half / res + 1e-9)))
+        self.half_cells = max(1, math.floor(half / res + 1e-9))
         self.size = 2 * self.half_cells + 1
         self._templates: dict[float, tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]] = {}
         p = self.params
@@ -248,7 +248,9 @@ class OccupancyMapper:
         ranges = np.asarray(scan.ranges, float)
         angles = np.asarray(scan.angles, float) + robot.theta
         hit = (ranges < scan.range_max_m) & (ranges > scan.range_min_m)
-        pts = np.column_stack((robot.x + ranges[hit] * np.cos(angles[hit]), robot.y + ranges[hit] * np.sin(angles[hit])))
+        pts = np.column_stack(
+            (robot.x + ranges[hit] * np.cos(angles[hit]), robot.y + ranges[hit] * np.sin(angles[hit]))
+        )
         beams = None
         if self.params.unknown_is_occupied:
             r = np.where(np.isfinite(ranges), np.minimum(ranges, scan.range_max_m), scan.range_max_m)
@@ -282,16 +284,16 @@ class OccupancyMapper:
         inside = (rows >= 0) & (rows < n) & (cols >= 0) & (cols < n)
         flat = rows[inside] * n + cols[inside]
         counts = np.bincount(flat, minlength=n * n)
-        prob = np.full(n * n, 0.5)
+        pflat = np.full(n * n, 0.5)
         if beams is not None:
-            prob[self._traced_free(*beams)] = p.free_probability
+            pflat[self._traced_free(*beams)] = p.free_probability
         hits = counts > 0
-        prob[hits] = self._hit_table[np.minimum(counts[hits], self._hit_table.size - 1)]
-        occupied = prob >= p.threshold
+        pflat[hits] = self._hit_table[np.minimum(counts[hits], self._hit_table.size - 1)]
+        oflat = pflat >= p.threshold
         if p.unknown_is_occupied and beams is not None:
-            occupied |= prob == 0.5
-        occupied = occupied.reshape(n, n)
-        prob = prob.reshape(n, n)
+            oflat |= pflat == 0.5
+        occupied = oflat.reshape(n, n)
+        prob = pflat.reshape(n, n)
         if occupy is not None:
             oc = np.asarray(occupy[0], float).reshape(-1, 2)
             orad = np.asarray(occupy[1], float).reshape(-1)
@@ -327,7 +329,7 @@ class OccupancyMapper:
         key = round(float(radius), 6)
         t = self._templates.get(key)
         if t is None:
-            k = int(math.ceil(radius / self.params.resolution_m)) + 1
+            k = math.ceil(radius / self.params.resolution_m) + 1
             dr, dc = np.mgrid[-k : k + 1, -k : k + 1]
             t = (dr.ravel().astype(np.intp), dc.ravel().astype(np.intp))
             self._templates[key] = t
