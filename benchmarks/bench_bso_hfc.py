@@ -4,22 +4,24 @@ Recording: closed-loop episodes of the ``quick`` suite's scenario types (small c
 and side following at 1.5 m, seed 0 by default; ``--scenarios`` picks a subset), run by the
 reference simulator with ``bso-hfc`` driving; every observation is kept. Timing: each episode's
 observations are replayed open loop into a fresh planner (so every round sees the same
-inputs; ``plan()`` depends only on them), ``--rounds`` times; we report the median and p95 of
-``plan()`` over every call, and the stage medians from ``PlanDebug.info`` (map = occupancy grid
-+ EDT; A* = front-end goal + Hybrid A* + fallback; optimiser = seed, timing, guidance and
-L-BFGS-B; tracker = reference + QP update + OSQP), plus the shared perception (plan() minus the
-four stages). Calls that give way (map + tracker only) or stand still (hold, never seen) are
-in plan() and listed separately.
+inputs; ``plan()`` depends only on them), ``--rounds`` times. We report the median and p95 of
+``plan()`` over every call, the thread CPU time of the same calls (what the planner itself
+used; on a shared machine the wall time also holds the time other processes had the core),
+and the stage times from ``PlanDebug.info``: map = occupancy grid + EDT; A* = front-end goal
++ Hybrid A* + fallback; optimiser = seed, timing, guidance and L-BFGS-B; tracker = reference
++ QP update + OSQP; the rest (plan() minus the four stages) is the shared perception and
+glue. Calls that give way (map + tracker only) or stand still (hold, never seen) are in
+plan() and listed separately.
 
-    python benchmarks/bench_bso_hfc.py [--rounds 3] [--seed 0] [--scenarios corridor,cluttered]
-    python benchmarks/bench_bso_hfc.py --outcomes released [--workers 2]
+    python benchmarks/bench_bso_hfc.py [--rounds 2] [--seed 0] [--scenarios corridor,cluttered]
+    python benchmarks/bench_bso_hfc.py --outcomes released [--workers 2] [-p key=value ...]
 
 ``--outcomes followbench|released`` runs the ``quick`` suite's 64 episodes instead (as ``fb bench
 quick --planners bso-hfc`` does, profile ``paper``) with the defaults or with every released value
 (``compat=released``: ``followbench.params.compat_values``) and prints the episodes ended by a
 collision (obstacle / human / target), the mean ASR and TVR: the effect of the fixes together.
 
-Paper (Tab. planTime, i9-12900K, released code): 19.76 +- 32.3 ms (mean +- variance as printed).
+Paper (Tab. planTime, i9-12900K, released code): 19.76 +- 32.3 ms (mean +- variance, as printed).
 Targets (2-core CI machine): median <= 5 ms, p95 <= 15 ms.
 
 BLAS threads are pinned to one (as ``fb bench`` workers do): a threaded OpenBLAS on a small
@@ -103,6 +105,7 @@ def record(seed: int, scenarios: list[str]) -> list[tuple[str, PlannerContext, l
 
 def replay(episodes: list[tuple[str, PlannerContext, list[Observation]]], rounds: int) -> dict[str, Any]:
     total: list[float] = []
+    cpu: list[float] = []
     stages: dict[str, list[float]] = {k: [] for k in STAGES}
     rest: list[float] = []
     idle: list[float] = []
@@ -115,9 +118,11 @@ def replay(episodes: list[tuple[str, PlannerContext, list[Observation]]], rounds
             planner = BSOHFCPlanner()
             planner.reset(ctx, np.random.default_rng(0))
             for obs in observations:
+                c0 = time.thread_time_ns()
                 t0 = time.perf_counter()
                 cmd = planner.plan(obs)
                 dt = (time.perf_counter() - t0) * 1e3
+                cpu.append((time.thread_time_ns() - c0) * 1e-6)
                 total.append(dt)
                 info = cmd.debug.info if cmd.debug is not None else {}
                 if "spline_ms" in info:
@@ -133,6 +138,7 @@ def replay(episodes: list[tuple[str, PlannerContext, list[Observation]]], rounds
                     idle.append(dt)
     return {
         "total": total,
+        "cpu": cpu,
         "stages": stages,
         "rest": rest,
         "idle": idle,
@@ -149,14 +155,14 @@ def _run_job(job: Any) -> dict[str, Any]:
     return run_job(job)
 
 
-def outcomes(compat: str, workers: int) -> None:
+def outcomes(compat: str, workers: int, extra: dict[str, str] | None = None) -> None:
     from concurrent.futures import ProcessPoolExecutor
 
     from followbench.bench.jobs import JobFactory
     from followbench.params import compat_values
     from followbench.suite import load_suite
 
-    params = compat_values(BSOHFCPlanner.params, compat)
+    params: dict[str, Any] = {**compat_values(BSOHFCPlanner.params, compat), **(extra or {})}
     factory = JobFactory()
     jobs = [
         factory.make("bso-hfc", e.scenario, e.seed, planner_params=params, scenario_params=e.scenario_params())
@@ -179,7 +185,7 @@ def outcomes(compat: str, workers: int) -> None:
     print(f"  ended by a collision (obstacle / human / target): {kinds}")
     print(f"  mean ASR {asr:.1f} %, mean TVR {tvr:.1f} %; other terminations: {other or 'none'}")
     if params:
-        print("  released values: " + ", ".join(f"{k}={v}" for k, v in sorted(params.items())))
+        print("  parameters: " + ", ".join(f"{k}={v}" for k, v in sorted(params.items())))
 
 
 def _p(values: list[float], q: float) -> float:
@@ -188,14 +194,18 @@ def _p(values: list[float], q: float) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--scenarios", default=",".join(QUICK), help="comma-separated subset of the quick suite's")
     ap.add_argument("--outcomes", choices=("followbench", "released"), help="run the quick suite's outcomes instead")
     ap.add_argument("--workers", type=int, default=2, help="processes for --outcomes")
+    ap.add_argument("-p", "--param", action="append", default=[], help="planner parameter k=v for --outcomes")
     args = ap.parse_args()
     if args.outcomes:
-        outcomes(args.outcomes, args.workers)
+        bad = [kv for kv in args.param if "=" not in kv]
+        if bad:
+            ap.error(f"--param takes key=value, got {bad}")
+        outcomes(args.outcomes, args.workers, dict(kv.split("=", 1) for kv in args.param))
         return
     names = [s for s in args.scenarios.split(",") if s]
     unknown = sorted(set(names) - set(QUICK))
@@ -213,6 +223,9 @@ def main() -> None:
     print(f"\nplan() over {len(tot)} calls ({args.rounds} rounds), ms (stages: the planned calls):")
     print(f"  {'':<34}{'median':>8}{'p95':>8}{'mean':>8}{'max':>8}")
     print(f"  {'plan()':<34}{med:>8.2f}{p95:>8.2f}{statistics.fmean(tot):>8.2f}{max(tot):>8.2f}")
+    c = r["cpu"]
+    label = "plan(), thread CPU time"
+    print(f"  {label:<34}{_p(c, 50):>8.2f}{_p(c, 95):>8.2f}{statistics.fmean(c):>8.2f}{max(c):>8.2f}")
     planned = len(r["rest"])
     labels = {
         "map_ms": "local map + EDT",
@@ -238,7 +251,9 @@ def main() -> None:
         f"{_p(r['iterations'], 50):.0f}, p95 {_p(r['iterations'], 95):.0f}; OSQP iterations median "
         f"{_p(r['mpc_iter'], 50):.0f}"
     )
-    print(f"\npaper (i9-12900K, released code): {PAPER_MS[0]} +- {PAPER_MS[1]} ms")
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    print(f"\nmachine: {os.cpu_count()} CPUs, load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} at the end")
+    print(f"paper (i9-12900K, released code): {PAPER_MS[0]} +- {PAPER_MS[1]} ms")
     print(
         f"target (2-core machine): median <= {TARGET_MEDIAN_MS} ms: {'met' if med <= TARGET_MEDIAN_MS else 'NOT met'}; "
         f"p95 <= {TARGET_P95_MS} ms: {'met' if p95 <= TARGET_P95_MS else 'NOT met'}"

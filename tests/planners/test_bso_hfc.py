@@ -147,6 +147,9 @@ def test_astar_finds_a_path_round_a_wall() -> None:
     # it goes round an end of the wall: past |y| >= 1.2 + radius at the wall
     at_wall = dense[np.abs(dense[:, 0] - 1.5) < 0.05]
     assert np.abs(at_wall[:, 1]).min() >= 1.2 + R_ROBOT - 0.01
+    # released: with the straight-line heuristic 900 expansions are not enough for this wall
+    rel = hybrid_astar(g, (0.0, 0.0, 0.0), (3.0, 0.0), HybridAStarParams(clearance_m=R_ROBOT, heuristic="euclidean"))
+    assert rel.status == "budget" and rel.expansions == 900
     # primitives: consecutive states 0.2 m apart, heading changes in the steering set
     steps = np.hypot(*np.diff(path[:-1, :2], axis=0).T)
     np.testing.assert_allclose(steps, 0.2, atol=1e-9)
@@ -413,7 +416,10 @@ def test_tracker_keeps_within_the_limits_and_never_reverses() -> None:
     tau = np.linspace(0.0, 2.0, 21)
     behind = np.column_stack((-tau, 0.0 * tau))
     out = trk.track(behind, np.full(21, math.pi), tau, 0.5, 0.0)
-    assert 0.0 <= out.v <= 0.5 and abs(out.w) <= math.pi
+    assert 0.0 <= out.v < 0.5 and abs(out.w) <= math.pi
+    # released: linearised about the reference, driving forward looks like approaching it
+    rel = MPCTracker(TrackerParams(linearisation="reference")).track(behind, np.full(21, math.pi), tau, 0.5, 0.0)
+    assert rel.v > 0.5
     # the predicted speeds stay within [0, v_max] (velocity constraints in the QP)
     fast = np.column_stack((4.0 * tau, 0.0 * tau))
     out = trk.track(fast, np.zeros(21), tau, 1.9, 0.0)
@@ -553,8 +559,13 @@ def test_visible_humans_are_obstacles() -> None:
     p = _planner()
     cmd = p.plan(observation(robot, Person(id=0, x=3.6, y=0.0, vx=0.8), humans=humans))
     path = cmd.debug.path  # type: ignore[union-attr]
-    assert np.hypot(path[:, 0] - 1.6, path[:, 1]).min() > 0.3 + 0.3
+    assert np.hypot(path[:, 0] - 1.6, path[:, 1]).min() >= 0.3 + R_ROBOT - 0.02
     assert cmd.debug.info["astar_expansions"] > 0  # type: ignore[union-attr]
+    # released: no check of the optimised curve, which the 1/dt^6 jerk term pulls into the human
+    p = _planner(spline_collision_check=False)
+    cmd = p.plan(observation(robot, Person(id=0, x=3.6, y=0.0, vx=0.8), humans=humans))
+    path = cmd.debug.path  # type: ignore[union-attr]
+    assert np.hypot(path[:, 0] - 1.6, path[:, 1]).min() < 0.3 + R_ROBOT - 0.1
 
 
 def test_solver_failures_give_a_safe_command() -> None:
