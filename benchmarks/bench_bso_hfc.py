@@ -37,6 +37,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import json  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
 from typing import Any  # noqa: E402
@@ -171,6 +172,11 @@ def outcomes(compat: str, workers: int, extra: dict[str, str] | None = None) -> 
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=workers) as pool:
         rows = list(pool.map(_run_job, jobs, chunksize=1))
+    for r in rows:  # run_job stores the metrics as JSON text
+        r["metrics"] = json.loads(r["metrics"]) if isinstance(r.get("metrics"), str) else (r.get("metrics") or {})
+    failed = [r for r in rows if not r["metrics"]]
+    if failed:
+        raise SystemExit(f"{len(failed)} episodes did not run: {[(r['scenario'], r['error']) for r in failed][:5]}")
     ended = {k: 0 for k in ("obstacle", "human", "target")}
     for r in rows:
         for k in ended:

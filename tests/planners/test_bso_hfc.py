@@ -446,8 +446,14 @@ class TestBSOHFCContract(PlannerContractTests):
 
 
 class TestBSOHFCReleasedContract(PlannerContractTests):
+    """Every released behaviour at once (``compat=released``) keeps the contract too."""
+
     def make_planner(self) -> BSOHFCPlanner:
         return BSOHFCPlanner(**compat_values(BSOHFCPlanner.params, "released"))
+
+    @pytest.mark.slow
+    def test_full_contract(self) -> None:
+        super().test_full_contract()
 
 
 def test_registered_and_documented() -> None:

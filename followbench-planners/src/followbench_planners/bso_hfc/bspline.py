@@ -28,8 +28,8 @@ included, so it is an option, not the default.
 
 What we do differently (each behind a switch, ``released`` value in brackets):
 
-* ``analytic gradients`` (the release let L-BFGS-B difference the cost numerically, 17
-  evaluations per gradient): exact gradients of every term; the bilinear distance is
+* ``analytic gradients`` (the release let L-BFGS-B difference the cost numerically: 9
+  evaluations per gradient of the 8 variables): exact gradients of every term; the bilinear distance is
   differentiated inside its cell;
 * ``timing="clamped"`` [``"released"``]: the velocity, acceleration and jerk control points
   are those of the clamped knot vector (the end spans have the shorter knot intervals), and the
@@ -41,9 +41,12 @@ What we do differently (each behind a switch, ``released`` value in brackets):
 * ``accept="best"`` [``"success"``]: keep the optimiser's point whenever it lowers the cost;
   the release discarded it unless scipy reported success, which it does not when the 60
   iterations run out;
+* ``ftol=2.2e-7`` [2.2e-9, scipy's default]: L-BFGS-B stops when an iteration lowers the cost
+  by less than this fraction; the tighter default spends its iterations on sub-millimetre
+  moves of the control points;
 * ``collision_check=true`` [false]: the optimised curve is checked at its samples; if it comes
   closer to an obstacle than the robot's radius (``clearance_m``) where the seed's curve did
-  not, the seed is kept. With the released smoothness scaling (below) the optimiser otherwise
+  not, the seed is kept. With the released smoothness scaling (above) the optimiser otherwise
   cuts the A* detour straight through the obstacle it went round;
 * ``time_reallocation=true`` [false]: after the optimisation, if the sampled spline is faster
   than ``v_max`` or accelerates harder than ``a_max``, stretch ``dt`` by
@@ -76,6 +79,7 @@ class SplineParams:
     n_ctrl: int = 10
     n_samples: int = 40
     max_iter: int = 60
+    ftol: float = 2.220446049250313e-07
     d_thr_m: float = 4.0
     w_c: float = 40.0
     w_g: float = 1.5
@@ -191,6 +195,14 @@ class SplineOptimizer:
         self.d1, self.d2, self.d3 = d1, d2, d3
         self.w1, self.w2, self.w3 = window(d1), window(d2), window(d3)
         self.smooth_q = self.w3.T @ self.w3  # (n, n)
+        # what every optimisation's pre-assembled cost (_Problem) reuses
+        self._q_ff = self.smooth_q[np.ix_(free, free)]
+        self._q_f = self.smooth_q[free]
+        self._eye_f = np.eye(len(free))
+        self._w12 = np.vstack((self.w1, self.w2))
+        k_free = self._w12[:, free]
+        self._k_rows = [[(int(j), float(k_free[i, j])) for j in np.flatnonzero(k_free[i])] for i in range(len(k_free))]
+        self._k_order = [1] * len(self.w1) + [2] * len(self.w2)  # 1 / dt^order scales the row
 
     # ------------------------------------------------------------------ seeds
 
@@ -280,7 +292,9 @@ class SplineOptimizer:
         best_f = f0
         if math.isfinite(f0):
             # scipy's L-BFGS-B (minimize(method="L-BFGS-B") with the same defaults, less set-up)
-            xr, fr, d = fmin_l_bfgs_b(prob, x0, bounds=[(-hs, hs)] * x0.size, maxiter=p.max_iter)
+            xr, fr, d = fmin_l_bfgs_b(
+                prob, x0, bounds=[(-hs, hs)] * x0.size, maxiter=p.max_iter, factr=p.ftol / np.finfo(float).eps
+            )
             iterations, evaluations = int(d["nit"]), int(d["funcalls"])
             fr = float(fr)
             ok = np.all(np.isfinite(xr)) and math.isfinite(fr)
@@ -381,19 +395,23 @@ class _Problem:
         Pc[free] = 0.0
         inv = 1.0 / dt
         s6 = p.w_s * inv**6 if p.smoothness == "timed" else p.w_s
-        Q = opt.smooth_q
         G = guide[free]
-        F = len(free)
-        self.H: list[list[float]] = (s6 * Q[np.ix_(free, free)] + p.w_g * np.eye(F)).tolist()
-        self.B: list[list[float]] = (s6 * (Q[free] @ Pc) - p.w_g * G).tolist()
-        self.c = s6 * float((Pc * (Q @ Pc)).sum()) + p.w_g * float((G * G).sum())
-        K1, K2 = opt.w1[:, free] * inv, opt.w2[:, free] * (inv * inv)
-        K = np.vstack((K1, K2))
-        self.krows = [[(int(j), float(K[i, j])) for j in np.flatnonzero(K[i])] for i in range(K.shape[0])]
-        self.k: list[list[float]] = np.vstack(((opt.w1 @ Pc) * inv, (opt.w2 @ Pc) * (inv * inv))).tolist()
-        self.lim2 = [p.v_max_mps**2] * K1.shape[0] + [p.a_max_mps2**2] * K2.shape[0]
+        qp = opt._q_f @ Pc  # (F, 2)
+        self.H: list[list[float]] = (s6 * opt._q_ff + p.w_g * opt._eye_f).tolist()
+        self.B: list[list[float]] = (s6 * qp - p.w_g * G).tolist()
+        # Pc^T Q Pc over the fixed rows only (Pc is zero on the free ones)
+        fixed = opt.fixed_cols
+        self.c = s6 * float((Pc[fixed] * (opt.smooth_q[fixed] @ Pc)).sum()) + p.w_g * float((G * G).sum())
+        scale = (inv, inv * inv)
+        self.krows = [[(j, v * scale[o - 1]) for j, v in row] for row, o in zip(opt._k_rows, opt._k_order, strict=True)]
+        k = opt._w12 @ Pc
+        self.k: list[list[float]] = [
+            [a * scale[o - 1], b * scale[o - 1]] for (a, b), o in zip(k.tolist(), opt._k_order, strict=True)
+        ]
+        self.lim2 = [p.v_max_mps**2 if o == 1 else p.a_max_mps2**2 for o in opt._k_order]
         self.wd, self.wc, self.dthr = p.w_d, p.w_c, p.d_thr_m
-        self.e: list[float] = grid.distance_m.ravel().tolist()
+        # a zero-copy float view: a few hundred look-ups per optimisation do not pay for tolist()
+        self.e = memoryview(np.ascontiguousarray(grid.distance_m, dtype=np.float64).ravel())
         self.n = grid.size
         self.inv = 1.0 / grid.resolution_m
         self.h = float(grid.half_cells)

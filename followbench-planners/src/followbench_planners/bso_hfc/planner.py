@@ -180,6 +180,15 @@ BSO_PARAMS: tuple[ParamSpec, ...] = (
     _i("n_ctrl", 10, 7, 40, f"control points ({_T}: 10)"),
     _i("n_samples", 40, 2, 1000, f"samples of the optimised spline ({_Y}: 40)"),
     _i("spline_max_iter", 60, 1, 1000, f"L-BFGS-B iterations at most ({_T}: 60)"),
+    _f(
+        "spline_ftol",
+        2.220446049250313e-07,
+        0.0,
+        1.0,
+        "L-BFGS-B stops when an iteration lowers the cost by less than this fraction (ours: the control points "
+        "move < 0.1 mm more at p95); released = scipy's default 2.2e-9",
+        released=2.220446049250313e-09,
+    ),
     _f("d_thr_m", 4.0, 0.0, 20.0, f"m; collision threshold: inner control points closer than this pay ({_T}: 4.0)"),
     _f("w_c", 40.0, 0.0, 1e6, f"collision weight omega_c ({_T}: 40)"),
     _f("w_g", 1.5, 0.0, 1e6, f"guidance weight omega_g ({_T}: 1.5)"),
@@ -346,6 +355,7 @@ class BSOHFCPlanner(FollowingPlanner):
                 n_ctrl=p["n_ctrl"],
                 n_samples=p["n_samples"],
                 max_iter=p["spline_max_iter"],
+                ftol=p["spline_ftol"],
                 d_thr_m=p["d_thr_m"],
                 w_c=p["w_c"],
                 w_g=p["w_g"],
@@ -500,8 +510,8 @@ class BSOHFCPlanner(FollowingPlanner):
         give-way test holds (the target, who does not yield, walks into the robot:
         :class:`~followbench_planners.common.following.TargetDetour`), drive straight along the
         robot's axis, forwards or backwards, whichever keeps farther from the target's
-        predicted path (straight and turning, ``give_way_horizon_s``) over the next 1.5 s at
-        full speed, the choice kept while the two are within 0.1 m; the line is cut where it
+        predicted path (at its speed and turn rate) over the next 1.5 s at full speed, the
+        choice kept while the two are within 0.1 m; the line is cut where it
         would come closer than the robot's radius to an obstacle (or than it is now). A
         differential drive cannot step sideways, and turning first costs the time it has not
         got."""
