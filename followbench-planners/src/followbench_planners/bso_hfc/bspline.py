@@ -411,7 +411,7 @@ class _Problem:
         self.lim2 = [p.v_max_mps**2 if o == 1 else p.a_max_mps2**2 for o in opt._k_order]
         self.wd, self.wc, self.dthr = p.w_d, p.w_c, p.d_thr_m
         # a zero-copy float view: a few hundred look-ups per optimisation do not pay for tolist()
-        self.e = memoryview(np.ascontiguousarray(grid.distance_m, dtype=np.float64).ravel())
+        self.e = np.ascontiguousarray(grid.distance_m, dtype=np.float64).ravel().data
         self.n = grid.size
         self.inv = 1.0 / grid.resolution_m
         self.h = float(grid.half_cells)
