@@ -15,6 +15,7 @@ plan() and listed separately.
 
     python benchmarks/bench_bso_hfc.py [--rounds 2] [--seed 0] [--scenarios corridor,cluttered]
     python benchmarks/bench_bso_hfc.py --outcomes released [--workers 2] [-p key=value ...]
+    python benchmarks/bench_bso_hfc.py --ftol-check --scenarios corridor,cluttered,doorway,u-turn,circular
 
 ``--outcomes followbench|released`` runs the ``quick`` suite's 64 episodes instead (as ``fb bench
 quick --planners bso-hfc`` does, profile ``paper``) with the defaults or with every released value
@@ -194,6 +195,57 @@ def outcomes(compat: str, workers: int, extra: dict[str, str] | None = None) -> 
         print("  parameters: " + ", ".join(f"{k}={v}" for k, v in sorted(params.items())))
 
 
+def ftol_check(episodes: list[tuple[str, PlannerContext, list[Observation]]], tolerances: list[float]) -> None:
+    """Re-solve every second optimisation of the recorded episodes with each L-BFGS-B
+    tolerance: iterations, CPU time and how far the control points move from the first's."""
+    from scipy.optimize import fmin_l_bfgs_b
+
+    from followbench_planners.bso_hfc import bspline
+
+    calls: list[tuple[Any, ...]] = []
+    orig = bspline.SplineOptimizer.optimize
+
+    def spy(self: Any, ctrl: Any, guide: Any, grid: Any, dt: float) -> Any:
+        calls.append((self, ctrl.copy(), guide.copy(), grid, dt))
+        return orig(self, ctrl, guide, grid, dt)
+
+    bspline.SplineOptimizer.optimize = spy  # type: ignore[method-assign]
+    try:
+        replay(episodes, 1)
+    finally:
+        bspline.SplineOptimizer.optimize = orig  # type: ignore[method-assign]
+    calls = calls[::2]
+    base: list[Any] = []
+    for ftol in tolerances:
+        its, xs = [], []
+        c0 = time.thread_time()
+        for opt, ctrl, guide, grid, dt in calls:
+            prob = opt.problem(ctrl, guide, grid, dt)
+            hs = grid.half_size_m
+            x, _, d = fmin_l_bfgs_b(
+                prob,
+                ctrl[opt.free].ravel(),
+                bounds=[(-hs, hs)] * (2 * len(opt.free)),
+                maxiter=60,
+                factr=ftol / np.finfo(float).eps,
+            )
+            its.append(d["nit"])
+            xs.append(x)
+        cpu = (time.thread_time() - c0) / len(calls) * 1e3
+        line = (
+            f"  ftol {ftol:.2e}: {len(calls)} optimisations, iterations median {_p(its, 50):.0f} p95 {_p(its, 95):.0f}"
+        )
+        line += f", {cpu:.2f} ms CPU each"
+        if base:
+            diff = [float(np.abs(a - b).max()) for a, b in zip(xs, base, strict=True)]
+            line += (
+                f"; control points moved vs the first: p95 {_p(diff, 95) * 1e3:.3f} mm, max {max(diff) * 1e3:.1f} mm"
+            )
+        else:
+            base = xs
+        print(line)
+
+
 def _p(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else float("nan")
 
@@ -206,6 +258,9 @@ def main() -> None:
     ap.add_argument("--outcomes", choices=("followbench", "released"), help="run the quick suite's outcomes instead")
     ap.add_argument("--workers", type=int, default=2, help="processes for --outcomes")
     ap.add_argument("-p", "--param", action="append", default=[], help="planner parameter k=v for --outcomes")
+    ap.add_argument(
+        "--ftol-check", action="store_true", help="compare L-BFGS-B stopping tolerances on the recorded optimisations"
+    )
     args = ap.parse_args()
     if args.outcomes:
         bad = [kv for kv in args.param if "=" not in kv]
@@ -219,6 +274,10 @@ def main() -> None:
         ap.error(f"unknown scenario(s) {unknown}; choose from {sorted(QUICK)}")
     t0 = time.perf_counter()
     episodes = record(args.seed, names)
+    if args.ftol_check:
+        print(f"recorded {len(episodes)} episodes ({', '.join(names)}; back and side; seed {args.seed})")
+        ftol_check(episodes, [2.220446049250313e-09, 2.220446049250313e-07])
+        return
     n = sum(len(o) for _, _, o in episodes)
     print(f"recorded {len(episodes)} episodes, {n} plan() calls, in {time.perf_counter() - t0:.0f} s:")
     for label, _, _ in episodes:
