@@ -152,6 +152,7 @@ BENCH_SCRIPTS = (
     "bench_render.py",
     "bench_adap_rpf.py",
     "bench_rl.py",
+    "bench_bso_hfc.py",
 )
 
 
