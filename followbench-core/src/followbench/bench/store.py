@@ -553,6 +553,22 @@ class ResultStore:
         """Keys of every stored episode."""
         return {r[0] for r in self._query("SELECT key FROM episodes")}
 
+    def outcomes(self, keys: Iterable[str] | None = None) -> list[dict[str, Any]]:
+        """``key``, ``planner``, ``termination`` and ``success`` of the stored rows (of ``keys``
+        only, when given): what an outcome summary counts, without decoding the metrics."""
+        sql = "SELECT key, planner, termination, success FROM episodes"
+        names = ("key", "planner", "termination", "success")
+        if keys is None:
+            return [dict(zip(names, r, strict=True)) for r in self._query(sql)]
+        keys = list(dict.fromkeys(keys))
+        out: list[dict[str, Any]] = []
+        for i in range(0, len(keys), _SQL_BATCH):
+            part = keys[i : i + _SQL_BATCH]
+            marks = ", ".join("?" for _ in part)
+            rows = self._query(f"{sql} WHERE key IN ({marks})", tuple(part))
+            out.extend(dict(zip(names, r, strict=True)) for r in rows)
+        return out
+
     def count(self) -> int:
         return int(self._query("SELECT COUNT(*) FROM episodes")[0][0])
 

@@ -10,7 +10,8 @@ from typing import Any
 import click
 
 from followbench.cli.commands import timeout_options
-from followbench.cli.output import ensure_dir, ensure_parent, print_json
+from followbench.cli.outcome import outcome_counts, outcome_table
+from followbench.cli.output import ensure_dir, ensure_parent, print_json, print_table
 from followbench.errors import ParamError
 
 _PLAIN_EVERY_S = 10.0
@@ -44,7 +45,7 @@ class _ProgressView:
                 TextColumn("[bold]{task.description}"),
                 BarColumn(),
                 MofNCompleteColumn(),
-                TextColumn("{task.fields[failed]} failed"),
+                TextColumn("{task.fields[unsuccessful]} unsuccessful ({task.fields[failed]} errors)"),
                 TextColumn("{task.fields[rate]} ep/s"),
                 TextColumn("ETA"),
                 TimeRemainingColumn(),
@@ -59,15 +60,18 @@ class _ProgressView:
             return
         if self._bar is not None:
             if self._task is None:
-                self._task = self._bar.add_task(self.label, total=p.total, failed=0, rate="-")
-            self._bar.update(self._task, completed=p.done, failed=p.failed, rate=f"{p.rate:.2f}")
+                self._task = self._bar.add_task(self.label, total=p.total, failed=0, unsuccessful=0, rate="-")
+            self._bar.update(
+                self._task, completed=p.done, failed=p.failed, unsuccessful=p.unsuccessful, rate=f"{p.rate:.2f}"
+            )
             return
         now = time.perf_counter()
         if p.done == 0 or p.done == p.total or now - self._last >= _PLAIN_EVERY_S:
             self._last = now
             pct = 100.0 * p.done / p.total if p.total else 100.0
             click.echo(
-                f"{self.label}: {p.done}/{p.total} episodes ({pct:.0f}%), {p.failed} failed, "
+                f"{self.label}: {p.done}/{p.total} episodes ({pct:.0f}%), {p.unsuccessful} unsuccessful "
+                f"({p.failed} errors), "
                 f"{p.rate:.2f} ep/s, elapsed {_fmt_s(p.elapsed_s)}, ETA {_fmt_s(p.eta_s)}",
                 err=True,
             )
@@ -243,21 +247,38 @@ def bench_cmd(
                 limit=limit,
                 limits=limits,
             )
+        counts = outcome_counts(store.outcomes(j.key for j in jobs))
     if json_mode:
-        print_json(summary.as_dict())
+        print_json({**summary.as_dict(), "outcomes": counts})
     else:
         rate = f", {summary.done / summary.elapsed_s:.2f} episodes/s" if summary.done and summary.elapsed_s else ""
         others = f", {summary.others} run by another fb bench on the store" if summary.others else ""
         click.echo(
             f"{'interrupted' if summary.interrupted else 'done'}: {summary.done} run, {summary.skipped} "
-            f"skipped (already in the store){others}, {summary.failed} failed, {summary.remaining} remaining "
+            f"skipped (already in the store){others}, {summary.remaining} remaining "
             f"in {_fmt_s(summary.elapsed_s)}{rate}"
         )
+        _print_outcomes(counts, s.name, len(jobs))
         click.echo(f"store: {Path(store_path).absolute()}")
         if summary.interrupted or summary.remaining:
             click.echo("rerun the same command to resume", err=True)
     if summary.interrupted:
         sys.exit(143 if summary.signal == "SIGTERM" else 130)
+
+
+def _print_outcomes(counts: dict[str, Any], suite: str, n_jobs: int) -> None:
+    """The outcome table of the suite's episodes in the store: success (SR = 100) and every
+    termination that occurred, per planner and in total."""
+    n = counts["total"]["episodes"]
+    if n == 0:
+        return
+    of = f"all {n}" if n == n_jobs else f"{n} of the {n_jobs}"
+    rows, columns = outcome_table(counts)
+    print_table(
+        rows,
+        columns,
+        title=f"outcomes of {of} episodes of suite {suite} in the store (success: SR = 100; docs/metrics.md)",
+    )
 
 
 class _NoStore:

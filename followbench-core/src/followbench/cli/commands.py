@@ -12,6 +12,7 @@ from typing import Any
 import click
 
 from followbench import __version__
+from followbench.cli.outcome import episode_outcome
 from followbench.cli.output import ensure_dir, ensure_parent, print_json, print_table
 from followbench.errors import FollowbenchError, ParamError
 from followbench.guard import DEFAULT_CALL_LIMIT_S, DEFAULT_EPISODE_LIMIT_S
@@ -319,13 +320,18 @@ def run_cmd(
         "log": str(row["log_path"]) if row.get("log_path") else None,
     }
     if log is not None:
-        flat = results_dict(log, profile=profile)
+        flat = results_dict(log, profile=profile, details=True)
+        details = flat.pop("details", {})
+        outcome = episode_outcome(log, {**flat, "details": details})
     else:  # the planner failed before its episode had a log, or the log could not be written
         import json
 
         flat = {"metrics": json.loads(row["metrics"] or "{}"), "units": {}}
+        outcome = _outcome_without_log(termination, error, flat["metrics"])
+    summary["outcome"] = outcome["text"]
+    summary["success"] = outcome["success"]
     if json_mode:
-        print_json({"episode": summary, **flat})
+        print_json({"episode": summary, "outcome": outcome, **flat})
     else:
         rows = [
             {"metric": name, "value": value, "unit": flat["units"].get(name, "")}
@@ -339,10 +345,26 @@ def run_cmd(
         )
         if summary["log"]:
             click.echo(f"log: {summary['log']}")
+        click.echo(f"outcome: {outcome['text']}")
     if error:
         click.echo(f"planner error: {' '.join(str(error).split())}", err=True)
     if termination in ("planner_error", "timeout"):
         sys.exit(1)
+
+
+def _outcome_without_log(termination: str, error: Any, metrics: dict[str, Any]) -> dict[str, Any]:
+    """The outcome of an episode that has no log (the planner failed before its first step)."""
+    sr = metrics.get("sr")
+    what = {"planner_error": "planner error", "timeout": "timeout"}.get(termination, termination)
+    reasons = [f"{what} before the first step: {' '.join(str(error or 'no message').split())}"]
+    if termination == "completed" and sr is not None and float(sr) >= 100.0 - 1e-9:
+        return {"success": True, "text": "success", "termination": termination, "reasons": []}
+    return {
+        "success": None if sr is None else float(sr) >= 100.0 - 1e-9,
+        "text": "failed — " + "; ".join(reasons),
+        "termination": termination,
+        "reasons": reasons,
+    }
 
 
 class _EpisodeFailed(FollowbenchError):
