@@ -6,6 +6,7 @@ import importlib.util
 import math
 import platform
 import sys
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +14,7 @@ import click
 
 from followbench import __version__
 from followbench.cli.outcome import episode_outcome
-from followbench.cli.output import ensure_dir, ensure_parent, print_json, print_table
+from followbench.cli.output import ensure_dir, ensure_parent, is_tty, print_json, print_table
 from followbench.errors import FollowbenchError, ParamError
 from followbench.guard import DEFAULT_CALL_LIMIT_S, DEFAULT_EPISODE_LIMIT_S
 from followbench.params import parse_assignments
@@ -111,16 +112,19 @@ def list_cmd(what: str, json_mode: bool) -> None:
                 row["error"] = str(exc)
         rows.append(row)
     columns = ["name", "summary", "dist", "version", "status"]
-    if kind == "scenario":
-        columns = ["name", "family", "summary", "parameters", "dist", "status"]
+    if kind == "scenario":  # the parameters: fb show scenario NAME
+        columns = ["name", "family", "summary"]
     if any(r["status"] != "ok" for r in rows):
         for r in rows:
             r.setdefault("error", None)
             if not json_mode and r["error"] is None:
                 r["error"] = "-"
+        if "status" not in columns:
+            columns.append("status")
         columns.append("error")
     _warn_failed(reg)
-    print_table(rows, columns, title=what, json_mode=json_mode)
+    title = f"{what} (parameters: fb show {kind} NAME)" if kind in ("scenario", "planner") else what
+    print_table(rows, columns, title=title, json_mode=json_mode, wrap=("summary", "error"))
 
 
 # ---------------------------------------------------------------------- fb run
@@ -395,31 +399,142 @@ def _check_profile(profile: str) -> str:
 
 
 @click.command("show")
-@click.argument("what", type=click.Choice(["scenario"]))
+@click.argument("what", type=click.Choice(["scenario", "planner"]))
 @click.argument("name")
-@click.option("-p", "--param", "params", multiple=True, metavar="KEY=VALUE", help="Scenario parameter.")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("-p", "--param", "params", multiple=True, metavar="KEY=VALUE", help="Scenario parameter (scenario).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Scenario seed (scenario).")
 @click.option(
     "--out",
     "out_path",
     type=click.Path(dir_okay=False),
     default=None,
-    help="PNG to write (default: <name>_s<seed>.png).",
+    help="PNG of the scenario instance (default: <name>_s<seed>.png).",
 )
-@click.option("--json", "json_mode", is_flag=True, help="Print the world spec as JSON instead of drawing.")
-def show_cmd(what: str, name: str, params: tuple[str, ...], seed: int, out_path: str | None, json_mode: bool) -> None:
-    """Draw a scenario instance: layout, target route, human routes, robot start."""
+@click.option("--no-picture", is_flag=True, help="Scenario: list the parameters only; draw nothing.")
+@click.option(
+    "--json",
+    "json_mode",
+    is_flag=True,
+    help="Print JSON (the parameters; a scenario's with its world spec) instead of text; draw nothing.",
+)
+def show_cmd(
+    what: str,
+    name: str,
+    params: tuple[str, ...],
+    seed: int,
+    out_path: str | None,
+    no_picture: bool,
+    json_mode: bool,
+) -> None:
+    """Show a planner's or scenario's parameters: default, allowed values, the released
+    value where ours differs, and help (unit and source). A scenario instance is also drawn
+    to a PNG: layout, target route, human routes, robot start.
+
+    \b
+      fb show planner dwa
+      fb show scenario corridor -p humans=28 --seed 3 --out fb-out/corridor.png
+    """
+    entry = _registry().get(what, name)
+    if what == "planner":
+        for given, flag in ((params, "-p"), (out_path, "--out"), (no_picture, "--no-picture")):
+            if given:
+                raise ParamError(f"{flag} is for 'fb show scenario'; 'fb show planner' takes only NAME and --json")
+        from followbench.runner import planner_params_spec
+
+        specs = planner_params_spec(entry.load())
+        info = {**_entry_info(entry), "parameters": [s.to_dict() for s in specs]}
+        if json_mode:
+            print_json(info)
+            return
+        _print_params(info, specs, how="fb run --planner NAME -p KEY=VALUE, or a suite's planner params")
+        return
+    _show_scenario(entry, params, seed, out_path, no_picture, json_mode)
+
+
+def _entry_info(entry: Any) -> dict[str, Any]:
+    d = entry.as_dict()
+    return {k: d[k] for k in ("kind", "name", "summary", "dist", "version", "target")}
+
+
+def _allowed_short(s: Any) -> str:
+    if s.choices is not None:
+        return "|".join(_fmt_value(c) for c in s.choices)
+    if s.low is not None or s.high is not None:
+        lo = "" if s.low is None else f"{s.low:g}"
+        hi = "" if s.high is None else f"{s.high:g}"
+        return f"{lo}..{hi}"
+    return "true|false" if s.type == "bool" else "any"
+
+
+def _print_params(info: dict[str, Any], specs: Any, *, how: str) -> None:
+    """The parameters as a list that fits the terminal: one line per parameter (name, type,
+    default, allowed values, released value), its help wrapped below it."""
+    from followbench.cli.output import terminal_width
+
+    width = max(40, terminal_width() or 100)
+    head = (
+        f"{info['kind']} {info['name']}: {info['summary']}" if info.get("summary") else f"{info['kind']} {info['name']}"
+    )
+    for line in textwrap.wrap(head, width) or [head]:
+        click.echo(line)
+    fam = f", family {info['family']}" if info.get("family") else ""
+    for line in textwrap.wrap(f"from {info['dist']} {info['version']}{fam} ({info['target']})", width):
+        click.echo(line)
+    if not specs:
+        click.echo("no parameters")
+        return
+    n_rel = sum(1 for s in specs if s.has_released)
+    rel = (
+        f"; {n_rel} differ from the authors' release (their released value is shown; --compat released sets them all)"
+        if n_rel
+        else ""
+    )
+    for line in textwrap.wrap(f"{len(specs)} parameters, set with {how}{rel}", width):
+        click.echo(line)
+    cols = ["parameter", "type", "default", "allowed"] + (["released"] if n_rel else [])
+    rows = [
+        [s.name, s.type, _fmt_value(s.default), _allowed_short(s)]
+        + ([_fmt_value(s.released) if s.has_released else "-"] if n_rel else [])
+        for s in specs
+    ]
+    widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
+    # the allowed and released values move under the name when the columns do not fit
+    n_cols = len(cols) if sum(widths) + 2 * (len(cols) - 1) <= width else 3
+    click.echo("")
+    click.echo("  ".join(c.ljust(w) for c, w in zip(cols[:n_cols], widths, strict=False)).rstrip())
+    for s, r in zip(specs, rows, strict=True):
+        line = "  ".join(v.ljust(w) for v, w in zip(r[:n_cols], widths, strict=False)).rstrip()
+        click.echo(click.style(s.name, bold=True) + line[len(s.name) :] if is_tty() else line)
+        below = []
+        if n_cols == 3:
+            below.append(f"allowed: {r[3]}" + (f"; released: {r[4]}" if n_rel and s.has_released else "") + ".")
+        if s.help:
+            below.append(" ".join(s.help.split()))
+        for h in textwrap.wrap(" ".join(below), width - 4, break_on_hyphens=False):
+            click.echo(f"    {h}")
+
+
+def _show_scenario(
+    entry: Any, params: tuple[str, ...], seed: int, out_path: str | None, no_picture: bool, json_mode: bool
+) -> None:
     from followbench.guard import stdout_to_stderr
     from followbench.runner import make_world
     from followbench.serialize import to_jsonable
 
-    if out_path is not None and not json_mode:
+    cls = entry.load()
+    specs = tuple(getattr(cls, "params_spec", ()) or ())
+    info = {**_entry_info(entry), "family": getattr(cls, "family", None), "parameters": [s.to_dict() for s in specs]}
+    draw = not (json_mode or no_picture)
+    if out_path is not None and draw:
         ensure_parent(out_path, "--out")
     with stdout_to_stderr():  # scenario code prints to stderr: stdout is ours
-        built = make_world(name, parse_assignments(params), seed)
+        built = make_world(f"{entry.dist}:{entry.name}", parse_assignments(params), seed)
     world = built.obj
     if json_mode:
-        print_json({"scenario": built.info, "world": to_jsonable(world)})
+        print_json({**info, "scenario": built.info, "world": to_jsonable(world)})
+        return
+    _print_params(info, specs, how="-p KEY=VALUE (fb run, fb show) or a suite's params")
+    if not draw:
         return
     from followbench.sim.render import render_png
     from followbench.sim.simulator import ReferenceSimulator
@@ -427,18 +542,30 @@ def show_cmd(what: str, name: str, params: tuple[str, ...], seed: int, out_path:
     sim = ReferenceSimulator()
     res = sim.reset(world, seed)
     out = Path(out_path or f"{built.info['name']}_s{seed}.png")
-    render_png(
-        out,
-        world,
-        state=res.state,
-        routes=sim.routes_xy,
-        title=f"{built.info['name']} seed {seed}: {_short(built.info['params'])}",
-    )
+    render_png(out, world, state=res.state, routes=sim.routes_xy, title=picture_title(built.info, specs, seed))
+    click.echo("")
     click.echo(f"wrote {out}")
 
 
 def _short(params: dict[str, Any]) -> str:
-    return ", ".join(f"{k}={v}" for k, v in params.items())
+    return ", ".join(f"{k}={_fmt_value(v)}" for k, v in params.items())
+
+
+#: Characters per line of a picture title: fits the axes of the narrowest picture render_png
+#: draws (a square world: about 6 in wide at 12 pt).
+TITLE_CHARS = 60
+
+
+def picture_title(info: dict[str, Any], specs: Any, seed: int) -> str:
+    """``NAME, seed N`` and the parameters that differ from their defaults, wrapped to
+    :data:`TITLE_CHARS` per line (fb show scenario lists them all)."""
+    values = dict(info.get("params") or {})
+    defaults = {s.name: s.default for s in specs}
+    changed = {k: v for k, v in values.items() if k not in defaults or v != defaults[k]}
+    head = f"{info['name']}, seed {seed}"
+    if not changed:
+        return f"{head}, default parameters"
+    return "\n".join(textwrap.wrap(f"{head}: {_short(changed)}", TITLE_CHARS, break_on_hyphens=False))
 
 
 # ---------------------------------------------------------------------- fb render

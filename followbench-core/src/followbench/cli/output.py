@@ -53,13 +53,39 @@ def _clean(data: Any) -> Any:
     return data
 
 
+def terminal_width() -> int | None:
+    """The width output should fit: ``COLUMNS`` when set (as rich and most tools read it),
+    else the terminal's when stdout is one, else ``None`` (no limit: piped text stays one
+    line per row, easy to grep)."""
+    env = os.environ.get("COLUMNS", "").strip()
+    if env.isdigit() and int(env) > 0:
+        return int(env)
+    if is_tty():
+        try:
+            return os.get_terminal_size(sys.stdout.fileno()).columns
+        except (OSError, ValueError):
+            return None
+    return None
+
+
+#: The narrowest a wrapped column gets, whatever the width.
+MIN_WRAP_WIDTH = 16
+
+
 def print_table(
-    rows: Sequence[Mapping[str, Any]], columns: Sequence[str], title: str | None = None, json_mode: bool = False
+    rows: Sequence[Mapping[str, Any]],
+    columns: Sequence[str],
+    title: str | None = None,
+    json_mode: bool = False,
+    wrap: Sequence[str] = (),
 ) -> None:
     """Print ``rows`` (dicts) with the given ``columns``.
 
     ``--json``: a JSON list of the row dicts (all keys, not only ``columns``).
     On a TTY: a rich table. Otherwise: plain, tab-free aligned text that is easy to grep.
+    ``wrap``: columns that are wrapped (at word boundaries, continuation lines aligned under
+    the column) so that the table fits :func:`terminal_width`; the other columns are never
+    cut.
     """
     if json_mode:
         print_json(list(rows))
@@ -68,20 +94,47 @@ def print_table(
         from rich.console import Console
         from rich.table import Table
 
-        table = Table(title=title)
+        table = Table(title=title, title_justify="left")
         for c in columns:
-            table.add_column(c)
+            if c in wrap:
+                table.add_column(c, overflow="fold", ratio=1, min_width=MIN_WRAP_WIDTH)
+            else:
+                table.add_column(c, no_wrap=True)
         for r in rows:
             table.add_row(*(_cell(r.get(c)) for c in columns))
         Console().print(table)
         return
     cells = [[_cell(r.get(c)) for c in columns] for r in rows]
     widths = [max([len(c)] + [len(row[i]) for row in cells]) for i, c in enumerate(columns)]
+    limit = terminal_width()
+    wrapped = [i for i, c in enumerate(columns) if c in wrap]
+    if limit is not None and wrapped and sum(widths) + 2 * (len(widths) - 1) > limit:
+        fixed = sum(w for i, w in enumerate(widths) if i not in wrapped) + 2 * (len(widths) - 1)
+        each = max(MIN_WRAP_WIDTH, (limit - fixed) // len(wrapped))
+        for i in wrapped:
+            widths[i] = min(widths[i], each)
     if title:
-        click.echo(title)
-    click.echo("  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True)).rstrip())
+        for line in _wrap_text(title, limit):
+            click.echo(line)
+    click.echo("  ".join(_fit(c, w) for c, w in zip(columns, widths, strict=True)).rstrip())
     for row in cells:
-        click.echo("  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)).rstrip())
+        parts = [_wrap_text(v, widths[i]) if i in wrapped else [v] for i, v in enumerate(row)]
+        for j in range(max(len(p) for p in parts)):
+            line = "  ".join((p[j] if j < len(p) else "").ljust(w) for p, w in zip(parts, widths, strict=True))
+            click.echo(line.rstrip())
+
+
+def _fit(text: str, width: int) -> str:
+    return text.ljust(width) if len(text) <= width else text[: max(1, width - 1)] + "…"
+
+
+def _wrap_text(text: str, width: int | None) -> list[str]:
+    """``text`` wrapped at word boundaries to ``width`` (a word longer than it is broken)."""
+    if width is None or len(text) <= width:
+        return [text]
+    import textwrap
+
+    return textwrap.wrap(text, width=max(1, width), break_on_hyphens=False) or [""]
 
 
 def _why(exc: OSError) -> str:
