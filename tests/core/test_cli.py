@@ -82,11 +82,20 @@ def test_list_planners_json(site) -> None:  # type: ignore[no-untyped-def]
     assert rows[0]["params"][0]["name"] == "speed"
 
 
-def test_list_scenarios_shows_parameters(site) -> None:  # type: ignore[no-untyped-def]
+def test_list_scenarios_names_show_scenario_parameters(site) -> None:  # type: ignore[no-untyped-def]
     out = invoke("list", "scenarios")
     assert out.exit_code == 0
-    assert "hallway-v2" in out.stdout
-    assert "length=12 (6..30)" in out.stdout
+    assert out.stdout.splitlines() == [
+        "scenarios (parameters: fb show scenario NAME)",
+        "name        family  summary",
+        "hallway-v2  layout  a straight hallway",
+    ]
+    out = invoke("show", "scenario", "hallway", "--no-picture")
+    assert out.exit_code == 0, out.output
+    rows = {line.split()[0]: line.split() for line in out.stdout.splitlines()[4:] if line and line[0] != " "}
+    assert rows["length"] == ["length", "float", "12", "6..30"]
+    assert rows["follow"] == ["follow", "str", "back", "back|side"]
+    assert "    m" in out.stdout.splitlines()  # the help line of length
 
 
 def test_list_plugins_shows_failed(site) -> None:  # type: ignore[no-untyped-def]

@@ -117,7 +117,10 @@ def episode_outcome(log: Any, results: Mapping[str, Any]) -> dict[str, Any]:
     if coll is not None:
         reasons.append(coll)
     ctx = make_context(log, str(results.get("profile")))
-    reasons.extend(_loss_reasons(log, results, ctx))
+    for why in _loss_reasons(log, results, ctx):
+        # out of sight when an episode ended early is the early end's doing: said only alone
+        if not (why.startswith("target out of sight at the end") and reasons):
+            reasons.append(why)
     if termination == "lost" and not any(r.startswith("target lost") for r in reasons):
         timeout = ctx.search_timeout_steps
         shown = f" (search timeout {_s(timeout * log.dt_s)})" if timeout is not None else ""
