@@ -39,8 +39,8 @@ INTERNAL_ERROR = 3
 # does not import the subcommand modules.
 _COMMANDS: dict[str, tuple[str, str]] = {
     "list": ("followbench.cli.commands:list_cmd", "List planners, scenarios, metrics, crowd models or plugins."),
-    "run": ("followbench.cli.commands:run_cmd", "Run one episode and print its metrics."),
-    "show": ("followbench.cli.commands:show_cmd", "Draw a scenario instance to a PNG."),
+    "run": ("followbench.cli.commands:run_cmd", "Run one episode; print its metrics and outcome."),
+    "show": ("followbench.cli.commands:show_cmd", "Parameters of a planner or scenario; draw a scenario instance."),
     "doctor": ("followbench.cli.commands:doctor_cmd", "Versions of core and plugins; optional dependencies."),
     "evaluate": ("followbench.cli.evaluate:evaluate_cmd", "Compute metrics of episode logs (sim or real robot)."),
     "render": ("followbench.cli.commands:render_cmd", "Render an episode log to PNG, GIF or MP4."),

@@ -95,8 +95,8 @@ def episode_outcome(log: Any, results: Mapping[str, Any]) -> dict[str, Any]:
     "termination": str, "reasons": [str, ...]}``.
 
     ``results`` is :func:`followbench.metrics.results_dict` of ``log`` with ``details=True``
-    (its ``sr`` decides success; ``None`` when SR is not available, e.g. a loss open at the
-    end under the ``followbench`` profile, which has no verdict). ``text`` is one line:
+    (its ``sr`` decides success; ``None`` when SR is not available: a log without
+    visibility, collision flags or N_min). ``text`` is one line:
     ``success``, ``failed — <why>`` or ``no verdict — <why>``; the reasons are derived from
     the termination and the metrics (first collision, failed searches), never guessed.
     """
