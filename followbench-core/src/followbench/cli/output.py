@@ -98,8 +98,8 @@ def print_table(
         for c in columns:
             if c in wrap:
                 table.add_column(c, overflow="fold", ratio=1, min_width=MIN_WRAP_WIDTH)
-            else:
-                table.add_column(c, no_wrap=True)
+            else:  # with wrapped columns the others are never cut; without, rich shares the width
+                table.add_column(c, no_wrap=bool(wrap))
         for r in rows:
             table.add_row(*(_cell(r.get(c)) for c in columns))
         Console().print(table)
