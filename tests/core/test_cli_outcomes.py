@@ -108,6 +108,13 @@ class Broken(Chase):
         super().__init__(fail_at=3)
 
 
+class BadInit(Still):
+    name = "ux-bad-init"
+
+    def __init__(self):
+        raise RuntimeError("no hardware")
+
+
 @hookimpl
 def followbench_register_scenarios(registry):
     registry.register("ux-lane-v1", "fb_ux_plugin:Lane", summary=Lane.summary)
@@ -118,6 +125,7 @@ def followbench_register_planners(registry):
     registry.register("ux-still", "fb_ux_plugin:Still", summary="never moves")
     registry.register("ux-chase", "fb_ux_plugin:Chase", summary="steers at the target, stops 1.2 m short")
     registry.register("ux-broken", "fb_ux_plugin:Broken", summary="raises in its third plan() call")
+    registry.register("ux-bad-init", "fb_ux_plugin:BadInit", summary="its constructor raises")
 '''
 
 
@@ -211,6 +219,15 @@ def test_fb_run_outcome_planner_error_exits_1(ux: Path, tmp_path: Path) -> None:
     out = json.loads(res.stdout)["outcome"]
     assert out["success"] is False and out["termination"] == "planner_error"
     assert out["text"].startswith("failed — planner error at step 2: plan() raised RuntimeError: chase gave up")
+
+
+def test_fb_run_outcome_planner_error_before_the_first_step(ux: Path, tmp_path: Path) -> None:
+    res = run(tmp_path, "ux-bad-init")
+    assert res.exit_code == 1, res.output
+    assert last_line(res.stdout).startswith(
+        "outcome: failed — planner error before the first step: planner 'ux-bad-init': constructor failed "
+        "(RuntimeError: no hardware at "
+    )
 
 
 # ---------------------------------------------------------------------- fb bench: counts by termination
