@@ -162,27 +162,96 @@ def test_mcts_dead_end_when_boxed_in() -> None:
 def test_backups_on_a_hand_built_chain() -> None:
     from followbench_planners.rl import mcts
 
-    def chain() -> mcts._Tree:
+    def chain(backup: str) -> tuple[mcts._Tree, mcts._Context]:
         # root (reward 0) -> a (own score 4, reward 1): a's two children scored 3 and 5 (total 8)
         t = mcts._Tree(np.zeros(7), 4)
-        t.parent.append(0)
-        t.visits.append(1.0)
-        t.value.append(4.0)
-        t.weight.append(1.0)
-        t.reward.append(1.0)
-        return t
+        t.n = 2
+        t.parent[1], t.visits[1], t.value[1], t.weight[1], t.reward[1] = 0, 1.0, 4.0, 1.0, 1.0
+        cfg = TreeConfig(gamma=0.5, backup=backup)
+        return t, mcts._Context(cfg, "back", 1.5, lambda s: 0.0 * s[:, 0], np.array([0.2, 0.6, 0.2]), None)
 
-    g = 0.5
-    t = chain()
-    mcts._backup(t, 1, 2.0, 8.0, g)  # released: discounted sums over visits
+    def backup(t: mcts._Tree, ctx: mcts._Context) -> None:
+        mcts._backup_all(t, ctx, [1], [2.0], [8.0], [], {1: [0, 1]})
+
+    t, ctx = chain("released")  # released: discounted sums over visits
+    backup(t, ctx)
     assert (t.visits[1], t.value[1], t.visits[0], t.value[0]) == (3.0, 4.0 + 4.0, 3.0, 2.0)
-    t = chain()
-    mcts._backup_weighted(t, 1, 2.0, 8.0, g)  # mean = (4 + 0.5 * 8) / (1 + 0.5 * 2)
+    t, ctx = chain("weighted")  # mean = (4 + 0.5 * 8) / (1 + 0.5 * 2)
+    backup(t, ctx)
     assert t.value[1] / t.weight[1] == pytest.approx(8.0 / 2.0)
     assert t.value[0] / t.weight[0] == pytest.approx((0.25 * 8.0) / (1.0 + 0.25 * 2.0))
-    t = chain()
-    mcts._backup_return(t, 1, 2.0, 8.0, g)  # a: 2 * 1 + 0.5 * 8 = 6 added; root: 0 + 0.5 * 6
+    t, ctx = chain("return")  # a: 2 * 1 + 0.5 * 8 = 6 added; root: 0 + 0.5 * 6
+    backup(t, ctx)
     assert (t.value[1], t.value[0]) == (4.0 + 6.0, 3.0)
+
+
+def test_the_array_search_equals_the_reference_search() -> None:
+    # tests/planners/rl_reference_mcts.py is the search before the array rewrite (Python lists per
+    # node): with the options it lacks switched off, both give the same tree on random positions
+    from . import rl_reference_mcts as ref
+
+    rng = np.random.default_rng(0)
+    net = models.load_value("human_frame", "left_side", 1.5)
+    from followbench_planners.rl.planner import _TaskValue
+
+    for trial in range(12):
+        mode = ("back", "left_side", "right_side")[trial % 3]
+        tv = _TaskValue(net, "left_side", 1.5, "human_frame", mode == "right_side")
+        root = np.array([0.0, 0.0, rng.uniform(-3, 3), rng.uniform(0, 1.5), *rng.uniform(-2.5, 2.5, 2), 0.3])
+        kw = dict(
+            simulations=int(rng.integers(20, 90)),
+            wave=int(rng.integers(1, 10)),
+            backup=("weighted", "released", "return")[trial % 3],
+            human_selection=("expectation", "ucb_prior")[trial % 2],
+            stop_action=bool(trial % 4),
+            motion=("unicycle", "released")[int(trial % 5 == 0)],
+            human_speed_mps=float(rng.uniform(0, 1.5)),
+            escape=bool(trial % 3),
+        )
+        pts = rng.uniform(-3, 3, (30, 2))
+        cm = Costmap.build(np.zeros(2), pts, np.zeros((0, 2)), np.zeros(0), range_max_m=5.0) if trial % 2 else None
+        a = dict(mode=mode, distance_m=1.5, value_fn=tv, prior=rng.dirichlet([1.0, 1.0, 1.0]), costmap=cm)
+        want = ref.search(root, ref.TreeConfig(**kw), **a)
+        got = search(root, TreeConfig(**kw), **a)
+        k = len(want.visits)
+        assert got.action == want.action and np.array_equal(got.visits[:k], want.visits), (trial, kw)
+        assert got.values[:k] == pytest.approx(want.values, abs=1e-12, nan_ok=True)
+        assert (got.nodes, got.dead_ends, got.depth) == (want.nodes, want.dead_ends, want.depth)
+        assert np.array_equal(got.path, want.path)
+
+
+def test_the_tree_treats_the_target_as_a_disk_and_gives_way() -> None:
+    # the target 1.3 m ahead walks at the robot (at rest) at 1.5 m/s: with the disk (robot 0.445 + target 0.3 +
+    # margin 0.2 m) every forward line ends in a collision or a dead end (scored -20); reversing gets out of its way
+    root = np.array([0.0, 0.0, 0.0, 0.0, 1.3, 0.0, math.pi])
+    flat = lambda s: 0.0 * s[:, 0]  # noqa: E731
+    kw = dict(human_speed_mps=1.5, collision_radius_m=0.945, dead_end_value=-20.0, simulations=150)
+    fwd, _ = _search(flat, root=root, **kw)
+    assert fwd.dead_ends > 0 and np.nanmax(fwd.values) < -10.0
+    rev, _ = _search(flat, root=root, reverse=True, reverse_mps=1.5, **kw)
+    assert rev.collisions > 0
+    assert ROBOT_ACTIONS[rev.action].startswith("reverse"), rev.visits
+    # without the disk (the release) the robot may drive up to the safety zone, 0.45 m behind the target
+    rel, _ = _search(flat, root=root, human_speed_mps=1.5, simulations=150)
+    assert rel.collisions == 0 and ROBOT_ACTIONS[rel.action] != "stop"
+    # a robot move into the disk is inadmissible: 1.25 m behind a standing target at 1 m/s, the fast moves
+    # (0.24 m in 0.2 s) end inside it
+    near = np.array([0.0, 0.0, 0.0, 1.0, 1.25, 0.0, 0.0])
+    res, _ = _search(flat, root=near, human_speed_mps=0.0, collision_radius_m=0.945)
+    assert res.visits[ROBOT_ACTIONS.index("fast_straight")] == 0 and ROBOT_ACTIONS[res.action] != "fast_straight"
+
+
+def test_minmax_q_scaling_concentrates_the_visits_on_the_better_move() -> None:
+    # V prefers the robot's left by a small margin: with raw Q and c = 2 the visits spread evenly,
+    # with Q rescaled to [0, 1] they concentrate on the left moves
+    def value(s: np.ndarray) -> np.ndarray:
+        return 0.5 * s[:, 1]
+
+    raw, _ = _search(value, simulations=200)
+    mm, _ = _search(value, simulations=200, q_scale="minmax")
+    left = [ROBOT_ACTIONS.index(a) for a in ("fast_left", "left")]
+    assert ROBOT_ACTIONS[mm.action] in ("fast_left", "left")
+    assert mm.visits[left].sum() / mm.visits.sum() > raw.visits[left].sum() / raw.visits.sum() + 0.1
 
 
 def test_action_commands() -> None:
@@ -191,6 +260,9 @@ def test_action_commands() -> None:
     assert action_command(cfg, ROBOT_ACTIONS.index("right")) == pytest.approx((1.0, -math.radians(45)))
     assert action_command(cfg, ROBOT_ACTIONS.index("stop")) == (0.0, 0.0)
     assert TreeConfig(stop_action=False).n_actions == 6
+    rev = TreeConfig(reverse=True, reverse_mps=1.5)
+    assert rev.n_actions == 10
+    assert action_command(rev, ROBOT_ACTIONS.index("reverse_left")) == pytest.approx((-1.5, math.radians(45)))
 
 
 # ----------------------------------------------------------------------------- learned models
@@ -235,6 +307,22 @@ def test_numpy_forward_equals_torch() -> None:
     assert models.load_value("human_frame", "back", 1.5)(f) == pytest.approx(want_v, rel=1e-5, abs=1e-4)
 
 
+def test_the_value_table_equals_the_network() -> None:
+    # trilinear on the 0.1 m x 0.1 m x 10 deg grid: within 0.02 of the network inside the grid (the shipped
+    # networks: docs/planners-rl.md), the network itself outside it
+    rng = np.random.default_rng(3)
+    for mode in models.VALUE_MODES:
+        net = models.load_value("human_frame", mode, 1.5)
+        tab = net.table()
+        x = np.column_stack((rng.uniform(-3.2, 3.2, 4000), rng.uniform(-3.2, 3.2, 4000), rng.uniform(-3.1, 3.1, 4000)))
+        assert np.abs(tab(x) - net(x)).max() < 0.02
+        # on the grid nodes it is exact
+        nodes = np.array([[-3.2, 0.0, -math.pi], [0.0, 0.1, 0.0], [3.2, 3.2, math.pi]])
+        assert tab(nodes) == pytest.approx(net(nodes), abs=1e-9)
+        out = np.array([[5.0, 0.0, 0.0], [0.0, -4.0, 1.0]])
+        assert np.array_equal(tab(out), net(out))
+
+
 def test_the_search_shortcut_equals_the_value_of_the_states() -> None:
     # the planner feeds the search's own target-frame errors to the network; right side mirrored
     from followbench_planners.rl.planner import _TaskValue
@@ -277,6 +365,25 @@ def test_a_tiny_prior_training_run_lowers_its_loss() -> None:
     state, rec = train_prior(x, y, seed=0, epochs=5, batch=64, lr=1e-2)
     assert rec["final_train_loss"] < 0.8 * rec["initial_loss"], rec
     assert set(state) >= {"lstm.weight_ih_l0", "fc.weight"}
+
+
+def test_the_tree_task_moves_like_the_tree_and_a_tiny_run_lowers_its_loss() -> None:
+    from followbench_planners.rl.training import TreeBatch
+
+    env = TreeBatch("back", 1.5, 4, seed=0)
+    obs = env.reset()
+    assert obs.shape == (4, 3) and np.all(np.abs(obs[:, :2]) <= 3.0 + 1e-9)
+    env.s[:, :] = [-1.5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    env.speed[:] = 0.0
+    env.rate[:] = 0.0
+    _, r, done = env.step(np.array([2, 5, 6, 0]))  # fast straight, straight, stop, fast left from 1 m/s
+    assert not done.any()
+    # speeds after 0.2 s: 1.4 (accelerating at 2 m/s^2), 1.0, 0.6 (braking), 1.4
+    assert env.s[:, 3] == pytest.approx([1.4, 1.0, 0.6, 1.4])
+    assert env.s[1, 0] - env.s[1, 4] == pytest.approx(-1.5 + 0.2)
+    assert env.s[3, 2] == pytest.approx(math.radians(9.0))
+    _, rec = train_value_a2c("back", 1.5, task="tree", steps=4000, seed=0, n_envs=8, gamma=0.5, learning_rate=1e-3)
+    assert rec["env"] == "tree" and rec["final_value_loss"] < rec["initial_value_loss"], rec
 
 
 def test_a_tiny_a2c_run_lowers_its_value_loss() -> None:

@@ -1,38 +1,49 @@
 """Monte Carlo tree search over robot and human moves (paper Appendix, Alg. rl).
 
-The tree alternates a robot move (one of the 7 actions) and a target move (left, right,
-straight), each ``dt_s`` (0.2 s) long. A node holds the state ``[rx, ry, rθ, rv, hx, hy,
-hψ]``. One *simulation* selects a leaf from the root and expands it: all of its children at
-once, each scored by ``R = r + γ · value_scale · V`` (the immediate follow reward plus the
-discounted, scaled value network; released ``mcts/search.py``, ``evaluate_node``:
-``r + V / 10 · γ``) and backed up to every ancestor: a node's visits count the evaluations
-below it and its value sums, by default (``backup="return"``), their discounted returns
-``r(node) + γ r(child) + ... + γ^k R`` (so its mean estimates its own return whatever the
-depth below it), or (``backup="released"``, ``nodes.py``, ``backpropagate``) the
-evaluations alone, ``γ^k R``: the mean of a much-explored node then falls with the depth of
-its subtree, and the most visited root move is often the worst valued.
+The tree alternates a robot move (one of the 7 actions, plus 3 reversing ones while the robot
+gives way) and a target move (left, right, straight), each ``dt_s`` (0.2 s) long. A node holds
+the state ``[rx, ry, rθ, rv, hx, hy, hψ]``. One *simulation* selects a leaf from the root and
+expands it: all of its children at once, each scored by ``R = r + γ · value_scale · V`` (the
+immediate follow reward plus the discounted, scaled value network; released
+``mcts/search.py``, ``evaluate_node``: ``r + V / 10 · γ``) and backed up to every ancestor: a
+node's visits count the evaluations below it and its value is, by default
+(``backup="weighted"``), their discount-weighted mean ``Σ γ^k R / Σ γ^k``; ``backup="return"``
+backs up discounted path returns ``r(node) + γ r(child) + ... + γ^k R``; ``backup="released"``
+(``nodes.py``, ``backpropagate``) divides the discounted sums ``Σ γ^k R`` by the visits, so
+the mean of a much-explored node falls with the depth of its subtree.
 
-Selection (released ``compute_UCB``): at a robot node, the child with the highest
-``Q + c sqrt(ln N / n)`` (``c = 2``); at a target node either the same UCB *times the
-prior* of that move (``human_selection=ucb_prior``, released) or, by default
-(``expectation``, ours), the move whose visit share lags its prior most
-(``argmax p_i (N + 1) - n_i``): the target's moves are chance events, so a robot node's
-value becomes the prior-weighted expectation over them. (UCB x prior favours *unlikely*
-moves as soon as values are negative, and the follow reward often is.)
+Selection (released ``compute_UCB``): at a robot node, the child with the highest ``Q + c
+sqrt(ln N / n)`` (``c = 2``), with ``Q`` the child's mean, or (``q_scale="minmax"``, ours) the
+mean rescaled to [0, 1] by the smallest and largest mean of the tree's admissible robot moves
+(MuZero's normalised Q: the exploration term then weighs against the spread of the scores, not
+their unit); at a target node either the same UCB *times the prior* of that move
+(``human_selection=ucb_prior``, released) or, by default (``expectation``, ours), the move
+whose visit share lags its prior most (``argmax p_i (N + 1) - n_i``): the target's moves are
+chance events, so a robot node's value becomes the prior-weighted expectation over them.
 
-A robot move is admissible if the robot ends outside the target's safety zone and the
-costmap probe of the move is free (released ``nodes.py``, ``is_safe_to_pass``); with
-``escape`` a robot already inside the zone (or an occupied cell) may take moves that get
-it out. A robot node whose every move is inadmissible is a dead end: its ancestors get
-``dead_end_value`` once and it is not selected again. The budget is a fixed number of
+A robot move is admissible if the robot ends outside the target's safety zone, farther than
+``collision_radius_m`` from the target (ours; 0 = off, the release) and the costmap probe of
+the move is free (released ``nodes.py``, ``is_safe_to_pass``); with ``escape`` a robot already
+inside the zone or the disk (or on an occupied cell) may take moves that get it out. A target
+move that brings the target within ``collision_radius_m`` of the robot is a collision: a
+terminal node scored ``collision_value`` (the target does not yield), re-backed-up whenever it
+is selected again. A robot node whose every move is inadmissible is a dead end: its ancestors
+get ``dead_end_value`` once and it is not selected again. The budget is a fixed number of
 simulations, never wall time (the release searched for 0.15 s of wall time), so the result
-depends on the inputs only. Simulations run in waves of ``wave`` leaves whose expansions
-are one vectorised evaluation (states, zones, costmap probes, rewards and one batched value
-network call); within a wave, a leaf already picked (or a node whose children all are) is
-not selectable, so a wave picks distinct leaves; ``wave=1`` is the sequential search.
+depends on the inputs only.
+
+Implementation: the tree is a set of preallocated numpy arrays (states, parents, first child,
+visits, value sums, flags; children of a node are contiguous). Simulations run in waves of
+``wave`` leaves: the scores of every node's children are computed for the whole tree in one
+vectorised pass, the leaves are picked one after the other by walking those scores (a leaf
+already picked, or a node whose selectable children all are, is skipped, so a wave picks
+distinct leaves), then all are expanded together: one vectorised evaluation of their children's
+motion, zones, costmap probes, rewards and values, and one vectorised back-up along their
+paths. ``wave=1`` is the sequential search.
 
 The most visited root move is the answer (ties: the higher mean value, then the order
-straight, fast straight, left, right, fast left, fast right, stop).
+straight, fast straight, left, right, fast left, fast right, stop, reverse, reverse left,
+reverse right).
 """
 
 from __future__ import annotations
@@ -43,21 +54,43 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from followbench.types import BoolArray, FloatArray
+from followbench.types import FloatArray
 from followbench_planners.rl.costmap import Costmap
-from followbench_planners.rl.task import local_errors, reward_of_errors, zone_margin
+from followbench_planners.rl.task import MODE_OFFSET, reward_of_errors, wrap
 
 __all__ = ["HUMAN_ACTIONS", "ROBOT_ACTIONS", "SearchResult", "TreeConfig", "action_command", "search"]
 
-#: robot actions in the release's order (``define_robot_actions``) plus ``stop``
-ROBOT_ACTIONS: tuple[str, ...] = ("fast_left", "fast_right", "fast_straight", "left", "right", "straight", "stop")
+#: robot actions in the release's order (``define_robot_actions``), then ``stop`` and the reversing
+#: moves (searched only with ``TreeConfig.reverse``)
+ROBOT_ACTIONS: tuple[str, ...] = (
+    "fast_left",
+    "fast_right",
+    "fast_straight",
+    "left",
+    "right",
+    "straight",
+    "stop",
+    "reverse_left",
+    "reverse_right",
+    "reverse",
+)
 #: target moves in the release's order (``define_human_actions``)
 HUMAN_ACTIONS: tuple[str, ...] = ("left", "right", "straight")
-_SPEED = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0])  # 1 = fast (x fast_factor), 0 = normal, see _speeds
-_TURN = np.array([1.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.0])
+_TURN = np.array([1.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.0, 1.0, -1.0, 0.0])
 _HUMAN_TURN = np.array([1.0, -1.0, 0.0])
 #: tie order of the final choice (position = rank)
-_TIE_ORDER = ("straight", "fast_straight", "left", "right", "fast_left", "fast_right", "stop")
+_TIE_ORDER = (
+    "straight",
+    "fast_straight",
+    "left",
+    "right",
+    "fast_left",
+    "fast_right",
+    "stop",
+    "reverse",
+    "reverse_left",
+    "reverse_right",
+)
 _PREFERENCE = {a: i for i, a in enumerate(_TIE_ORDER)}
 
 ValueFn = Callable[[FloatArray], FloatArray]
@@ -72,6 +105,7 @@ class TreeConfig:
     dt_s: float = 0.2
     gamma: float = 0.9
     ucb_c: float = 2.0
+    q_scale: str = "none"
     value_scale: float = 0.1
     v_mps: float = 1.0
     fast_factor: float = 1.5
@@ -80,6 +114,8 @@ class TreeConfig:
     motion: str = "unicycle"
     released_turn_rad: float = math.radians(45.0)
     stop_action: bool = True
+    reverse: bool = False
+    reverse_mps: float = 1.0
     human_turn_rad: float = math.radians(10.0)
     human_speed_mps: float = 0.6
     human_selection: str = "expectation"
@@ -88,6 +124,8 @@ class TreeConfig:
     reaction_r_m: float = 1.05
     reaction_a_m: float = 0.40
     reaction_penalty: float = 0.5
+    collision_radius_m: float = 0.0
+    collision_value: float = -20.0
     escape: bool = True
     probe_lookahead: float = 7.0
     probe_samples: int = 5
@@ -95,8 +133,18 @@ class TreeConfig:
     backup: str = "weighted"
 
     @property
+    def actions(self) -> tuple[int, ...]:
+        """Indices into :data:`ROBOT_ACTIONS` of the searched robot moves, in child order."""
+        acts = list(range(6))
+        if self.stop_action:
+            acts.append(6)
+        if self.reverse:
+            acts.extend((7, 8, 9))
+        return tuple(acts)
+
+    @property
     def n_actions(self) -> int:
-        return 7 if self.stop_action else 6
+        return len(self.actions)
 
 
 def action_command(cfg: TreeConfig, action: int) -> tuple[float, float]:
@@ -104,20 +152,22 @@ def action_command(cfg: TreeConfig, action: int) -> tuple[float, float]:
     name = ROBOT_ACTIONS[action]
     if name == "stop":
         return 0.0, 0.0
-    v = cfg.v_mps * (cfg.fast_factor if name.startswith("fast") else 1.0)
+    if name.startswith("reverse"):
+        v = -cfg.reverse_mps
+    else:
+        v = cfg.v_mps * (cfg.fast_factor if name.startswith("fast") else 1.0)
     return v, cfg.w_radps * float(_TURN[action])
 
 
 def _speeds(cfg: TreeConfig) -> FloatArray:
-    s = np.where(_SPEED > 0, cfg.v_mps * cfg.fast_factor, cfg.v_mps)
-    s[6] = 0.0
-    return s[: cfg.n_actions]
+    return np.array([action_command(cfg, a)[0] for a in cfg.actions])
 
 
 @dataclass(slots=True)
 class SearchResult:
     """The chosen root action (``None``: no admissible move), per-action root visits and
-    mean values, the most visited line of robot positions (K, 2) and counters."""
+    mean values (indexed like :data:`ROBOT_ACTIONS`; moves not searched: 0 and NaN), the most
+    visited line of robot positions (K, 2) and counters."""
 
     action: int | None
     visits: FloatArray
@@ -127,30 +177,56 @@ class SearchResult:
     nodes: int
     dead_ends: int
     depth: int
+    collisions: int = 0
 
 
 class _Tree:
-    """Flat node storage: states in one array, statistics in Python lists (the selection
-    walks a few nodes per level; list indexing is faster than numpy scalars there)."""
+    """Flat node storage in preallocated arrays; the children of a node are contiguous, from
+    ``first[node]`` (``-1``: not expanded), ``count[node]`` of them, ``slot`` = child position."""
+
+    __slots__ = (
+        "clear",
+        "count",
+        "dead",
+        "depth",
+        "first",
+        "mover",
+        "n",
+        "ok",
+        "parent",
+        "prior",
+        "reward",
+        "score",
+        "slot",
+        "term",
+        "value",
+        "visits",
+        "weight",
+        "x",
+    )
 
     def __init__(self, root: FloatArray, capacity: int) -> None:
         self.x = np.empty((capacity, 7))
         self.x[0] = root
         self.n = 1
-        self.parent = [-1]
-        self.first = [-1]  # first child index, -1 = not expanded
-        self.count = [0]
-        self.visits = [1.0]
-        self.value = [0.0]
-        self.ok = [True]
-        self.dead = [False]
-        self.mover = [0]  # 0: the robot moves next, 1: the target moves next
-        self.prior = [1.0]
-        self.action = [-1]
-        self.depth = [0]
-        self.reward = [0.0]  # the node's immediate reward (score without the value term)
-        self.weight = [1.0]  # sum of the discount weights of the evaluations counted (backup="weighted")
-        self.norm = self.visits  # what a node's value sum is divided by: visits, or weight (weighted)
+        self.parent = np.full(capacity, -1, np.int64)
+        self.first = np.full(capacity, -1, np.int64)
+        self.count = np.zeros(capacity, np.int64)
+        self.slot = np.zeros(capacity, np.int64)
+        self.depth = np.zeros(capacity, np.int64)
+        self.mover = np.zeros(capacity, np.int8)  # 0: the robot moves next, 1: the target moves next
+        self.visits = np.zeros(capacity)
+        self.visits[0] = 1.0
+        self.value = np.zeros(capacity)
+        self.weight = np.ones(capacity)  # discount weights of the evaluations counted (backup="weighted")
+        self.ok = np.zeros(capacity, bool)
+        self.ok[0] = True
+        self.dead = np.zeros(capacity, bool)
+        self.term = np.zeros(capacity, bool)  # a target move into the robot (terminal)
+        self.prior = np.ones(capacity)
+        self.reward = np.zeros(capacity)  # the node's immediate reward (score without the value term)
+        self.score = np.zeros(capacity)  # the node's own score R
+        self.clear = np.zeros(capacity)  # robot clearance: min(safety-zone margin, gap to the collision disk)
 
 
 def search(
@@ -173,220 +249,355 @@ def search(
     na = cfg.n_actions
     cap = 1 + cfg.simulations * max(na, 3)
     t = _Tree(np.asarray(root_state, float), cap)
-    t.norm = t.weight if cfg.backup == "weighted" else t.visits
-    p = np.asarray(prior, float)
-    hprior = [float(p[0]), float(p[2]), float(p[1])]  # HUMAN_ACTIONS order: left, right, straight
-    speeds, turns = _speeds(cfg), _TURN[:na]
-    c_ucb = cfg.ucb_c
-    ucb_prior = cfg.human_selection == "ucb_prior"
-    sims = dead_ends = 0
+    ctx = _Context(cfg, mode, distance_m, value_fn, prior, costmap)
+    t.clear[0] = ctx.terms(t.x[:1])[2][0]
+    sims = dead_ends = collisions = 0
     while sims < cfg.simulations:
+        scores = _child_scores(t, ctx)
         pending: set[int] = set()
-        blocked: set[int] = set()
         leaves: list[int] = []
+        paths: list[list[int]] = []
         while len(leaves) < cfg.wave and sims + len(leaves) < cfg.simulations:
-            leaf = _select(t, pending, blocked, c_ucb, ucb_prior)
-            if leaf < 0:
+            path = _select(t, scores, pending)
+            if path is None:
                 break
-            leaves.append(leaf)
-            pending.add(leaf)
+            leaves.append(path[-1])
+            paths.append(path)
+            pending.add(path[-1])
         if not leaves:
             break
-        dead_ends += _expand(t, leaves, cfg, speeds, turns, hprior, mode, distance_m, value_fn, costmap)
+        d, c = _expand(t, leaves, paths, ctx)
+        dead_ends += d
+        collisions += c
         sims += len(leaves)
-    return _result(t, cfg, sims, dead_ends)
+    return _result(t, cfg, sims, dead_ends, collisions)
 
 
-def _select(t: _Tree, pending: set[int], blocked: set[int], c_ucb: float, ucb_prior: bool) -> int:
-    """A leaf to expand (``-1``: nothing selectable in this wave)."""
-    first, count, visits, value, ok, dead = t.first, t.count, t.visits, t.value, t.ok, t.dead
-    if first[0] < 0 and 0 in pending:
-        return -1
+class _Context:
+    """Per-search constants: the task, the move tables, the evaluation of child states."""
+
+    __slots__ = (
+        "acts",
+        "cfg",
+        "costmap",
+        "distance_m",
+        "dth",
+        "from_errors",
+        "gpow",
+        "hprior",
+        "mode",
+        "offset",
+        "speeds",
+        "turns",
+        "value_fn",
+    )
+
+    def __init__(
+        self,
+        cfg: TreeConfig,
+        mode: str,
+        distance_m: float,
+        value_fn: ValueFn,
+        prior: FloatArray,
+        costmap: Costmap | None,
+    ) -> None:
+        self.cfg = cfg
+        self.mode, self.distance_m = mode, float(distance_m)
+        self.offset = MODE_OFFSET[mode]
+        self.value_fn = value_fn
+        self.from_errors = getattr(value_fn, "from_errors", None)
+        self.costmap = costmap
+        p = np.asarray(prior, float)
+        self.hprior = np.array([p[0], p[2], p[1]])  # HUMAN_ACTIONS order: left, right, straight
+        self.acts = np.array(cfg.actions)
+        self.speeds = _speeds(cfg)
+        self.turns = _TURN[self.acts]
+        self.dth = self.turns * (cfg.w_radps * cfg.dt_s)
+        g = [1.0, cfg.gamma]
+        for _ in range(2 + 2 * cfg.simulations):
+            g.append(g[-1] * cfg.gamma)
+        self.gpow = g  # gpow[k] = gamma^k by repeated products
+
+    def terms(self, x: FloatArray) -> tuple[tuple[FloatArray, ...], FloatArray, FloatArray]:
+        """Target-frame errors (:func:`~followbench_planners.rl.task.local_errors`), the reaction-zone
+        flag (as float) and the clearance of states ``(M, 7)``, sharing their subexpressions."""
+        cfg = self.cfg
+        rx, ry = x[:, 0] - x[:, 4], x[:, 1] - x[:, 5]
+        psi = x[:, 6]
+        c, s = np.cos(psi), np.sin(psi)
+        lon = rx * c + ry * s
+        lat = -rx * s + ry * c
+        dlon, dlat = _desired(self.mode, self.distance_m)
+        dist = np.hypot(rx, ry)
+        beta = np.arctan2(ry, rx)
+        diff = np.abs(wrap(psi + self.offset - beta)) * (180.0 / math.pi)
+        yaw_err = wrap(x[:, 2] - psi)
+        alpha = beta - psi
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        a, r = cfg.safety_a_m, cfg.safety_r_m
+        clear = dist - (a * ca + np.sqrt(r * r - (a * sa) ** 2))
+        if cfg.collision_radius_m > 0.0:
+            clear = np.minimum(clear, dist - cfg.collision_radius_m)
+        if cfg.reaction_penalty > 0.0:
+            a, r = cfg.reaction_a_m, cfg.reaction_r_m
+            inside = (dist - (a * ca + np.sqrt(r * r - (a * sa) ** 2)) <= 0.0).astype(float)
+        else:
+            inside = np.zeros(len(x))
+        return (dist, diff, lon - dlon, lat - dlat, yaw_err), inside, clear
+
+
+def _desired(mode: str, d: float) -> tuple[float, float]:
+    if mode == "back":
+        return -d, 0.0
+    if mode == "left_side":
+        return 0.0, d
+    if mode == "right_side":
+        return 0.0, -d
+    return d, 0.0
+
+
+def _child_scores(t: _Tree, ctx: _Context) -> list[float]:
+    """Selection score of every node as a child of its parent (``-inf``: not selectable)."""
+    cfg = ctx.cfg
+    n = t.n
+    par = t.parent[1:n]
+    vis = t.visits[1:n]
+    human_parent = t.mover[par] == 1
+    sel = t.ok[1:n] & ~t.dead[1:n]
+    norm = t.weight[1:n] if cfg.backup == "weighted" else vis
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = t.value[1:n] / norm
+        if cfg.q_scale == "minmax":
+            robot_q = q[sel & ~human_parent]
+            if len(robot_q):
+                lo, hi = float(robot_q.min()), float(robot_q.max())
+                q = (q - lo) / (hi - lo) if hi > lo else np.zeros_like(q)
+        score = q + cfg.ucb_c * np.sqrt(np.log(t.visits[par]) / vis)
+    if cfg.human_selection == "ucb_prior":
+        score = np.where(human_parent, score * t.prior[1:n], score)
+    else:
+        total = np.bincount(par, weights=vis, minlength=n)
+        score = np.where(human_parent, t.prior[1:n] * (total[par] + 1.0) - vis, score)
+    score = np.where(sel, score, -np.inf)
+    out: list[float] = [-math.inf]
+    out.extend(score.tolist())
+    return out
+
+
+def _select(t: _Tree, scores: list[float], pending: set[int]) -> list[int] | None:
+    """The path (root .. leaf) to a leaf to expand (``None``: nothing selectable in this wave).
+    A leaf picked in this wave (in ``pending``), or a node all of whose selectable children
+    were (blocked), is skipped: their ``scores`` are set to ``-inf`` in place for the rest of
+    the wave."""
+    first, count = t.first, t.count
+    if first[0] < 0:
+        return None if 0 in pending else [0]
+    path = [0]
     node = 0
     while True:
-        f = first[node]
+        f = int(first[node])
         if f < 0:
-            return node
+            return path
         best, best_score = -1, -math.inf
-        if t.mover[node] == 1 and not ucb_prior:
-            total = 0.0
-            for ch in range(f, f + count[node]):
-                total += visits[ch]
-            for ch in range(f, f + count[node]):
-                if dead[ch] or ch in pending or ch in blocked:
-                    continue
-                score = t.prior[ch] * (total + 1.0) - visits[ch]
-                if score > best_score:
-                    best, best_score = ch, score
-        else:
-            log_n = math.log(visits[node])
-            norm = t.norm
-            for ch in range(f, f + count[node]):
-                if not ok[ch] or dead[ch] or ch in pending or ch in blocked:
-                    continue
-                n = visits[ch]
-                score = value[ch] / norm[ch] + c_ucb * math.sqrt(log_n / n)
-                if ucb_prior:
-                    score *= t.prior[ch]
-                if score > best_score:
-                    best, best_score = ch, score
+        for ch in range(f, f + int(count[node])):
+            sc = scores[ch]
+            if sc > best_score:
+                best, best_score = ch, sc
         if best < 0:
             if node == 0:
-                return -1
-            blocked.add(node)
+                return None
+            scores[node] = -math.inf  # blocked for this wave
+            path = [0]
             node = 0
             continue
         node = best
+        path.append(node)
+        if first[node] < 0:
+            scores[node] = -math.inf  # picked: not selectable again in this wave
+            return path
 
 
-def _expand(
-    t: _Tree,
-    leaves: list[int],
-    cfg: TreeConfig,
-    speeds: FloatArray,
-    turns: FloatArray,
-    hprior: list[float],
-    mode: str,
-    distance_m: float,
-    value_fn: ValueFn,
-    costmap: Costmap | None,
-) -> int:
-    """Expand ``leaves`` (all children, one vectorised evaluation); returns the dead ends."""
-    robot = [leaf for leaf in leaves if t.mover[leaf] == 0]
-    human = [leaf for leaf in leaves if t.mover[leaf] == 1]
+def _expand(t: _Tree, leaves: list[int], paths: list[list[int]], ctx: _Context) -> tuple[int, int]:
+    """Expand ``leaves`` (all children, one vectorised evaluation; terminal leaves back their
+    own score up again); returns the dead ends and the target collisions created."""
+    cfg = ctx.cfg
+    mover = t.mover
+    term = [leaf for leaf in leaves if t.term[leaf]]
+    robot = [leaf for leaf in leaves if mover[leaf] == 0 and not t.term[leaf]]
+    human = [leaf for leaf in leaves if mover[leaf] == 1 and not t.term[leaf]]
+    leaf_path = dict(zip(leaves, paths, strict=True))
     dt = cfg.dt_s
-    na = len(speeds)
-    blocks: list[FloatArray] = []
-    oks: list[BoolArray] = []
-    if robot:
+    na = len(ctx.acts)
+    nr, nh = len(robot), len(human)
+    m = nr * na + nh * 3
+    n0 = t.n
+    new = t.x[n0 : n0 + m]
+    ok = np.ones(m, bool)
+    if nr:
         s = t.x[robot]  # (R, 7)
-        new = np.repeat(s[:, None, :], na, axis=1)  # (R, A, 7)
+        blk = new[: nr * na].reshape(nr, na, 7)
+        blk[...] = s[:, None, :]
         th = s[:, 2:3]
         if cfg.motion == "released":
             # the release's tree turns by the full action angle every step and moves along it
-            th1 = th + turns[None, :] * cfg.released_turn_rad
-            step = speeds[None, :] * dt
-            new[..., 0] = s[:, 0:1] + step * np.cos(th1)
-            new[..., 1] = s[:, 1:2] + step * np.sin(th1)
-            new[..., 2] = th1
-            new[..., 3] = speeds[None, :]
+            th1 = th + ctx.turns[None, :] * cfg.released_turn_rad
+            step = ctx.speeds[None, :] * dt
+            blk[..., 0] = s[:, 0:1] + step * np.cos(th1)
+            blk[..., 1] = s[:, 1:2] + step * np.sin(th1)
+            blk[..., 2] = th1
+            blk[..., 3] = ctx.speeds[None, :]
         else:
             v0 = s[:, 3:4]
             dv = cfg.a_max_mps2 * dt
-            v1 = v0 + np.clip(speeds[None, :] - v0, -dv, dv)
-            dth = turns[None, :] * (cfg.w_radps * dt)
+            v1 = v0 + np.clip(ctx.speeds[None, :] - v0, -dv, dv)
             ds = 0.5 * (v0 + v1) * dt
-            mid = th + 0.5 * dth
-            new[..., 0] = s[:, 0:1] + ds * np.cos(mid)
-            new[..., 1] = s[:, 1:2] + ds * np.sin(mid)
-            new[..., 2] = th + dth
-            new[..., 3] = v1
-        flat = new.reshape(-1, 7)
-        six = flat[:, [0, 1, 2, 4, 5, 6]]
-        margin = zone_margin(six, cfg.safety_r_m, cfg.safety_a_m)
-        ok = margin > 0.0
-        if cfg.escape:
-            before = np.repeat(zone_margin(s[:, [0, 1, 2, 4, 5, 6]], cfg.safety_r_m, cfg.safety_a_m), na)
-            ok |= (before <= 0.0) & (margin > before)
-        if costmap is not None:
-            start = np.repeat(s[:, :2], na, axis=0)
-            ok &= ~costmap.blocked(
-                start, flat[:, :2], lookahead=cfg.probe_lookahead, samples=cfg.probe_samples, escape=cfg.escape
-            )
-        blocks.append(flat)
-        oks.append(ok)
-    if human:
+            mid = th + 0.5 * ctx.dth[None, :]
+            blk[..., 0] = s[:, 0:1] + ds * np.cos(mid)
+            blk[..., 1] = s[:, 1:2] + ds * np.sin(mid)
+            blk[..., 2] = th + ctx.dth[None, :]
+            blk[..., 3] = v1
+    if nh:
         s = t.x[human]
-        new = np.repeat(s[:, None, :], 3, axis=1)
+        blk = new[nr * na :].reshape(nh, 3, 7)
+        blk[...] = s[:, None, :]
         psi = s[:, 6:7] + _HUMAN_TURN[None, :] * cfg.human_turn_rad
         hstep = cfg.human_speed_mps * dt
-        new[..., 4] = s[:, 4:5] + hstep * np.cos(psi)
-        new[..., 5] = s[:, 5:6] + hstep * np.sin(psi)
-        new[..., 6] = psi
-        flat = new.reshape(-1, 7)
-        blocks.append(flat)
-        oks.append(np.ones(len(flat), dtype=bool))
-    allx = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
-    allok = np.concatenate(oks) if len(oks) > 1 else oks[0]
-    six = allx[:, [0, 1, 2, 4, 5, 6]]
-    errors = local_errors(six, mode, distance_m)
-    from_errors = getattr(value_fn, "from_errors", None)
-    value = from_errors(errors) if from_errors is not None else value_fn(six)
-    reward: FloatArray = reward_of_errors(errors, distance_m)
+        blk[..., 4] = s[:, 4:5] + hstep * np.cos(psi)
+        blk[..., 5] = s[:, 5:6] + hstep * np.sin(psi)
+        blk[..., 6] = psi
+    errors, inside, clear = ctx.terms(new)
+    value = ctx.from_errors(errors) if ctx.from_errors is not None else ctx.value_fn(new[:, [0, 1, 2, 4, 5, 6]])
+    reward = reward_of_errors(errors, ctx.distance_m)
     if cfg.reaction_penalty > 0.0:
-        inside = zone_margin(six, cfg.reaction_r_m, cfg.reaction_a_m) <= 0.0
-        reward = reward - cfg.reaction_penalty * inside.astype(float)
-    score: FloatArray = reward + (cfg.gamma * cfg.value_scale) * value
-    # write the children, leaf by leaf, and back the evaluations up
-    n0 = t.n
-    m = len(allx)
-    t.x[n0 : n0 + m] = allx
+        reward = reward - cfg.reaction_penalty * inside
+    score = reward + (cfg.gamma * cfg.value_scale) * value
+    collided = np.zeros(m, bool)
+    if nr:
+        k = nr * na
+        rok = clear[:k] > 0.0
+        if cfg.escape:
+            before = np.repeat(t.clear[robot], na)
+            rok |= (before <= 0.0) & (clear[:k] > before)
+        if ctx.costmap is not None:
+            start = np.repeat(t.x[robot, :2], na, axis=0)
+            rok &= ~ctx.costmap.blocked(
+                start, new[:k, :2], lookahead=cfg.probe_lookahead, samples=cfg.probe_samples, escape=cfg.escape
+            )
+        ok[:k] = rok
+    if nh and cfg.collision_radius_m > 0.0:
+        # the target walks into the robot: its disk reaches the robot (clearance measured to the disk)
+        gap = np.hypot(new[nr * na :, 0] - new[nr * na :, 4], new[nr * na :, 1] - new[nr * na :, 5])
+        collided[nr * na :] = gap <= cfg.collision_radius_m
+        score[nr * na :] = np.where(collided[nr * na :], cfg.collision_value, score[nr * na :])
+    # write the children
+    idx = slice(n0, n0 + m)
     t.n = n0 + m
-    scores = score.tolist()
-    rewards = reward.tolist()
-    okl = allok.tolist()
-    gamma = cfg.gamma
-    backup = {"return": _backup_return, "weighted": _backup_weighted}.get(cfg.backup, _backup)
+    par = np.empty(m, np.int64)
+    slot = np.empty(m, np.int64)
+    if nr:
+        ra = np.asarray(robot)
+        par[: nr * na] = np.repeat(ra, na)
+        slot[: nr * na] = np.tile(np.arange(na), nr)
+        t.first[ra] = n0 + na * np.arange(nr)
+        t.count[ra] = na
+        t.mover[n0 : n0 + nr * na] = 1
+    if nh:
+        ha = np.asarray(human)
+        par[nr * na :] = np.repeat(ha, 3)
+        slot[nr * na :] = np.tile(np.arange(3), nh)
+        t.first[ha] = n0 + nr * na + 3 * np.arange(nh)
+        t.count[ha] = 3
+        t.mover[n0 + nr * na : n0 + m] = 0
+        t.prior[n0 + nr * na : n0 + m] = np.tile(ctx.hprior, nh)
+    t.parent[idx] = par
+    t.slot[idx] = slot
+    t.depth[idx] = t.depth[par] + 1
+    t.ok[idx] = ok
+    t.term[idx] = collided
+    t.visits[idx] = ok
+    t.value[idx] = np.where(ok, score, 0.0)
+    t.reward[idx] = reward
+    t.score[idx] = score
+    t.clear[idx] = clear
+    # the evaluations to back up, leaf by leaf: (n, total) from the leaf's parent upward (the
+    # leaf's own children are at distance 1 from the leaf), or a dead end / terminal
+    okm = np.where(ok, score, 0.0)
+    n_ok: list[float] = []
+    totals: list[float] = []
+    if nr:
+        n_ok.extend(ok[: nr * na].reshape(nr, na).sum(axis=1).astype(float).tolist())
+        totals.extend(okm[: nr * na].reshape(nr, na).sum(axis=1).tolist())
+    if nh:
+        n_ok.extend([3.0] * nh)
+        totals.extend(okm[nr * na :].reshape(nh, 3).sum(axis=1).tolist())
+    return _backup_all(t, ctx, robot + human, n_ok, totals, term, leaf_path), int(collided.sum())
+
+
+def _backup_all(
+    t: _Tree,
+    ctx: _Context,
+    expanded: list[int],
+    n_ok: list[float],
+    totals: list[float],
+    term: list[int],
+    leaf_path: dict[int, list[int]],
+) -> int:
+    """Back up the expansions (and re-evaluated terminals) of a wave; returns the dead ends."""
+    cfg = ctx.cfg
+    gp = ctx.gpow
+    nodes: list[int] = []
+    dvis: list[float] = []
+    dval: list[float] = []
+    dwt: list[float] = []
     dead_ends = 0
-    pos = 0
-    for leaf, k, mover_next in [(leaf, na, 1) for leaf in robot] + [(leaf, 3, 0) for leaf in human]:
-        first = n0 + pos
-        d = t.depth[leaf] + 1
-        t.first[leaf] = first
-        t.count[leaf] = k
-        ch_ok = okl[pos : pos + k]
-        ch_score = scores[pos : pos + k]
-        t.parent.extend([leaf] * k)
-        t.first.extend([-1] * k)
-        t.count.extend([0] * k)
-        t.visits.extend([1.0 if o else 0.0 for o in ch_ok])
-        t.value.extend([sc if o else 0.0 for sc, o in zip(ch_score, ch_ok, strict=True)])
-        t.ok.extend(ch_ok)
-        t.dead.extend([False] * k)
-        t.mover.extend([mover_next] * k)
-        t.prior.extend(hprior if mover_next == 0 else [1.0] * k)
-        t.action.extend(range(k))
-        t.depth.extend([d] * k)
-        t.reward.extend(rewards[pos : pos + k])
-        t.weight.extend([1.0] * k)
-        pos += k
-        n_ok = sum(ch_ok)
-        if n_ok:
-            total = sum(sc for sc, o in zip(ch_score, ch_ok, strict=True) if o)
-            backup(t, leaf, float(n_ok), total, gamma)
+    ret_items: list[tuple[int, float, float]] = []
+    for leaf, n, total in zip(expanded, n_ok, totals, strict=True):
+        path = leaf_path[leaf]
+        if n > 0.0:
+            up = path[::-1]  # leaf first, at distance 1 from its evaluated children
+            start = 1
         else:
             dead_ends += 1
             t.dead[leaf] = True
-            t.visits[leaf] += 1.0
-            t.value[leaf] += cfg.dead_end_value
-            t.weight[leaf] += 1.0
-            backup(t, t.parent[leaf], 1.0, cfg.dead_end_value, gamma)
+            n, total = 1.0, cfg.dead_end_value
+            up = path[::-1]
+            start = 0  # the leaf itself counts its dead end undiscounted, its ancestors from distance 1
+        if cfg.backup == "return":
+            ret_items.append((leaf, n, total) if start == 1 else (-leaf - 1, n, total))
+            continue
+        for k, node in enumerate(up):
+            g = gp[k + start]
+            nodes.append(node)
+            dvis.append(n)
+            dval.append(total * g)
+            dwt.append(n * g)
+    for leaf in term:
+        path = leaf_path[leaf]
+        sc = float(t.score[leaf])
+        if cfg.backup == "return":
+            ret_items.append((-leaf - 1, 1.0, sc))
+            continue
+        for k, node in enumerate(path[::-1]):
+            g = gp[k]
+            nodes.append(node)
+            dvis.append(1.0)
+            dval.append(sc * g)
+            dwt.append(g)
+    if nodes:
+        idx = np.asarray(nodes)
+        np.add.at(t.visits, idx, np.asarray(dvis))
+        np.add.at(t.value, idx, np.asarray(dval))
+        if cfg.backup == "weighted":
+            np.add.at(t.weight, idx, np.asarray(dwt))
+    for item, n, total in ret_items:
+        if item >= 0:
+            _backup_return(t, item, n, total, cfg.gamma)
+        else:
+            node = -item - 1
+            t.visits[node] += n
+            t.value[node] += total
+            _backup_return(t, int(t.parent[node]), n, total, cfg.gamma)
     return dead_ends
-
-
-def _backup(t: _Tree, node: int, n: float, total: float, gamma: float) -> None:
-    """Add ``n`` visits and ``total`` (discounted by distance) to ``node`` and its ancestors;
-    ``node`` is at distance 1 from the evaluated nodes."""
-    g = gamma
-    visits, value, parent = t.visits, t.value, t.parent
-    while node >= 0:
-        visits[node] += n
-        value[node] += total * g
-        g *= gamma
-        node = parent[node]
-
-
-def _backup_weighted(t: _Tree, node: int, n: float, total: float, gamma: float) -> None:
-    """The released discounted sums, with the discount weights summed beside them: a node's
-    mean (value / weight) is then the discount-weighted average of the scores in its subtree."""
-    g = gamma
-    visits, value, weight, parent = t.visits, t.value, t.weight, t.parent
-    while node >= 0:
-        visits[node] += n
-        value[node] += total * g
-        weight[node] += n * g
-        g *= gamma
-        node = parent[node]
 
 
 def _backup_return(t: _Tree, node: int, n: float, total: float, gamma: float) -> None:
@@ -395,37 +606,38 @@ def _backup_return(t: _Tree, node: int, n: float, total: float, gamma: float) ->
     γ^k score``, so a node's mean is an estimate of its own return whatever the depth below it."""
     visits, value, parent, reward = t.visits, t.value, t.parent, t.reward
     while node >= 0:
-        total = n * reward[node] + gamma * total
+        total = n * float(reward[node]) + gamma * total
         visits[node] += n
         value[node] += total
-        node = parent[node]
+        node = int(parent[node])
 
 
-def _result(t: _Tree, cfg: TreeConfig, sims: int, dead_ends: int) -> SearchResult:
-    na = cfg.n_actions
-    f = t.first[0]
-    visits = np.zeros(na)
-    values = np.full(na, np.nan)
+def _result(t: _Tree, cfg: TreeConfig, sims: int, dead_ends: int, collisions: int) -> SearchResult:
+    acts = cfg.actions
+    f = int(t.first[0])
+    visits = np.zeros(len(ROBOT_ACTIONS))
+    values = np.full(len(ROBOT_ACTIONS), np.nan)
+    norm = t.weight if cfg.backup == "weighted" else t.visits
     action: int | None = None
     if f >= 0:
         best_key: tuple[float, float, float] | None = None
-        for i in range(na):
+        for i, a in enumerate(acts):
             ch = f + i
             if not t.ok[ch]:
                 continue
-            visits[i] = t.visits[ch]
-            values[i] = t.value[ch] / t.norm[ch]
+            visits[a] = t.visits[ch]
+            values[a] = t.value[ch] / norm[ch]
             if t.dead[ch]:
                 continue
-            key = (visits[i], values[i], -_PREFERENCE[ROBOT_ACTIONS[i]])
+            key = (visits[a], values[a], -_PREFERENCE[ROBOT_ACTIONS[a]])
             if best_key is None or key > best_key:
-                best_key, action = key, i
+                best_key, action = key, a
     # the most visited line: robot positions after each robot move
     pts = [t.x[0, :2].copy()]
     node = 0
     while t.first[node] >= 0:
-        fc = t.first[node]
-        kids = [c for c in range(fc, fc + t.count[node]) if t.ok[c]]
+        fc = int(t.first[node])
+        kids = [c for c in range(fc, fc + int(t.count[node])) if t.ok[c]]
         if not kids:
             break
         node = max(kids, key=lambda c: (t.visits[c], -c))
@@ -439,5 +651,6 @@ def _result(t: _Tree, cfg: TreeConfig, sims: int, dead_ends: int) -> SearchResul
         simulations=sims,
         nodes=t.n,
         dead_ends=dead_ends,
-        depth=max(t.depth),
+        depth=int(t.depth[: t.n].max()),
+        collisions=collisions,
     )

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import replace
 from pathlib import Path
 from typing import ClassVar
 
@@ -37,7 +38,7 @@ from followbench.types import FloatArray, Observation
 from followbench_planners.common.base import COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception
 from followbench_planners.rl.costmap import Costmap, CostmapConfig
 from followbench_planners.rl.mcts import ROBOT_ACTIONS, TreeConfig, action_command, search
-from followbench_planners.rl.models import HISTORY, ActionPrior, ValueNet, load_prior, load_value
+from followbench_planners.rl.models import HISTORY, ActionPrior, ValueNet, ValueTable, load_prior, load_value
 from followbench_planners.rl.task import mirror_right, task_mode, value_features
 
 __all__ = ["RL_PARAMS", "RLPlanner"]
@@ -95,6 +96,16 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
         help=f"UCB exploration constant ({_REL} mcts/search.py c_param)",
     ),
     ParamSpec(
+        name="q_scale",
+        type="str",
+        default="minmax",
+        choices=("minmax", "none"),
+        help="Q in the robot nodes' UCB: rescaled to [0, 1] by the smallest and largest mean of the tree's "
+        "admissible robot moves (ours, MuZero's normalised Q: c weighs against the spread of the scores) or "
+        "the raw mean (released mcts/search.py compute_UCB, c = 2 against differences of a few tenths)",
+        released="none",
+    ),
+    ParamSpec(
         name="value_scale",
         type="float",
         default=0.1,
@@ -142,6 +153,35 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
         help="stop is one of the searched actions (ours, the paper's 7 actions); false = released: 6 moving "
         "actions, stop only when nothing is admissible",
         released=False,
+    ),
+    ParamSpec(
+        name="reverse",
+        type="str",
+        default="give_way",
+        choices=("give_way", "never", "always"),
+        help="reversing moves (back, back-left, back-right at the fast speed, at most the robot's -v_min) join the searched "
+        "actions: while the shared give-way check fires (the target walks into the robot; ours, docs/planners.md "
+        "'Giving way'), never (released: forward moves only) or always",
+        released="never",
+    ),
+    ParamSpec(
+        name="target_collision",
+        type="bool",
+        default=True,
+        help="with avoid_target, the tree treats the target as a disk of robot circumradius + target radius + "
+        "target_margin_m: robot moves into it are inadmissible, target moves into the robot are collisions "
+        "scored collision_value (ours); false = released: only the safety zone (0.45 m behind a back-followed "
+        "target, 0.43 m beside a side-followed one) keeps the robot off the target",
+        released=False,
+    ),
+    ParamSpec(
+        name="collision_value",
+        type="float",
+        default=-20.0,
+        low=-1000.0,
+        high=0.0,
+        help="score of a tree node where the target walks into the robot (ours): below any follow reward "
+        "(down to about -9 for a robot on the wrong side of the target) plus the scaled value",
     ),
     ParamSpec(
         name="human_turn_deg",
@@ -303,11 +343,13 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         name="yaw_rate_limit_degps",
         type="float",
-        default=100.0,
-        low=1.0,
+        default=0.0,
+        low=0.0,
         high=10000.0,
-        help=f"deg/s; the target heading used follows the measured one at most this fast ({_REL} "
+        help=f"deg/s; the target heading used follows the measured one at most this fast, 0 = at once (ours: a "
+        f"target that turns round walks at the robot while the limited heading still points sideways; {_REL} "
         "runtime/base.py: 10 deg per 0.1 s step)",
+        released=100.0,
     ),
     ParamSpec(
         name="yaw_quantization_deg",
@@ -327,6 +369,15 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
         high=HISTORY,
         help=f"positions needed before the prior is evaluated (shorter histories are padded; {_REL} "
         "history_bootstrap_min_points); before that the target goes straight",
+    ),
+    ParamSpec(
+        name="value_eval",
+        type="str",
+        default="table",
+        choices=("table", "network"),
+        help="how the search evaluates the value network: its table (trilinear on a 0.1 m x 0.1 m x 10 deg "
+        "grid built once per process, the network outside it; ours, ~20x cheaper) or the network itself",
+        released="network",
     ),
     ParamSpec(
         name="weights",
@@ -354,8 +405,11 @@ class _TaskValue:
 
     __slots__ = ("distance_m", "from_errors", "kind", "mode", "net", "right")
 
-    def __init__(self, net: ValueNet, mode: str, distance_m: float, kind: str, right: bool) -> None:
-        self.net, self.mode, self.distance_m, self.kind, self.right = net, mode, distance_m, kind, right
+    def __init__(
+        self, net: ValueNet, mode: str, distance_m: float, kind: str, right: bool, table: bool = False
+    ) -> None:
+        self.net: ValueNet | ValueTable = net.table() if table else net
+        self.mode, self.distance_m, self.kind, self.right = mode, distance_m, kind, right
         self.from_errors = self._from_errors if kind == "human_frame" else None
 
     def __call__(self, six: FloatArray) -> FloatArray:
@@ -418,6 +472,8 @@ class RLPlanner(FollowingPlanner):
             dt_s=p["tree_dt_s"],
             gamma=p["gamma"],
             ucb_c=p["ucb_c"],
+            q_scale=p["q_scale"],
+            collision_value=p["collision_value"],
             value_scale=p["value_scale"],
             v_mps=p["v_mps"],
             fast_factor=p["fast_factor"],
@@ -447,6 +503,8 @@ class RLPlanner(FollowingPlanner):
     def _heading(self, measured: float, dt: float) -> float:
         """The heading used: rate-limited toward the measured one, optionally quantised."""
         prev = self._est[2] if self._est is not None else measured
+        if self.p["yaw_rate_limit_degps"] <= 0.0:
+            return self._quantize(measured)
         lim = math.radians(self.p["yaw_rate_limit_degps"]) * dt
         d = (measured - prev + math.pi) % (2.0 * math.pi) - math.pi
         return self._quantize(prev + max(-lim, min(lim, d)))
@@ -495,7 +553,7 @@ class RLPlanner(FollowingPlanner):
         net = self._values.get(key)
         if net is None:
             net = self._values[key] = load_value(kind, vmode, distance_m, self._weights)
-        return _TaskValue(net, vmode, distance_m, kind, right)
+        return _TaskValue(net, vmode, distance_m, kind, right, table=self.p["value_eval"] == "table")
 
     def control(self, obs: Observation, per: Perception) -> ControlOutput:
         assert self.context is not None
@@ -552,6 +610,16 @@ class RLPlanner(FollowingPlanner):
             reaction_r_m=p["reaction_back_m"] if back else p["reaction_side_m"],
             reaction_a_m=p["reaction_back_offset_m"] if back else p["reaction_side_offset_m"],
         )
+        rs = self.context.robot
+        rev = p["reverse"] == "always" or (p["reverse"] == "give_way" and per.give_way)
+        rev_mps = min(p["v_mps"] * p["fast_factor"], -rs.v_min_mps)
+        disk = p["target_collision"] and p["avoid_target"]
+        cfg = replace(
+            cfg,
+            reverse=rev and rev_mps > 0.0,
+            reverse_mps=rev_mps,
+            collision_radius_m=rs.circumradius_m + per.target_radius + p["target_margin_m"] if disk else 0.0,
+        )
         root = np.array([rb.x, rb.y, rb.theta, rb.v, *self._est])
         res = search(
             root,
@@ -568,6 +636,8 @@ class RLPlanner(FollowingPlanner):
             "simulations": float(res.simulations),
             "nodes": float(res.nodes),
             "dead_ends": float(res.dead_ends),
+            "tree_collisions": float(res.collisions),
+            "reverse": 1.0 if cfg.reverse else 0.0,
             "depth": float(res.depth),
             "no_admissible": 0.0 if chosen is not None else 1.0,
             "action": float(chosen if chosen is not None else -1),

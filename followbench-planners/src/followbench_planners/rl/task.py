@@ -32,6 +32,7 @@ from followbench.types import FloatArray
 
 __all__ = [
     "MODES",
+    "MODE_OFFSET",
     "TaskMode",
     "ValueInput",
     "desired_local_point",
@@ -49,7 +50,7 @@ TaskMode = Literal["back", "left_side", "right_side", "front"]
 ValueInput = Literal["human_frame", "world_frame"]
 MODES: tuple[str, ...] = ("back", "left_side", "right_side", "front")
 #: bearing of the desired robot position seen from the target, relative to its heading
-_MODE_OFFSET = {"front": 0.0, "back": math.pi, "left_side": 0.5 * math.pi, "right_side": -0.5 * math.pi}
+MODE_OFFSET = {"front": 0.0, "back": math.pi, "left_side": 0.5 * math.pi, "right_side": -0.5 * math.pi}
 
 
 def task_mode(mode: str, side: str | None) -> str:
@@ -93,7 +94,7 @@ def local_errors(state: FloatArray, mode: str, distance_m: float) -> tuple[Float
     dlon, dlat = desired_local_point(mode, distance_m)
     dist = np.hypot(rx, ry)
     beta = np.arctan2(ry, rx)
-    diff = np.abs(wrap(psi + _MODE_OFFSET[mode] - beta)) * (180.0 / math.pi)
+    diff = np.abs(wrap(psi + MODE_OFFSET[mode] - beta)) * (180.0 / math.pi)
     yaw_err = wrap(state[..., 2] - psi)
     return dist, diff, lon - dlon, lat - dlat, yaw_err
 

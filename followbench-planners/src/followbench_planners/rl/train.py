@@ -54,10 +54,11 @@ def _value_job(job: Job) -> tuple[str, dict[str, Any], dict[str, Any]]:
         if _COUNTERS is not None:
             _COUNTERS[j] = n
 
-    if kind == "abstract" and trainer == "followbench":
+    if kind in ("abstract", "tree") and trainer == "followbench":
         state, record = train_value_a2c(
             mode,
             distance,
+            task=kind,
             value_input=value_input,
             steps=steps,
             seed=seed,
@@ -106,9 +107,10 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--only", choices=("all", "prior", "value"), default="all")
     ap.add_argument(
         "--value-env",
-        choices=("abstract", "sim"),
-        default="abstract",
-        help="environment of the human-frame value networks (world-frame ones always train on abstract)",
+        choices=("tree", "abstract", "sim"),
+        default="tree",
+        help="environment of the human-frame value networks: the search's own model (tree, ours), the release's "
+        "abstract task, or Follow-v0 (sim); world-frame (compat) ones always train on abstract",
     )
     ap.add_argument("--value-inputs", default="human_frame,world_frame")
     ap.add_argument("--modes", default=",".join(VALUE_MODES))

@@ -31,6 +31,7 @@ from followbench_planners.rl.models import HISTORY, PriorLSTM, ValueMLP, canonic
 __all__ = [
     "PRIOR_SCENARIOS",
     "Progress",
+    "TreeBatch",
     "prior_dataset",
     "record_trajectories",
     "train_prior",
@@ -347,10 +348,128 @@ class AbstractBatch:
         return obs, reward, done
 
 
+class TreeBatch:
+    """``n`` copies of the *tree's* follow task stepped together in numpy (ours; ``--value-env
+    tree``, the default of the human-frame networks): the value networks are read at the leaves
+    of the search, so they are trained on the search's own model of the world.
+
+    * The robot is the tree's unicycle: the 7 actions of
+      :data:`~followbench_planners.rl.mcts.ROBOT_ACTIONS` (1.0 / 1.5 m/s, +-45 deg/s, stop)
+      held for 0.2 s, the speed reaching the action's at 2 m/s^2 (the tree's ``unicycle`` motion).
+    * The target walks at a speed drawn per episode from [0, 1.5] m/s (redrawn with probability
+      0.02 per step), turning at a rate drawn from [-40, 40] deg/s (redrawn with probability
+      0.05 per step, so it sometimes walks straight for long and sometimes curves or turns
+      round) plus the tree's +-10 deg moves with probability 0.2 each.
+    * An episode starts with the robot up to 3 m from the desired pose, at any heading and a speed
+      in [0, 1.5] m/s, and lasts 100 steps (20 s); the reward is the follow reward after the
+      robot's move, as in the release's task.
+
+    The release's task (:class:`AbstractBatch`) moves the robot 0.5 or 1 m per step in any of 8
+    directions and the target 0.5 m: every offset is made up within a step or two, so its
+    critics are nearly constant (the shipped release-task back networks vary by 0.4 over +-3 m
+    and all headings, about 0.04 in a search score); here a robot that faces away or lies behind
+    needs seconds to recover, and the critic says so."""
+
+    n_actions = 7
+    SPEEDS = np.array([1.5, 1.5, 1.5, 1.0, 1.0, 1.0, 0.0])
+    TURNS = np.array([1.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.0]) * math.radians(45.0)
+
+    def __init__(
+        self,
+        mode: str,
+        distance_m: float,
+        n: int,
+        *,
+        value_input: str = "human_frame",
+        seed: int = 0,
+        max_steps: int = 100,
+        dt_s: float = 0.2,
+    ) -> None:
+        self.mode, self.distance_m, self.value_input, self.n = mode, float(distance_m), value_input, int(n)
+        self.max_steps, self.dt = int(max_steps), float(dt_s)
+        self.rng = np.random.default_rng(seed)
+        self.s = np.zeros((self.n, 7))  # rx, ry, rθ, rv, hx, hy, hψ
+        self.speed = np.zeros(self.n)
+        self.rate = np.zeros(self.n)
+        self.k = np.zeros(self.n, np.int64)
+        self.last_obs = np.zeros((self.n, 3))
+
+    def _obs(self) -> FloatArray:
+        from followbench_planners.rl.task import value_features
+
+        return value_features(self.s[:, [0, 1, 2, 4, 5, 6]], self.mode, self.distance_m, self.value_input)
+
+    def _reset_rows(self, rows: Any) -> None:
+        from followbench_planners.rl.task import desired_local_point
+
+        m = int(np.count_nonzero(rows))
+        rng = self.rng
+        psi = rng.uniform(-math.pi, math.pi, m)
+        dlon, dlat = desired_local_point(self.mode, self.distance_m)
+        radius = 3.0 * np.sqrt(rng.uniform(0.0, 1.0, m))
+        ang = rng.uniform(-math.pi, math.pi, m)
+        lon, lat = dlon + radius * np.cos(ang), dlat + radius * np.sin(ang)
+        c, s = np.cos(psi), np.sin(psi)
+        self.s[rows] = np.column_stack(
+            (
+                lon * c - lat * s,
+                lon * s + lat * c,
+                rng.uniform(-math.pi, math.pi, m),
+                rng.uniform(0.0, 1.5, m),
+                np.zeros(m),
+                np.zeros(m),
+                psi,
+            )
+        )
+        self.speed[rows] = rng.uniform(0.0, 1.5, m)
+        self.rate[rows] = rng.uniform(-1.0, 1.0, m) * math.radians(40.0)
+        self.k[rows] = 0
+
+    def reset(self) -> FloatArray:
+        self._reset_rows(np.ones(self.n, dtype=bool))
+        return self._obs()
+
+    def step(self, actions: IntArray) -> tuple[FloatArray, FloatArray, Any]:
+        from followbench_planners.rl.task import follow_reward
+
+        s, a, dt, rng = self.s, np.asarray(actions, np.int64), self.dt, self.rng
+        v0 = s[:, 3]
+        v1 = v0 + np.clip(self.SPEEDS[a] - v0, -2.0 * dt, 2.0 * dt)
+        dth = self.TURNS[a] * dt
+        ds = 0.5 * (v0 + v1) * dt
+        mid = s[:, 2] + 0.5 * dth
+        s[:, 0] += ds * np.cos(mid)
+        s[:, 1] += ds * np.sin(mid)
+        s[:, 2] = (s[:, 2] + dth + math.pi) % (2.0 * math.pi) - math.pi
+        s[:, 3] = v1
+        reward = follow_reward(s[:, [0, 1, 2, 4, 5, 6]], self.mode, self.distance_m)
+        redraw = rng.uniform(size=self.n) < 0.02
+        self.speed = np.where(redraw, rng.uniform(0.0, 1.5, self.n), self.speed)
+        redraw = rng.uniform(size=self.n) < 0.05
+        self.rate = np.where(redraw, rng.uniform(-1.0, 1.0, self.n) * math.radians(40.0), self.rate)
+        jitter = rng.choice(np.array([-1.0, 0.0, 1.0]), size=self.n, p=[0.2, 0.6, 0.2]) * math.radians(10.0)
+        psi = (s[:, 6] + self.rate * dt + jitter + math.pi) % (2.0 * math.pi) - math.pi
+        s[:, 6] = psi
+        s[:, 4] += self.speed * dt * np.cos(psi)
+        s[:, 5] += self.speed * dt * np.sin(psi)
+        # keep the numbers small: the task is invariant to a common shift
+        s[:, [0, 4]] -= s[:, 4:5]
+        s[:, [1, 5]] -= s[:, 5:6]
+        self.k += 1
+        done = self.k >= self.max_steps
+        obs = self._obs()
+        self.last_obs = obs.copy()
+        if done.any():
+            self._reset_rows(done)
+            obs = self._obs()
+        return obs, reward, done
+
+
 def train_value_a2c(
     mode: str,
     distance_m: float,
     *,
+    task: str = "abstract",
     value_input: str = "human_frame",
     steps: int = 400_000,
     seed: int = 0,
@@ -376,7 +495,8 @@ def train_value_a2c(
     torch.set_num_threads(1)
     torch.manual_seed(seed)
     gen = torch.Generator().manual_seed(seed)
-    env = AbstractBatch(mode, distance_m, n_envs, value_input=value_input, seed=seed)
+    batch = TreeBatch if task == "tree" else AbstractBatch
+    env = batch(mode, distance_m, n_envs, value_input=value_input, seed=seed)
     critic = ValueMLP()
     actor = nn.Sequential(nn.Linear(3, 128), nn.Tanh(), nn.Linear(128, 128), nn.Tanh(), nn.Linear(128, env.n_actions))
     for net, last_gain in ((critic.net, 1.0), (actor, 0.01)):
@@ -443,7 +563,7 @@ def train_value_a2c(
     k = max(1, len(value_losses) // 100)
     last = episode_rewards[-20:]
     record = {
-        "env": "abstract",
+        "env": task,
         "trainer": "followbench A2C (stable-baselines3 A2C semantics)",
         "steps": int(n_updates * n_envs * n_steps),
         "n_envs": int(n_envs),
