@@ -61,9 +61,9 @@ MEASURED: dict[tuple[str, str, str], tuple[float, float, float]] = {
     ("dwa", "back", "back-and-forth"): (100, 100.00, 75.90),
     ("dwa", "side", "two-triangle"): (100, 100.00, 84.91),
     ("dwa", "side", "two-square"): (100, 100.00, 65.15),
-    ("dwa", "side", "u-turn"): (100, 100.00, 67.20),
+    ("dwa", "side", "u-turn"): (100, 100.00, 74.84),
     ("dwa", "side", "figure-eight"): (100, 100.00, 60.96),
-    ("dwa", "side", "l-turn-30"): (100, 100.00, 67.88),
+    ("dwa", "side", "l-turn-30"): (100, 100.00, 62.91),
     ("dwa", "side", "l-turn-45"): (100, 100.00, 61.20),
     ("dwa", "side", "l-turn-60"): (100, 100.00, 58.64),
     ("dwa", "side", "back-and-forth"): (100, 100.00, 39.06),
@@ -71,15 +71,15 @@ MEASURED: dict[tuple[str, str, str], tuple[float, float, float]] = {
     ("dwa-traj", "back", "two-square"): (100, 100.00, 26.42),
     ("dwa-traj", "back", "u-turn"): (100, 100.00, 33.76),
     ("dwa-traj", "back", "figure-eight"): (100, 100.00, 1.20),
-    ("dwa-traj", "back", "l-turn-30"): (100, 100.00, 34.77),
+    ("dwa-traj", "back", "l-turn-30"): (100, 100.00, 35.10),
     ("dwa-traj", "back", "l-turn-45"): (100, 100.00, 40.80),
     ("dwa-traj", "back", "l-turn-60"): (100, 100.00, 35.93),
     ("dwa-traj", "back", "back-and-forth"): (100, 100.00, 31.86),
     ("dwa-traj", "side", "two-triangle"): (100, 97.79, 40.64),
-    ("dwa-traj", "side", "two-square"): (100, 100.00, 14.59),
+    ("dwa-traj", "side", "two-square"): (100, 100.00, 17.02),
     ("dwa-traj", "side", "u-turn"): (100, 100.00, 52.55),
-    ("dwa-traj", "side", "figure-eight"): (100, 100.00, 37.35),
-    ("dwa-traj", "side", "l-turn-30"): (100, 100.00, 44.37),
+    ("dwa-traj", "side", "figure-eight"): (100, 98.31, 33.01),
+    ("dwa-traj", "side", "l-turn-30"): (100, 100.00, 47.02),
     ("dwa-traj", "side", "l-turn-45"): (100, 100.00, 69.90),
     ("dwa-traj", "side", "l-turn-60"): (100, 100.00, 58.64),
     ("dwa-traj", "side", "back-and-forth"): (100, 91.69, 18.28),
@@ -150,7 +150,12 @@ def test_released_behaviour_drives_into_the_target(planner: str, scenario: str, 
             "dwa",
             "two-triangle",
             "side",
-            {"give_way_reverse": False, "target_braking_check": False, "goal_motion": "static"},
+            {
+                "give_way_reverse": False,
+                "target_braking_check": False,
+                "goal_motion": "static",
+                "search_goal_motion": "fixed",
+            },
         ),
         ("dwa-traj", "back-and-forth", "back", {"give_way_reverse": False, "target_motion": "predicted"}),
         ("dwa-traj", "figure-eight", "side", {"give_way_reverse": False, "target_motion": "predicted"}),
@@ -170,6 +175,7 @@ def test_without_give_way_the_target_is_hit(planner: str, scenario: str, follow:
 )
 def test_dwa_static_goal_falls_behind(scenario: str, follow: str, tvr_max: float) -> None:
     """The one-step DWA aiming at the goal point with the distance-only arrival speed (goal_motion=static, the
-    behaviour before the pursuit fix) orbits the goal and falls out of the 5 m range on the turns."""
-    m = _metrics("dwa", scenario, follow, goal_motion="static")
+    behaviour before the pursuit fix, with the search goal held as before the moving-search fix) orbits the goal
+    and falls out of the 5 m range on the turns."""
+    m = _metrics("dwa", scenario, follow, goal_motion="static", search_goal_motion="fixed")
     assert m["tvr"] < tvr_max, m

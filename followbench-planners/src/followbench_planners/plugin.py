@@ -24,6 +24,11 @@ def followbench_register_planners(registry: Any) -> None:
         summary="DWA w/ Traj.: 2 s rollouts tracking the CVKF-predicted target path",
     )
     registry.register(
+        "bso-hfc",
+        "followbench_planners.bso_hfc.planner:BSOHFCPlanner",
+        summary="BSO-HFC: Hybrid A* + B-spline optimisation + OSQP MPC tracker (Lyu & Wu 2025)",
+    )
+    registry.register(
         "adap-rpf",
         "followbench_planners.adap_rpf.planner:AdapRPFPlanner",
         summary="Adap-RPF: Sobol following-point candidates + prediction-aware MPPI (torch)",

@@ -36,6 +36,9 @@ from followbench_planners.common.perception import ObstacleExtractor, Obstacles,
 from followbench_planners.common.search import TargetSearch
 from followbench_planners.common.tracking import BatchedCVKF, KFParams, TargetTracker, TrackPrediction
 
+#: m; ``search_goal_motion=moving``: the held search goal starts to move once the robot is this close.
+SEARCH_REACH_M = 1.0
+
 __all__ = ["COMMON_PARAMS", "ControlOutput", "FollowingPlanner", "Perception", "avoid_people", "omni_to_diff"]
 
 COMMON_PARAMS: tuple[ParamSpec, ...] = (
@@ -46,6 +49,7 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         choices=("paper", "released"),
         help="following pose: paper = theta-based back/side pose; released = robot->target line for back, "
         "nearest side (released getRobotGoal)",
+        released="released",
     ),
     ParamSpec(
         name="heading_source",
@@ -80,12 +84,25 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         help="m; search goal this far behind the predicted target (released 0.2, *_planner_diff.py)",
     ),
     ParamSpec(
+        name="search_goal_motion",
+        type="str",
+        default="moving",
+        choices=("fixed", "moving"),
+        help="search goal: fixed = the CVKF prediction search_lookahead_s after the last sighting, held until "
+        "the target is seen again (released *_planner_diff.py); moving = held until the robot gets within 1 m "
+        "of it, then it walks on at the predicted velocity (ours: the search goes on the target's way instead "
+        "of waiting at a stale point)",
+        released="fixed",
+    ),
+    ParamSpec(
         name="track_drop_s",
         type="float",
         default=1.0,
         low=0.0,
         high=60.0,
-        help="s; human tracks unseen this long are dropped (ours; the released CVKF never dropped)",
+        help="s; human tracks unseen this long are dropped (ours; the released CVKF never dropped: released = 60 s, "
+        "longer than any episode's loss)",
+        released=60.0,
     ),
     ParamSpec(
         name="side_hysteresis_m",
@@ -102,6 +119,7 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         default=True,
         help="treat the visible target as a person to avoid (SFM repulsion, DWA obstacle disk) and detour "
         "round it to a pose on its far side (ours); false = released: its points removed, nothing added",
+        released=False,
     ),
     ParamSpec(
         name="target_margin_m",
@@ -119,7 +137,8 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         low=0.0,
         high=10.0,
         help="s; with avoid_target, give way (back away / sidestep, reversing allowed) when the target's "
-        "straight-line path passes within the detour radius of the robot this soon (ours); 0 = off",
+        "straight-line path passes within the detour radius of the robot this soon (ours); 0 = off (released)",
+        released=0.0,
     ),
     ParamSpec(
         name="give_way_turn_rate",
@@ -153,6 +172,15 @@ CLUSTER_PARAMS: tuple[ParamSpec, ...] = (
         default="kdtree",
         choices=("kdtree", "sklearn"),
         help="exact cKDTree DBSCAN (fast) or scikit-learn's (the released one); identical clusters",
+    ),
+    ParamSpec(
+        name="split_clusters",
+        type="bool",
+        default=True,
+        help="split a cluster whose rectangle swallows free space (the robot, or scan beams passing through it: "
+        "an L-shaped wall corner, a U-shaped room) at its corners until every rectangle is clear (ours); "
+        "false = one minimum-area rectangle per DBSCAN cluster (released scan_box)",
+        released=False,
     ),
 )
 
@@ -290,11 +318,16 @@ class FollowingPlanner:
         self.searcher = TargetSearch(p["search_lookahead_s"], p["search_back_offset_m"], variant=p["goal_variant"])
         if self.uses_clusters:
             self.extractor: ObstacleExtractor | None = ObstacleExtractor(
-                p["dbscan_eps_m"], p["dbscan_min_samples"], p["people_margin_m"], backend=p["dbscan_backend"]
+                p["dbscan_eps_m"],
+                p["dbscan_min_samples"],
+                p["people_margin_m"],
+                backend=p["dbscan_backend"],
+                split=p["split_clusters"],
             )
         else:
             self.extractor = None
         self._search_cache: tuple[float, FollowGoal] | None = None
+        self._search_reached_s: float | None = None
         self.detour = TargetDetour(
             give_way_horizon_s=p["give_way_horizon_s"], turn_rate=p["give_way_turn_rate"], step_s=context.dt_s
         )
@@ -321,7 +354,7 @@ class FollowingPlanner:
         pts = remove_people_points(
             scan_points_world(obs.scan, robot), obs.target, obs.humans, self.p["people_margin_m"]
         )
-        obstacles = self.extractor.cluster(pts) if self.extractor is not None else None
+        obstacles = self.extractor.cluster(pts, origin=rpos) if self.extractor is not None else None
         pred = self.target_track.predict(max(self.horizon_steps, self.searcher.horizon_steps(obs.dt_s)))
         tgt = obs.target
         tpos: FloatArray | None
@@ -355,7 +388,17 @@ class FollowingPlanner:
             if self._search_cache is None or self._search_cache[0] != self.target_track.last_seen_s:
                 sg = self.searcher.goal(pred, rpos, heading if heading is not None else 0.0)
                 self._search_cache = (float(self.target_track.last_seen_s or 0.0), sg.goal)
+                self._search_reached_s = None
             goal = self._search_cache[1]
+            if self.p["search_goal_motion"] == "moving":
+                # held until the robot gets there; then, the target still unseen, it walks on at the
+                # predicted velocity from where it was (the prediction is all there is to go on)
+                if self._search_reached_s is None and math.hypot(goal.x - robot.x, goal.y - robot.y) <= SEARCH_REACH_M:
+                    self._search_reached_s = t
+                if self._search_reached_s is not None:
+                    age = t - self._search_reached_s
+                    v = pred.velocities[0]
+                    goal = FollowGoal(goal.x + float(v[0]) * age, goal.y + float(v[1]) * age, goal.theta)
             mode = "search"
             # lost: the target's own scan points (if any) are not removed, so they are obstacles
             avoid, waypoint, give_way, closing = False, goal.position, False, False
