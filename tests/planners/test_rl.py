@@ -231,27 +231,16 @@ def test_the_tree_treats_the_target_as_a_disk_and_gives_way() -> None:
     rev, _ = _search(flat, root=root, reverse=True, reverse_mps=1.5, **kw)
     assert rev.collisions > 0
     assert ROBOT_ACTIONS[rev.action].startswith("reverse"), rev.visits
-    # without the disk (the release) the robot may drive up to the safety zone, 0.45 m behind the target
+    # without the disk (the release) a target move is never a collision: the target walks into the safety zone
+    # (0.45 m in front of its face) around the robot, which cannot leave it forwards, so the lines dead-end
     rel, _ = _search(flat, root=root, human_speed_mps=1.5, simulations=150)
-    assert rel.collisions == 0 and ROBOT_ACTIONS[rel.action] != "stop"
-    # a robot move into the disk is inadmissible: 1.25 m behind a standing target at 1 m/s, the fast moves
-    # (0.24 m in 0.2 s) end inside it
-    near = np.array([0.0, 0.0, 0.0, 1.0, 1.25, 0.0, 0.0])
+    assert rel.collisions == 0 and rel.dead_ends > 0
+    # a robot move into the disk is inadmissible: 1.17 m behind a standing target at 1 m/s, fast straight
+    # (0.24 m in 0.2 s) ends 0.93 m from it, inside the disk; straight (0.2 m) ends 0.97 m away, outside
+    near = np.array([0.0, 0.0, 0.0, 1.0, 1.17, 0.0, 0.0])
     res, _ = _search(flat, root=near, human_speed_mps=0.0, collision_radius_m=0.945)
     assert res.visits[ROBOT_ACTIONS.index("fast_straight")] == 0 and ROBOT_ACTIONS[res.action] != "fast_straight"
-
-
-def test_minmax_q_scaling_concentrates_the_visits_on_the_better_move() -> None:
-    # V prefers the robot's left by a small margin: with raw Q and c = 2 the visits spread evenly,
-    # with Q rescaled to [0, 1] they concentrate on the left moves
-    def value(s: np.ndarray) -> np.ndarray:
-        return 0.5 * s[:, 1]
-
-    raw, _ = _search(value, simulations=200)
-    mm, _ = _search(value, simulations=200, q_scale="minmax")
-    left = [ROBOT_ACTIONS.index(a) for a in ("fast_left", "left")]
-    assert ROBOT_ACTIONS[mm.action] in ("fast_left", "left")
-    assert mm.visits[left].sum() / mm.visits.sum() > raw.visits[left].sum() / raw.visits.sum() + 0.1
+    assert res.visits[ROBOT_ACTIONS.index("straight")] > 0
 
 
 def test_action_commands() -> None:
@@ -307,22 +296,6 @@ def test_numpy_forward_equals_torch() -> None:
     assert models.load_value("human_frame", "back", 1.5)(f) == pytest.approx(want_v, rel=1e-5, abs=1e-4)
 
 
-def test_the_value_table_equals_the_network() -> None:
-    # trilinear on the 0.1 m x 0.1 m x 10 deg grid: within 0.02 of the network inside the grid (the shipped
-    # networks: docs/planners-rl.md), the network itself outside it
-    rng = np.random.default_rng(3)
-    for mode in models.VALUE_MODES:
-        net = models.load_value("human_frame", mode, 1.5)
-        tab = net.table()
-        x = np.column_stack((rng.uniform(-3.2, 3.2, 4000), rng.uniform(-3.2, 3.2, 4000), rng.uniform(-3.1, 3.1, 4000)))
-        assert np.abs(tab(x) - net(x)).max() < 0.02
-        # on the grid nodes it is exact
-        nodes = np.array([[-3.2, 0.0, -math.pi], [0.0, 0.1, 0.0], [3.2, 3.2, math.pi]])
-        assert tab(nodes) == pytest.approx(net(nodes), abs=1e-9)
-        out = np.array([[5.0, 0.0, 0.0], [0.0, -4.0, 1.0]])
-        assert np.array_equal(tab(out), net(out))
-
-
 def test_the_search_shortcut_equals_the_value_of_the_states() -> None:
     # the planner feeds the search's own target-frame errors to the network; right side mirrored
     from followbench_planners.rl.planner import _TaskValue
@@ -376,7 +349,7 @@ def test_the_tree_task_moves_like_the_tree_and_a_tiny_run_lowers_its_loss() -> N
     env.s[:, :] = [-1.5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
     env.speed[:] = 0.0
     env.rate[:] = 0.0
-    _, r, done = env.step(np.array([2, 5, 6, 0]))  # fast straight, straight, stop, fast left from 1 m/s
+    _, _, done = env.step(np.array([2, 5, 6, 0]))  # fast straight, straight, stop, fast left from 1 m/s
     assert not done.any()
     # speeds after 0.2 s: 1.4 (accelerating at 2 m/s^2), 1.0, 0.6 (braking), 1.4
     assert env.s[:, 3] == pytest.approx([1.4, 1.0, 0.6, 1.4])

@@ -13,13 +13,10 @@ backs up discounted path returns ``r(node) + γ r(child) + ... + γ^k R``; ``bac
 the mean of a much-explored node falls with the depth of its subtree.
 
 Selection (released ``compute_UCB``): at a robot node, the child with the highest ``Q + c
-sqrt(ln N / n)`` (``c = 2``), with ``Q`` the child's mean, or (``q_scale="minmax"``, ours) the
-mean rescaled to [0, 1] by the smallest and largest mean of the tree's admissible robot moves
-(MuZero's normalised Q: the exploration term then weighs against the spread of the scores, not
-their unit); at a target node either the same UCB *times the prior* of that move
-(``human_selection=ucb_prior``, released) or, by default (``expectation``, ours), the move
-whose visit share lags its prior most (``argmax p_i (N + 1) - n_i``): the target's moves are
-chance events, so a robot node's value becomes the prior-weighted expectation over them.
+sqrt(ln N / n)`` (``c = 2``), with ``Q`` the child's mean; at a target node either the same UCB
+*times the prior* of that move (``human_selection=ucb_prior``, released) or, by default
+(``expectation``, ours), the move whose visit share lags its prior most (``argmax p_i (N + 1) -
+n_i``): the target's moves are chance events, so a robot node's value becomes the prior-weighted expectation over them.
 
 A robot move is admissible if the robot ends outside the target's safety zone, farther than
 ``collision_radius_m`` from the target (ours; 0 = off, the release) and the costmap probe of
@@ -105,7 +102,6 @@ class TreeConfig:
     dt_s: float = 0.2
     gamma: float = 0.9
     ucb_c: float = 2.0
-    q_scale: str = "none"
     value_scale: float = 0.1
     v_mps: float = 1.0
     fast_factor: float = 1.5
@@ -367,11 +363,6 @@ def _child_scores(t: _Tree, ctx: _Context) -> list[float]:
     norm = t.weight[1:n] if cfg.backup == "weighted" else vis
     with np.errstate(divide="ignore", invalid="ignore"):
         q = t.value[1:n] / norm
-        if cfg.q_scale == "minmax":
-            robot_q = q[sel & ~human_parent]
-            if len(robot_q):
-                lo, hi = float(robot_q.min()), float(robot_q.max())
-                q = (q - lo) / (hi - lo) if hi > lo else np.zeros_like(q)
         score = q + cfg.ucb_c * np.sqrt(np.log(t.visits[par]) / vis)
     if cfg.human_selection == "ucb_prior":
         score = np.where(human_parent, score * t.prior[1:n], score)

@@ -43,8 +43,6 @@ __all__ = [
     "PriorLSTM",
     "ValueMLP",
     "ValueNet",
-    "TABLE_GRID",
-    "ValueTable",
     "canonical_history",
     "load_prior",
     "load_value",
@@ -156,79 +154,20 @@ def _load_state(path: Path) -> dict[str, FloatArray]:
 
 
 class ValueNet:
-    """A value network in float64 numpy: ``__call__(features (B, 3)) -> (B,)``; :meth:`table`
-    gives its tabulated form for the search (:class:`ValueTable`)."""
+    """A value network in float64 numpy: ``__call__(features (B, 3)) -> (B,)``."""
 
-    __slots__ = ("_b", "_table", "_w", "name")
+    __slots__ = ("_b", "_w", "name")
 
     def __init__(self, state: dict[str, FloatArray], name: str = "") -> None:
         self._w = [np.ascontiguousarray(state[f"net.{i}.weight"].T) for i in (0, 2, 4)]
         self._b = [state[f"net.{i}.bias"] for i in (0, 2, 4)]
         self.name = name
-        self._table: ValueTable | None = None
 
     def __call__(self, x: FloatArray) -> FloatArray:
         w, b = self._w, self._b
         h = np.tanh(x @ w[0] + b[0])
         h = np.tanh(h @ w[1] + b[1])
         out: FloatArray = (h @ w[2] + b[2])[..., 0]
-        return out
-
-    def table(self) -> ValueTable:
-        """The network tabulated on :data:`TABLE_GRID` (built on first use, then kept)."""
-        if self._table is None:
-            self._table = ValueTable(self)
-        return self._table
-
-
-#: the value table's grid: (low, step, points) per input; the two position inputs span
-#: +-3.2 m at 0.1 m, the heading error [-pi, pi] at 10 deg
-TABLE_GRID: tuple[tuple[float, float, int], ...] = (
-    (-3.2, 0.1, 65),
-    (-3.2, 0.1, 65),
-    (-math.pi, math.pi / 18.0, 37),
-)
-_CORNERS = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-
-
-class ValueTable:
-    """A value network tabulated on a regular grid of its 3 inputs and read by trilinear
-    interpolation: ``__call__(features (B, 3)) -> (B,)``.
-
-    The search evaluates ~1,000 states per replanning; the network's two 128-wide tanh layers
-    cost ~10 us per state in float64 numpy on a 2-core machine, the interpolation well under
-    1 us. Inputs outside the grid are evaluated by the network itself. The interpolation is
-    elementwise float64 arithmetic on the table (the same numbers on every machine that built
-    the same table); its error against the network is measured by ``tests/planners/test_rl.py``
-    (``test_the_value_table_equals_the_network``) and listed in docs/planners-rl.md."""
-
-    __slots__ = ("_inv", "_lo", "_net", "_shape", "_strides", "_t")
-
-    def __init__(self, net: ValueNet) -> None:
-        axes = [lo + step * np.arange(n) for lo, step, n in TABLE_GRID]
-        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        vals = np.concatenate([net(grid[i : i + 16384]) for i in range(0, len(grid), 16384)])
-        self._t = np.ascontiguousarray(vals)
-        self._net = net
-        self._lo = np.array([g[0] for g in TABLE_GRID])
-        self._inv = np.array([1.0 / g[1] for g in TABLE_GRID])
-        self._shape = np.array([g[2] for g in TABLE_GRID])
-        n1, n2 = TABLE_GRID[1][2], TABLE_GRID[2][2]
-        self._strides = np.array([n1 * n2, n2, 1])
-
-    def __call__(self, x: FloatArray) -> FloatArray:
-        u = (x - self._lo) * self._inv  # (B, 3) grid coordinates
-        i = np.floor(u)
-        inside = ((u >= 0.0) & (u <= self._shape - 1)).all(axis=-1)
-        i = np.minimum(np.maximum(i, 0.0), self._shape - 2)
-        f = np.clip(u - i, 0.0, 1.0)
-        base = i.astype(np.int64) @ self._strides
-        corner = self._t.take(base[:, None] + (_CORNERS @ self._strides)[None, :])  # (B, 8)
-        w = np.stack((1.0 - f, f), axis=-1)  # (B, 3, 2)
-        wc = w[:, 0, _CORNERS[:, 0]] * w[:, 1, _CORNERS[:, 1]] * w[:, 2, _CORNERS[:, 2]]
-        out: FloatArray = (corner * wc).sum(axis=1)
-        if not inside.all():
-            out[~inside] = self._net(x[~inside])
         return out
 
 

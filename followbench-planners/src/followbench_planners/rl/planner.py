@@ -38,7 +38,7 @@ from followbench.types import FloatArray, Observation
 from followbench_planners.common.base import COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception
 from followbench_planners.rl.costmap import Costmap, CostmapConfig
 from followbench_planners.rl.mcts import ROBOT_ACTIONS, TreeConfig, action_command, search
-from followbench_planners.rl.models import HISTORY, ActionPrior, ValueNet, ValueTable, load_prior, load_value
+from followbench_planners.rl.models import HISTORY, ActionPrior, ValueNet, load_prior, load_value
 from followbench_planners.rl.task import mirror_right, task_mode, value_features
 
 __all__ = ["RL_PARAMS", "RLPlanner"]
@@ -96,16 +96,6 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
         help=f"UCB exploration constant ({_REL} mcts/search.py c_param)",
     ),
     ParamSpec(
-        name="q_scale",
-        type="str",
-        default="minmax",
-        choices=("minmax", "none"),
-        help="Q in the robot nodes' UCB: rescaled to [0, 1] by the smallest and largest mean of the tree's "
-        "admissible robot moves (ours, MuZero's normalised Q: c weighs against the spread of the scores) or "
-        "the raw mean (released mcts/search.py compute_UCB, c = 2 against differences of a few tenths)",
-        released="none",
-    ),
-    ParamSpec(
         name="value_scale",
         type="float",
         default=0.1,
@@ -159,9 +149,9 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
         type="str",
         default="give_way",
         choices=("give_way", "never", "always"),
-        help="reversing moves (back, back-left, back-right at the fast speed, at most the robot's -v_min) join the searched "
-        "actions: while the shared give-way check fires (the target walks into the robot; ours, docs/planners.md "
-        "'Giving way'), never (released: forward moves only) or always",
+        help="reversing moves (back, back-left, back-right at the fast speed, at most the robot's -v_min) join the "
+        "searched actions: while the shared give-way check fires (the target walks into the robot; ours, "
+        "docs/planners.md 'Giving way'), never (released: forward moves only) or always",
         released="never",
     ),
     ParamSpec(
@@ -371,15 +361,6 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
         "history_bootstrap_min_points); before that the target goes straight",
     ),
     ParamSpec(
-        name="value_eval",
-        type="str",
-        default="table",
-        choices=("table", "network"),
-        help="how the search evaluates the value network: its table (trilinear on a 0.1 m x 0.1 m x 10 deg "
-        "grid built once per process, the network outside it; ours, ~20x cheaper) or the network itself",
-        released="network",
-    ),
-    ParamSpec(
         name="weights",
         type="str",
         default="",
@@ -405,11 +386,8 @@ class _TaskValue:
 
     __slots__ = ("distance_m", "from_errors", "kind", "mode", "net", "right")
 
-    def __init__(
-        self, net: ValueNet, mode: str, distance_m: float, kind: str, right: bool, table: bool = False
-    ) -> None:
-        self.net: ValueNet | ValueTable = net.table() if table else net
-        self.mode, self.distance_m, self.kind, self.right = mode, distance_m, kind, right
+    def __init__(self, net: ValueNet, mode: str, distance_m: float, kind: str, right: bool) -> None:
+        self.net, self.mode, self.distance_m, self.kind, self.right = net, mode, distance_m, kind, right
         self.from_errors = self._from_errors if kind == "human_frame" else None
 
     def __call__(self, six: FloatArray) -> FloatArray:
@@ -465,6 +443,8 @@ class RLPlanner(FollowingPlanner):
                 raise FollowbenchError(f"rl: weights folder {p['weights']!r} does not exist")
         self._prior_net: ActionPrior = load_prior(self._weights)
         self._values: dict[str, ValueNet] = {}
+        # load the episode's value network now (reset() has no per-call time limit, plan() does)
+        self._value_fn("back" if follow.mode == "back" else "left_side", follow.distance_m)
         rs = self.context.robot
         self._tree_base = dict(
             simulations=p["simulations"],
@@ -472,7 +452,6 @@ class RLPlanner(FollowingPlanner):
             dt_s=p["tree_dt_s"],
             gamma=p["gamma"],
             ucb_c=p["ucb_c"],
-            q_scale=p["q_scale"],
             collision_value=p["collision_value"],
             value_scale=p["value_scale"],
             v_mps=p["v_mps"],
@@ -553,7 +532,7 @@ class RLPlanner(FollowingPlanner):
         net = self._values.get(key)
         if net is None:
             net = self._values[key] = load_value(kind, vmode, distance_m, self._weights)
-        return _TaskValue(net, vmode, distance_m, kind, right, table=self.p["value_eval"] == "table")
+        return _TaskValue(net, vmode, distance_m, kind, right)
 
     def control(self, obs: Observation, per: Perception) -> ControlOutput:
         assert self.context is not None

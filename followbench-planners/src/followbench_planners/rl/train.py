@@ -107,10 +107,11 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--only", choices=("all", "prior", "value"), default="all")
     ap.add_argument(
         "--value-env",
-        choices=("tree", "abstract", "sim"),
-        default="tree",
-        help="environment of the human-frame value networks: the search's own model (tree, ours), the release's "
-        "abstract task, or Follow-v0 (sim); world-frame (compat) ones always train on abstract",
+        choices=("abstract", "tree", "sim"),
+        default="abstract",
+        help="environment of the human-frame value networks: the release's abstract task (the shipped networks), "
+        "the search's own model (tree; not shipped) or Follow-v0 (sim); world-frame (compat) ones always train on "
+        "abstract",
     )
     ap.add_argument("--value-inputs", default="human_frame,world_frame")
     ap.add_argument("--modes", default=",".join(VALUE_MODES))
