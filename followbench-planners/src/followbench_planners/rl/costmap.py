@@ -70,12 +70,17 @@ def disc_offsets(radius_cells: int, inflation_cells: int) -> IntArray:
 class Costmap:
     """A boolean occupancy grid ``occ[iy, ix]`` with ``origin`` (m) and ``resolution_m``."""
 
-    __slots__ = ("occ", "origin", "resolution_m")
+    __slots__ = ("_flat", "_nx", "occ", "origin", "resolution_m")
 
     def __init__(self, occ: BoolArray, origin: tuple[float, float], resolution_m: float) -> None:
         self.occ = occ
         self.origin = origin
         self.resolution_m = float(resolution_m)
+        # the grid with a free border of one cell, flattened: a clipped index lands on the border
+        pad = np.zeros((occ.shape[0] + 2, occ.shape[1] + 2), dtype=bool)
+        pad[1:-1, 1:-1] = occ
+        self._flat = pad.ravel()
+        self._nx = occ.shape[1] + 2
 
     @classmethod
     def build(
@@ -119,13 +124,10 @@ class Costmap:
 
     def occupied(self, xy: FloatArray) -> BoolArray:
         """Whether the cells of points ``(..., 2)`` are occupied (outside the grid: free)."""
-        res = self.resolution_m
-        ix = np.rint((xy[..., 0] - self.origin[0]) / res).astype(np.int64)
-        iy = np.rint((xy[..., 1] - self.origin[1]) / res).astype(np.int64)
         ny, nx = self.occ.shape
-        inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
-        out = np.zeros(ix.shape, dtype=bool)
-        out[inside] = self.occ[iy[inside], ix[inside]]
+        ix = np.clip(np.rint((xy[..., 0] - self.origin[0]) / self.resolution_m) + 1.0, 0.0, nx + 1.0).astype(np.int64)
+        iy = np.clip(np.rint((xy[..., 1] - self.origin[1]) / self.resolution_m) + 1.0, 0.0, ny + 1.0).astype(np.int64)
+        out: BoolArray = self._flat[iy * self._nx + ix]
         return out
 
     def blocked(

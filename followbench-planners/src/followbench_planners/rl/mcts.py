@@ -457,14 +457,12 @@ def _expand(t: _Tree, leaves: list[int], paths: list[list[int]], ctx: _Context) 
         blk[..., 5] = s[:, 5:6] + hstep * np.sin(psi)
         blk[..., 6] = psi
     errors, inside, clear = ctx.terms(new)
-    value = ctx.from_errors(errors) if ctx.from_errors is not None else ctx.value_fn(new[:, [0, 1, 2, 4, 5, 6]])
     reward = reward_of_errors(errors, ctx.distance_m)
     if cfg.reaction_penalty > 0.0:
         reward = reward - cfg.reaction_penalty * inside
-    score = reward + (cfg.gamma * cfg.value_scale) * value
     collided = np.zeros(m, bool)
+    k = nr * na
     if nr:
-        k = nr * na
         rok = clear[:k] > 0.0
         if cfg.escape:
             before = np.repeat(t.clear[robot], na)
@@ -476,10 +474,19 @@ def _expand(t: _Tree, leaves: list[int], paths: list[list[int]], ctx: _Context) 
             )
         ok[:k] = rok
     if nh and cfg.collision_radius_m > 0.0:
-        # the target walks into the robot: its disk reaches the robot (clearance measured to the disk)
-        gap = np.hypot(new[nr * na :, 0] - new[nr * na :, 4], new[nr * na :, 1] - new[nr * na :, 5])
-        collided[nr * na :] = gap <= cfg.collision_radius_m
-        score[nr * na :] = np.where(collided[nr * na :], cfg.collision_value, score[nr * na :])
+        # the target walks into the robot: its disk reaches the robot (errors[0]: their distance)
+        collided[k:] = errors[0][k:] <= cfg.collision_radius_m
+    # the value network only where a score is used: admissible robot moves, target moves not ending in a collision
+    need = ok & ~collided
+    value = np.zeros(m)
+    if need.any():
+        if ctx.from_errors is not None:
+            value[need] = ctx.from_errors(tuple(e[need] for e in errors))
+        else:
+            value[need] = ctx.value_fn(new[need][:, [0, 1, 2, 4, 5, 6]])
+    score = reward + (cfg.gamma * cfg.value_scale) * value
+    if nh and cfg.collision_radius_m > 0.0:
+        score[k:] = np.where(collided[k:], cfg.collision_value, score[k:])
     # write the children
     idx = slice(n0, n0 + m)
     t.n = n0 + m

@@ -165,8 +165,12 @@ class ValueNet:
 
     def __call__(self, x: FloatArray) -> FloatArray:
         w, b = self._w, self._b
-        h = np.tanh(x @ w[0] + b[0])
-        h = np.tanh(h @ w[1] + b[1])
+        h = x @ w[0]
+        h += b[0]
+        np.tanh(h, out=h)
+        h = h @ w[1]
+        h += b[1]
+        np.tanh(h, out=h)
         out: FloatArray = (h @ w[2] + b[2])[..., 0]
         return out
 
