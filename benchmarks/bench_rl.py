@@ -110,6 +110,7 @@ def main() -> None:
     all_ms: list[float] = []
     replan_ms: list[float] = []
     replan_cpu_ms: list[float] = []
+    all_cpu_ms: list[float] = []
     round_medians: list[float] = []
     n_sims: list[float] = []
     for _ in range(args.rounds):
@@ -118,12 +119,13 @@ def main() -> None:
             planner = RLPlanner(simulations=sims)
             planner.reset(ctx, np.random.default_rng(0))  # type: ignore[arg-type]
             for o in obs:
-                c0 = time.process_time()
+                c0 = time.thread_time()
                 t0 = time.perf_counter()
                 cmd = planner.plan(o)
                 dt = 1e3 * (time.perf_counter() - t0)
-                dc = 1e3 * (time.process_time() - c0)
+                dc = 1e3 * (time.thread_time() - c0)
                 this.append(dt)
+                all_cpu_ms.append(dc)
                 info = cmd.debug.info if cmd.debug is not None else {}
                 if info.get("replanned"):
                     replan_ms.append(dt)
@@ -142,7 +144,9 @@ def main() -> None:
     print(f"                       mean +- std {mean:.1f} +- {std:.1f} ms   paper {PAPER[0]} +- {PAPER[1]} ms")
     print(f"  replanning calls:    median {rmed:.2f} ms, p95 {p95:.2f} ms, {statistics.fmean(n_sims):.0f} simulations")
     cpu = statistics.median(replan_cpu_ms)
-    print(f"                       median CPU time {cpu:.2f} ms (less sensitive to a busy machine)")
+    print(f"                       median thread CPU time {cpu:.2f} ms (less sensitive to a busy machine)")
+    all_cpu = statistics.median(all_cpu_ms)
+    print(f"  plan(), all calls:   median thread CPU time {all_cpu:.2f} ms")
     print(f"  load average at the end: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     print(f"  target: median plan() <= {TARGET_MS} ms -> {'met' if med <= TARGET_MS else 'NOT met'}")
 

@@ -45,6 +45,7 @@ reverse right).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -280,6 +281,7 @@ class _Context:
         "dth",
         "from_errors",
         "gpow",
+        "gpow_arr",
         "hprior",
         "mode",
         "offset",
@@ -313,6 +315,7 @@ class _Context:
         for _ in range(2 + 2 * cfg.simulations):
             g.append(g[-1] * cfg.gamma)
         self.gpow = g  # gpow[k] = gamma^k by repeated products
+        self.gpow_arr = np.array(g)
 
     def terms(self, x: FloatArray) -> tuple[tuple[FloatArray, ...], FloatArray, FloatArray]:
         """Target-frame errors (:func:`~followbench_planners.rl.task.local_errors`), the reaction-zone
@@ -542,51 +545,49 @@ def _backup_all(
 ) -> int:
     """Back up the expansions (and re-evaluated terminals) of a wave; returns the dead ends."""
     cfg = ctx.cfg
-    gp = ctx.gpow
-    nodes: list[int] = []
-    dvis: list[float] = []
-    dval: list[float] = []
-    dwt: list[float] = []
+    ups: list[list[int]] = []  # per evaluation: the nodes it is added to (leaf first), the discount power of
+    starts: list[int] = []  # the first, the count and the sum of the scores
+    ns: list[float] = []
+    tots: list[float] = []
     dead_ends = 0
     ret_items: list[tuple[int, float, float]] = []
     for leaf, n, total in zip(expanded, n_ok, totals, strict=True):
         path = leaf_path[leaf]
         if n > 0.0:
-            up = path[::-1]  # leaf first, at distance 1 from its evaluated children
-            start = 1
+            start = 1  # the leaf is at distance 1 from its evaluated children
         else:
             dead_ends += 1
             t.dead[leaf] = True
             n, total = 1.0, cfg.dead_end_value
-            up = path[::-1]
             start = 0  # the leaf itself counts its dead end undiscounted, its ancestors from distance 1
         if cfg.backup == "return":
             ret_items.append((leaf, n, total) if start == 1 else (-leaf - 1, n, total))
             continue
-        for k, node in enumerate(up):
-            g = gp[k + start]
-            nodes.append(node)
-            dvis.append(n)
-            dval.append(total * g)
-            dwt.append(n * g)
+        ups.append(path[::-1])
+        starts.append(start)
+        ns.append(n)
+        tots.append(total)
     for leaf in term:
         path = leaf_path[leaf]
         sc = float(t.score[leaf])
         if cfg.backup == "return":
             ret_items.append((-leaf - 1, 1.0, sc))
             continue
-        for k, node in enumerate(path[::-1]):
-            g = gp[k]
-            nodes.append(node)
-            dvis.append(1.0)
-            dval.append(sc * g)
-            dwt.append(g)
-    if nodes:
-        idx = np.asarray(nodes)
-        np.add.at(t.visits, idx, np.asarray(dvis))
-        np.add.at(t.value, idx, np.asarray(dval))
+        ups.append(path[::-1])
+        starts.append(0)
+        ns.append(1.0)
+        tots.append(sc)
+    if ups:
+        lens = np.array([len(u) for u in ups])
+        idx = np.fromiter(itertools.chain.from_iterable(ups), np.int64, count=int(lens.sum()))
+        first = np.cumsum(lens) - lens
+        k = np.arange(len(idx)) - np.repeat(first - np.asarray(starts), lens)  # discount power per entry
+        g = ctx.gpow_arr[k]
+        nrep = np.repeat(np.asarray(ns), lens)
+        np.add.at(t.visits, idx, nrep)
+        np.add.at(t.value, idx, np.repeat(np.asarray(tots), lens) * g)
         if cfg.backup == "weighted":
-            np.add.at(t.weight, idx, np.asarray(dwt))
+            np.add.at(t.weight, idx, nrep * g)
     for item, n, total in ret_items:
         if item >= 0:
             _backup_return(t, item, n, total, cfg.gamma)
