@@ -9,6 +9,13 @@ median and p95 of the replanning calls alone (a search of ``simulations`` leaf e
 
     python benchmarks/bench_rl.py [--rounds 3] [--steps 300] [--simulations 200]
     python benchmarks/bench_rl.py --training     # CPU per step of the value-network trainers
+    python benchmarks/bench_rl.py --budgets      # search cost and decisions at other budgets and waves
+
+``--budgets`` replays every third search of the recorded episodes (the planner's own inputs:
+root, tree configuration, prior, costmap) at other budgets and wave sizes and reports the
+median thread CPU time of a search and how often its chosen move equals the default search's
+and that of a deep sequential search (800 simulations, waves of 1), a proxy for decision
+quality that needs no closed-loop run (docs/planners-rl.md, "Timings").
 
 ``--training`` times (process time) our vectorised A2C on the abstract task, and, where
 stable-baselines3 and gymnasium are installed, stable-baselines3's A2C on the abstract task and
@@ -57,6 +64,51 @@ def record(name: str, params: dict, steps: int, simulations: int) -> tuple[list[
     return obs, sim.context
 
 
+def budgets(steps: int) -> None:
+    import dataclasses
+
+    from followbench_planners.rl import mcts
+    from followbench_planners.rl import planner as planner_mod
+
+    captured: list[tuple[np.ndarray, mcts.TreeConfig, dict]] = []
+    original = planner_mod.search
+
+    def spy(root: np.ndarray, cfg: mcts.TreeConfig, **kw: object) -> mcts.SearchResult:
+        captured.append((root.copy(), cfg, kw))
+        return original(root, cfg, **kw)
+
+    planner_mod.search = spy  # type: ignore[assignment]
+    try:
+        for n, p in SCENES:
+            record(n, p, steps, next(q.default for q in RLPlanner.params if q.name == "simulations"))
+    finally:
+        planner_mod.search = original  # type: ignore[assignment]
+    calls = captured[::3]
+
+    def run(**change: object) -> tuple[float, list[int | None]]:
+        times, actions = [], []
+        for root, cfg, kw in calls:
+            c0 = time.thread_time()
+            res = mcts.search(root, dataclasses.replace(cfg, **change), **kw)  # type: ignore[arg-type]
+            times.append(1e3 * (time.thread_time() - c0))
+            actions.append(res.action)
+        return statistics.median(times), actions
+
+    _, deep = run(simulations=800, wave=1)
+    base_ms, base = run()
+
+    def same(a: list[int | None], b: list[int | None]) -> int:
+        return sum(x == y for x, y in zip(a, b, strict=True))
+
+    print(f"{len(calls)} searches of the recorded episodes; thread CPU per search, chosen move equal to")
+    print("  budget            ms     default  deep (800 simulations, waves of 1)")
+    print(f"  200, waves of 8   {base_ms:6.1f}   {len(calls):3d}      {same(base, deep):3d}   (default)")
+    for sims, wave in ((200, 1), (200, 4), (200, 16), (200, 32), (100, 8), (100, 4), (100, 1)):
+        ms, acts = run(simulations=sims, wave=wave)
+        print(f"  {sims}, waves of {wave:<3d} {ms:6.1f}   {same(acts, base):3d}      {same(acts, deep):3d}")
+    print(f"  load average at the end: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
+
+
 def training_costs() -> None:
     import torch
 
@@ -100,9 +152,13 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--simulations", type=int, default=None, help="default: the planner's default budget")
     ap.add_argument("--training", action="store_true", help="time the value-network trainers instead")
+    ap.add_argument("--budgets", action="store_true", help="search cost and decisions at other budgets and waves")
     args = ap.parse_args()
     if args.training:
         training_costs()
+        return
+    if args.budgets:
+        budgets(args.steps)
         return
     default = next(p.default for p in RLPlanner.params if p.name == "simulations")
     sims = args.simulations if args.simulations is not None else default
