@@ -85,9 +85,32 @@ def budgets(steps: int) -> None:
         planner_mod.search = original  # type: ignore[assignment]
     calls = captured[::3]
 
-    def run(**change: object) -> tuple[float, list[int | None]]:
+    class Float32Value:
+        """The task's value network in float32 (the search's shortcut from its own errors)."""
+
+        def __init__(self, task_value: object) -> None:
+            net = task_value.net  # type: ignore[attr-defined]
+            self.right = task_value.right  # type: ignore[attr-defined]
+            self.w = [w.astype(np.float32) for w in net._w]
+            self.b = [b.astype(np.float32) for b in net._b]
+
+        def __call__(self, states: np.ndarray) -> np.ndarray:  # pragma: no cover - the search uses from_errors
+            raise NotImplementedError
+
+        def from_errors(self, errors: tuple[np.ndarray, ...]) -> np.ndarray:
+            _, _, lon, lat, yaw = errors
+            if self.right:
+                lat, yaw = -lat, -yaw
+            h = np.stack((lon, lat, yaw), axis=-1).astype(np.float32)
+            h = np.tanh(h @ self.w[0] + self.b[0])
+            h = np.tanh(h @ self.w[1] + self.b[1])
+            return (h @ self.w[2] + self.b[2])[:, 0].astype(np.float64)
+
+    def run(float32: bool = False, **change: object) -> tuple[float, list[int | None]]:
         times, actions = [], []
         for root, cfg, kw in calls:
+            if float32:
+                kw = {**kw, "value_fn": Float32Value(kw["value_fn"])}
             c0 = time.thread_time()
             res = mcts.search(root, dataclasses.replace(cfg, **change), **kw)  # type: ignore[arg-type]
             times.append(1e3 * (time.thread_time() - c0))
@@ -106,6 +129,8 @@ def budgets(steps: int) -> None:
     for sims, wave in ((200, 1), (200, 4), (200, 16), (200, 32), (100, 8), (100, 4), (100, 1)):
         ms, acts = run(simulations=sims, wave=wave)
         print(f"  {sims}, waves of {wave:<3d} {ms:6.1f}   {same(acts, base):3d}      {same(acts, deep):3d}")
+    ms, acts = run(float32=True)
+    print(f"  200, waves of 8   {ms:6.1f}   {same(acts, base):3d}      {same(acts, deep):3d}   (float32 value network)")
     print(f"  load average at the end: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
 
 

@@ -162,7 +162,8 @@ def test_every_released_option_of_the_builtin_components_is_named_in_fidelity_md
     doc = (Path(__file__).resolve().parents[2] / "docs" / "fidelity.md").read_text(encoding="utf-8")
     reg = get_registry()
     named = []
-    for kind, names in (("planner", ("sfm", "dwa", "dwa-traj")), ("scenario", ("perpendicular", "cluttered"))):
+    planners = ("sfm", "dwa", "dwa-traj") + (("rl",) if "rl" in PLANNERS else ())  # rl needs torch
+    for kind, names in (("planner", planners), ("scenario", ("perpendicular", "cluttered"))):
         for name in names:
             cls = reg.load(kind, name)
             specs = planner_params_spec(cls) if kind == "planner" else cls.params_spec
