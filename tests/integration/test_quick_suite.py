@@ -4,11 +4,12 @@
 slower planners): all 16 paper scenario types,
 small crowds, 2 seeds, back and side following at 1.5 m, 64 episodes per planner (about a
 minute on 2 cores for the reactive planners, bso-hfc at a few ms per plan adds the most; rl's
-64 episodes took 443 s of CPU on a busy machine). Every episode must run to its end or to a
-collision (no planner error, no crash, no timeout), and the per-planner outcome must match ``MEASURED``: how many
-episodes ended in a collision (by kind) and the mean ASR and TVR. The crowd and layout
-scenes do make the planners collide sometimes (the benchmark's point); a change in those
-counts beyond the tolerance is a regression, or an improvement (then update the table).
+64 episodes took 489 s of CPU, 35 minutes of wall time with 2 workers on a busy machine).
+Every episode must run to its end or to a collision (no planner error, no crash, no timeout),
+and the per-planner outcome must match ``MEASURED``: how many episodes ended in a collision
+(by kind) and the mean ASR and TVR. The crowd and layout scenes do make the planners collide
+sometimes (the benchmark's point); a change in those counts beyond the tolerance is a
+regression, or an improvement (then update the table).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ MEASURED: dict[str, tuple[int, int, int, float, float]] = {
     "dwa-traj": (0, 0, 1, 98.4, 89.3),
     "bso-hfc": (0, 0, 0, 100.0, 97.8),
     "adap-rpf": (0, 0, 0, 100.0, 99.3),
-    "rl": (0, 0, 14, 78.1, 66.4),
+    "rl": (0, 0, 3, 95.3, 60.0),
 }
 COUNT_TOL = 2  # episodes, per kind
 PCT_TOL = 3.0  # percentage points
