@@ -9,6 +9,13 @@ median and p95 of the replanning calls alone (a search of ``simulations`` leaf e
 
     python benchmarks/bench_rl.py [--rounds 3] [--steps 300] [--simulations 200]
     python benchmarks/bench_rl.py --training     # CPU per step of the value-network trainers
+    python benchmarks/bench_rl.py --budgets      # search cost and decisions at other budgets and waves
+
+``--budgets`` replays every third search of the recorded episodes (the planner's own inputs:
+root, tree configuration, prior, costmap) at other budgets and wave sizes and reports the
+median thread CPU time of a search and how often its chosen move equals the default search's
+and that of a deep sequential search (800 simulations, waves of 1), a proxy for decision
+quality that needs no closed-loop run (docs/planners-rl.md, "Timings").
 
 ``--training`` times (process time) our vectorised A2C on the abstract task, and, where
 stable-baselines3 and gymnasium are installed, stable-baselines3's A2C on the abstract task and
@@ -57,6 +64,76 @@ def record(name: str, params: dict, steps: int, simulations: int) -> tuple[list[
     return obs, sim.context
 
 
+def budgets(steps: int) -> None:
+    import dataclasses
+
+    from followbench_planners.rl import mcts
+    from followbench_planners.rl import planner as planner_mod
+
+    captured: list[tuple[np.ndarray, mcts.TreeConfig, dict]] = []
+    original = planner_mod.search
+
+    def spy(root: np.ndarray, cfg: mcts.TreeConfig, **kw: object) -> mcts.SearchResult:
+        captured.append((root.copy(), cfg, kw))
+        return original(root, cfg, **kw)
+
+    planner_mod.search = spy  # type: ignore[assignment]
+    try:
+        for n, p in SCENES:
+            record(n, p, steps, next(q.default for q in RLPlanner.params if q.name == "simulations"))
+    finally:
+        planner_mod.search = original  # type: ignore[assignment]
+    calls = captured[::3]
+
+    class Float32Value:
+        """The task's value network in float32 (the search's shortcut from its own errors)."""
+
+        def __init__(self, task_value: object) -> None:
+            net = task_value.net  # type: ignore[attr-defined]
+            self.right = task_value.right  # type: ignore[attr-defined]
+            self.w = [w.astype(np.float32) for w in net._w]
+            self.b = [b.astype(np.float32) for b in net._b]
+
+        def __call__(self, states: np.ndarray) -> np.ndarray:  # pragma: no cover - the search uses from_errors
+            raise NotImplementedError
+
+        def from_errors(self, errors: tuple[np.ndarray, ...]) -> np.ndarray:
+            _, _, lon, lat, yaw = errors
+            if self.right:
+                lat, yaw = -lat, -yaw
+            h = np.stack((lon, lat, yaw), axis=-1).astype(np.float32)
+            h = np.tanh(h @ self.w[0] + self.b[0])
+            h = np.tanh(h @ self.w[1] + self.b[1])
+            return (h @ self.w[2] + self.b[2])[:, 0].astype(np.float64)
+
+    def run(float32: bool = False, **change: object) -> tuple[float, list[int | None]]:
+        times, actions = [], []
+        for root, cfg, kw in calls:
+            if float32:
+                kw = {**kw, "value_fn": Float32Value(kw["value_fn"])}
+            c0 = time.thread_time()
+            res = mcts.search(root, dataclasses.replace(cfg, **change), **kw)  # type: ignore[arg-type]
+            times.append(1e3 * (time.thread_time() - c0))
+            actions.append(res.action)
+        return statistics.median(times), actions
+
+    _, deep = run(simulations=800, wave=1)
+    base_ms, base = run()
+
+    def same(a: list[int | None], b: list[int | None]) -> int:
+        return sum(x == y for x, y in zip(a, b, strict=True))
+
+    print(f"{len(calls)} searches of the recorded episodes; thread CPU per search, chosen move equal to")
+    print("  budget            ms     default  deep (800 simulations, waves of 1)")
+    print(f"  200, waves of 8   {base_ms:6.1f}   {len(calls):3d}      {same(base, deep):3d}   (default)")
+    for sims, wave in ((200, 1), (200, 4), (200, 16), (200, 32), (100, 8), (100, 4), (100, 1)):
+        ms, acts = run(simulations=sims, wave=wave)
+        print(f"  {sims}, waves of {wave:<3d} {ms:6.1f}   {same(acts, base):3d}      {same(acts, deep):3d}")
+    ms, acts = run(float32=True)
+    print(f"  200, waves of 8   {ms:6.1f}   {same(acts, base):3d}      {same(acts, deep):3d}   (float32 value network)")
+    print(f"  load average at the end: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
+
+
 def training_costs() -> None:
     import torch
 
@@ -100,9 +177,13 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--simulations", type=int, default=None, help="default: the planner's default budget")
     ap.add_argument("--training", action="store_true", help="time the value-network trainers instead")
+    ap.add_argument("--budgets", action="store_true", help="search cost and decisions at other budgets and waves")
     args = ap.parse_args()
     if args.training:
         training_costs()
+        return
+    if args.budgets:
+        budgets(args.steps)
         return
     default = next(p.default for p in RLPlanner.params if p.name == "simulations")
     sims = args.simulations if args.simulations is not None else default
@@ -110,6 +191,7 @@ def main() -> None:
     all_ms: list[float] = []
     replan_ms: list[float] = []
     replan_cpu_ms: list[float] = []
+    all_cpu_ms: list[float] = []
     round_medians: list[float] = []
     n_sims: list[float] = []
     for _ in range(args.rounds):
@@ -118,12 +200,13 @@ def main() -> None:
             planner = RLPlanner(simulations=sims)
             planner.reset(ctx, np.random.default_rng(0))  # type: ignore[arg-type]
             for o in obs:
-                c0 = time.process_time()
+                c0 = time.thread_time()
                 t0 = time.perf_counter()
                 cmd = planner.plan(o)
                 dt = 1e3 * (time.perf_counter() - t0)
-                dc = 1e3 * (time.process_time() - c0)
+                dc = 1e3 * (time.thread_time() - c0)
                 this.append(dt)
+                all_cpu_ms.append(dc)
                 info = cmd.debug.info if cmd.debug is not None else {}
                 if info.get("replanned"):
                     replan_ms.append(dt)
@@ -142,7 +225,9 @@ def main() -> None:
     print(f"                       mean +- std {mean:.1f} +- {std:.1f} ms   paper {PAPER[0]} +- {PAPER[1]} ms")
     print(f"  replanning calls:    median {rmed:.2f} ms, p95 {p95:.2f} ms, {statistics.fmean(n_sims):.0f} simulations")
     cpu = statistics.median(replan_cpu_ms)
-    print(f"                       median CPU time {cpu:.2f} ms (less sensitive to a busy machine)")
+    print(f"                       median thread CPU time {cpu:.2f} ms (less sensitive to a busy machine)")
+    all_cpu = statistics.median(all_cpu_ms)
+    print(f"  plan(), all calls:   median thread CPU time {all_cpu:.2f} ms")
     print(f"  load average at the end: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     print(f"  target: median plan() <= {TARGET_MS} ms -> {'met' if med <= TARGET_MS else 'NOT met'}")
 
