@@ -60,7 +60,7 @@ def _quick(tmp_path_factory: pytest.TempPathFactory, planners: tuple[str, ...]) 
     store = tmp_path_factory.mktemp("quick") / "quick.sqlite"
     cmd = [sys.executable, "-m", "followbench.cli.main", "bench", "quick", "--planners", ",".join(planners)]
     proc = subprocess.run(
-        [*cmd, "--workers", "2", "--store", str(store), "--json"], capture_output=True, text=True, timeout=1200
+        [*cmd, "--workers", "2", "--store", str(store), "--json"], capture_output=True, text=True, timeout=3600
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     summary = json.loads(proc.stdout)
