@@ -135,9 +135,12 @@ def test_sigkill_then_rerun_gives_the_same_store(reference: tuple[Path, Path], t
 
 def test_ctrl_c_stops_cleanly_and_resumes(reference: tuple[Path, Path], tmp_path: Path) -> None:
     suite, ref = reference
-    store = tmp_path / "interrupted.sqlite"
-    args = bench_args(suite, store, "--workers", "2", "--chunksize", "1")
-    code, _, output = run_until(args, store, at_least=3, sig=signal.SIGINT)
+    for attempt in range(3):  # on a starved machine the 48 short episodes can all end before the signal
+        store = tmp_path / f"interrupted-{attempt}.sqlite"
+        args = bench_args(suite, store, "--workers", "2", "--chunksize", "1")
+        code, n, output = run_until(args, store, at_least=3, sig=signal.SIGINT)
+        if not (code == 0 and n < 3):
+            break
     assert code == 130, output
     assert "interrupted:" in output and "rerun the same command to resume" in output
     kept = stored(store)
