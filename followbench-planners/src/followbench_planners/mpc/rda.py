@@ -1,0 +1,1062 @@
+"""An RDA-style MPC solver (Han et al., "RDA: An Accelerated Collision Free Motion Planner
+for Autonomous Navigation in Cluttered Environments", RA-L 2023), written for followbench.
+
+**Problem.** Over a horizon of ``T`` steps of ``dt`` the differential-drive robot (state
+``s_t = (x, y, theta)``, control ``u_t = (v, w)``) tracks reference poses while its
+rectangle keeps a *safety distance* ``d_t`` from every obstacle slot::
+
+    min  ws sum_{t=1..T} |s_t - s_ref,t|^2 + wu sum_{t=0..T-1} (v_t - v_ref)^2 - slack_gain sum_t d_t
+    s.t. s_{t+1} = f(s_t, u_t),  s_0 = current state
+         u_min <= u_t <= u_max,  |u_{t+1} - u_t| <= (a_max, alpha_max) dt,
+         u_0 reachable from the executed velocity in one step       (tie_first_control)
+         min_sd <= d_t <= max_sd
+         dist(robot(s_t), O_{m,t}) >= d_t + r_m  for every slot m    (r_m: a disk's radius)
+
+The distance constraint is written through its dual (OBCA): for multipliers
+``lambda >= 0`` (obstacle half-spaces ``A x <= b``), ``mu >= 0`` (robot half-spaces
+``G y <= h``) with ``|A^T lambda| <= 1`` and ``G^T mu + R(theta)^T A^T lambda = 0``,
+``lambda^T (A p - b) - mu^T h`` is a lower bound of the distance (equal at the optimum). The
+products of multipliers and poses make the problem bi-convex; RDA splits it by ADMM into
+
+(a) the state/control problem (states, controls, distances) with the multipliers fixed, and
+(b) one small dual problem per obstacle slot (and time step) with the trajectory fixed,
+
+coupled through the scaled multipliers ``zeta`` (distance) and ``xi`` (alignment)::
+
+    (a)  min J(s, u, d) + ro1/2 sum neg(I_mt(p_t) - r_m - d_t + zeta_mt)^2
+                        + ro2/2 sum |mu_mt^T G + lambda_mt^T A R(theta_t) + xi_mt|^2
+    (b)  the same two penalties, minimised over (lambda_mt, mu_mt)  (:mod:`.dual`)
+    zeta <- min(0, zeta + I - r - d),  xi <- xi + H
+
+and stops when the primal residual ``|H|`` and the dual residual (the mean change of the
+multipliers) are below ``tolerance``, or after ``max_iterations``. The multipliers, the
+safety distances and the controls are kept for the next call (the warm start that spreads
+the ADMM over successive control steps).
+
+**How it is solved here.** (a) is a sparse QP: the rotation is linearised about the nominal
+heading (as released), the dynamics about the nominal trajectory, and ``neg(.)^2`` becomes a
+slack ``w >= 0, w >= -I`` with cost ``ro1/2 w^2``. It is set up once per problem shape for
+OSQP and updated in place every iteration (same sparsity pattern), warm-started from the
+previous solution. (b) is solved exactly in :func:`~followbench_planners.mpc.dual.solve_dual`
+(a closed-form certificate where the distance is kept, a batched interior-point method
+elsewhere), vectorised over every slot and step. No cvxpy, no process pool.
+
+**Differences from the released ``rda_solver.py``** (each selectable, see
+:class:`RDAConfig`): the first control is tied to the executed velocity
+(``tie_first_control``); the dynamics are the exact unicycle arcs the simulator integrates
+(``dynamics="exact"``; released: forward Euler); the dual block uses the same ``ro1`` as the
+primal one (``dual_penalty="ro1"``; released: 1, which is not a consistent ADMM); the warm start
+shifts the controls and multipliers by one step and follows each obstacle from slot to slot
+(``warm_start="matched"``; released: slot ``m`` inherits whatever slot ``m`` held, unshifted);
+unused slots are inactive (``slot_padding="none"``; released: the last obstacle repeated);
+slots are ordered by the exact distance to the robot's rectangle (released: the nearest
+vertex to the robot's centre); the slack ``z`` of the accelerated variant is solved in closed
+form (``z = max(0, .)``; released: whatever point of the optimal interval ECOS returns).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from followbench.types import FloatArray, IntArray, RobotSpec
+from followbench_planners.mpc.dual import lambda_from_direction, solve_dual
+from followbench_planners.mpc.geometry import (
+    box_polygon_distance,
+    halfspaces,
+    pad_polygons,
+    point_polygon_distance,
+    to_body,
+)
+
+__all__ = [
+    "RDAConfig",
+    "RDAObstacles",
+    "RDAResult",
+    "RDASolver",
+    "plan_cost",
+    "rollout",
+    "trajectory_distances",
+]
+
+DynamicsModel = Literal["exact", "euler"]
+WarmStart = Literal["matched", "released"]
+SlotPadding = Literal["none", "repeat"]
+DualPenalty = Literal["ro1", "one"]
+
+#: axis normals of a point obstacle (a degenerate box): its multipliers live on them
+_POINT_A = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RDAConfig:
+    """The problem specification: horizon, weights, limits, obstacle slots and the ADMM.
+
+    Defaults are the released Follow-Bench MPC (MedlarTea/follow-bench
+    ``socialRPF/example/robot_person_following/rda_planner_diff.py``: receding 10, ws 10,
+    wu 1, slack_gain 10, 5 obstacles x 4 edges, 4 iterations; ``RDA_planner/rda_solver.py``:
+    ro1 200, ro2 1, min_sd 0.1, max_sd 1.0, iter_threshold 0.2, accelerated) and the paper's
+    Tab. appendixHyperparams (N_hor = 10, d_safe in [0.1, 1.0], epsilon 0.2, K = 4). The robot
+    limits come from :meth:`from_robot`.
+    """
+
+    horizon: int = 10
+    dt_s: float = 0.1
+    length_m: float = 0.70
+    width_m: float = 0.55
+    v_min_mps: float = -2.0
+    v_max_mps: float = 2.0
+    w_max_radps: float = math.pi
+    a_max_mps2: float = 2.0
+    alpha_max_radps2: float = math.pi
+    decel_max_mps2: float = 2.0
+    ws: float = 10.0
+    wu: float = 1.0
+    ref_speed_mps: float = 4.0
+    slack_gain: float = 10.0
+    ro1: float = 200.0
+    ro2: float = 1.0
+    #: linear (exact) penalty on the distance violation, added to ro1's quadratic one (ours;
+    #: released 0: the quadratic penalty alone lets a plan enter an obstacle whenever tracking
+    #: pulls harder than ro1 times the violation)
+    exact_penalty: float = 1000.0
+    min_sd_m: float = 0.1
+    max_sd_m: float = 1.0
+    max_iterations: int = 4
+    tolerance: float = 0.2
+    max_obstacles: int = 5
+    max_edges: int = 4
+    accelerated: bool = True
+    tie_first_control: bool = True
+    dynamics: DynamicsModel = "exact"
+    dual_penalty: DualPenalty = "ro1"
+    warm_start: WarmStart = "matched"
+    slot_padding: SlotPadding = "none"
+    #: a new obstacle inherits the multipliers of the previous slot whose (predicted) centre is
+    #: this close (m), with ``warm_start="matched"``
+    match_radius_m: float = 0.5
+    osqp_eps: float = 1e-5
+    osqp_max_iter: int = 4000
+
+    @classmethod
+    def from_robot(cls, robot: RobotSpec, dt_s: float = 0.1, **overrides: object) -> RDAConfig:
+        """The configuration for a robot's footprint and limits (braking at
+        ``decel_max_mps2``, default ``a_max_mps2``), with keyword overrides."""
+        dec = robot.decel_max_mps2 if robot.decel_max_mps2 is not None else robot.a_max_mps2
+        base = cls(
+            dt_s=dt_s,
+            length_m=robot.length_m,
+            width_m=robot.width_m,
+            v_min_mps=robot.v_min_mps,
+            v_max_mps=robot.v_max_mps,
+            w_max_radps=robot.w_max_radps,
+            a_max_mps2=robot.a_max_mps2,
+            alpha_max_radps2=robot.alpha_max_radps2,
+            decel_max_mps2=dec,
+        )
+        return replace(base, **overrides)  # type: ignore[arg-type]
+
+    def validate(self) -> None:
+        if self.horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {self.horizon}")
+        if not (self.dt_s > 0 and self.length_m > 0 and self.width_m > 0):
+            raise ValueError("dt_s, length_m and width_m must be positive")
+        if not (0.0 <= self.min_sd_m <= self.max_sd_m):
+            raise ValueError(f"need 0 <= min_sd_m <= max_sd_m, got {self.min_sd_m}, {self.max_sd_m}")
+        if self.max_obstacles < 0 or self.max_edges < 4 or self.max_iterations < 1:
+            # 4 edges at least: a disk's centre is a degenerate box with the 4 axis normals
+            raise ValueError("max_obstacles >= 0, max_edges >= 4 and max_iterations >= 1 are required")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RDAObstacles:
+    """Obstacles for :meth:`RDASolver.solve`, world frame.
+
+    ``vertices`` (K, E, 2): convex polygons, counter-clockwise, padded by repeating the last
+    vertex (``counts`` (K,) the real vertex counts); a disk is its centre (count 1) with
+    ``radii`` (K,) its radius (0 for polygons). ``velocities`` (K, 2): constant-velocity
+    motion over the horizon (m/s; zeros = static). Build with :meth:`from_polygons`,
+    :meth:`from_disks` and :meth:`concat`.
+    """
+
+    vertices: FloatArray
+    counts: IntArray
+    radii: FloatArray
+    velocities: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.vertices.shape[0])
+
+    @staticmethod
+    def empty(max_edges: int = 4) -> RDAObstacles:
+        return RDAObstacles(
+            vertices=np.zeros((0, max_edges, 2)),
+            counts=np.zeros(0, np.int64),
+            radii=np.zeros(0),
+            velocities=np.zeros((0, 2)),
+        )
+
+    @staticmethod
+    def from_polygons(
+        polygons: FloatArray | list[FloatArray], velocities: FloatArray | None = None, max_edges: int = 4
+    ) -> RDAObstacles:
+        """Convex polygons (counter-clockwise), optionally moving at ``velocities`` (K, 2)."""
+        if isinstance(polygons, np.ndarray) and polygons.ndim == 3 and polygons.shape[0] == 0:
+            return RDAObstacles.empty(max_edges)
+        if not isinstance(polygons, np.ndarray) and len(polygons) == 0:
+            return RDAObstacles.empty(max_edges)
+        verts, counts = pad_polygons(polygons, max_edges)
+        k = int(verts.shape[0])
+        vel = np.zeros((k, 2)) if velocities is None else np.asarray(velocities, float).reshape(k, 2)
+        return RDAObstacles(vertices=verts, counts=counts, radii=np.zeros(k), velocities=vel)
+
+    @staticmethod
+    def from_disks(
+        centres: FloatArray, radii: FloatArray | float, velocities: FloatArray | None = None, max_edges: int = 4
+    ) -> RDAObstacles:
+        """Disks (K, 2) centres with radii (K,) (m), optionally moving at ``velocities``."""
+        c = np.asarray(centres, float).reshape(-1, 2)
+        k = int(c.shape[0])
+        r = np.broadcast_to(np.asarray(radii, float), (k,)).astype(float)
+        vel = np.zeros((k, 2)) if velocities is None else np.asarray(velocities, float).reshape(k, 2)
+        verts = np.repeat(c[:, None, :], max_edges, axis=1)
+        return RDAObstacles(vertices=verts, counts=np.ones(k, np.int64), radii=r, velocities=vel)
+
+    @staticmethod
+    def concat(*parts: RDAObstacles) -> RDAObstacles:
+        parts = tuple(p for p in parts if len(p))
+        if not parts:
+            return RDAObstacles.empty()
+        e = max(int(p.vertices.shape[1]) for p in parts)
+        verts = []
+        for p in parts:
+            v = p.vertices
+            if v.shape[1] < e:
+                v = np.concatenate([v, np.repeat(v[:, -1:], e - v.shape[1], axis=1)], axis=1)
+            verts.append(v)
+        return RDAObstacles(
+            vertices=np.concatenate(verts),
+            counts=np.concatenate([p.counts for p in parts]),
+            radii=np.concatenate([p.radii for p in parts]),
+            velocities=np.concatenate([p.velocities for p in parts]),
+        )
+
+    def at(self, steps: FloatArray, dt_s: float) -> FloatArray:
+        """Vertices at the given steps (S,): (K, S, E, 2)."""
+        shift = np.asarray(steps, float)[None, :, None] * dt_s * self.velocities[:, None, :]  # (K, S, 2)
+        return self.vertices[:, None, :, :] + shift[:, :, None, :]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RDAResult:
+    """One :meth:`RDASolver.solve`.
+
+    ``status``: ``solved`` (residuals below the tolerance), ``max_iterations`` (stopped at the
+    cap; the last iterate is returned and usable), ``infeasible_start`` (the robot already
+    overlaps an obstacle at its current pose: nothing is solved), ``solver_failure`` (the QP
+    failed at the first iteration). ``ok`` is true for the first two.
+
+    ``states`` (T+1, 3): the plan, the exact roll-out of ``controls`` (T, 2) from the current
+    state; ``safety_distances`` (T,): the optimised d_t (m); ``distances`` (T,): the true
+    signed distance of the planned rectangle to the nearest slot obstacle at each step
+    (surface to surface, disks' radii included; ``inf`` without obstacles);
+    ``iterations``: ADMM iterations; ``primal_residual`` / ``dual_residual``: those of the last
+    iteration; ``solve_time_s``: wall time of the call; ``cost``: the tracking objective
+    (ws, wu and slack terms) of the plan; ``qp_iterations``: OSQP iterations summed over the
+    ADMM iterations; ``ipm_problems``: dual sub-problems that needed the interior-point method
+    (the rest were closed-form); ``slots``: obstacles in the problem (after padding);
+    ``obstacle_index`` (slots,): which input obstacle each slot holds (-1 for padding).
+    """
+
+    status: str
+    states: FloatArray
+    controls: FloatArray
+    safety_distances: FloatArray
+    distances: FloatArray
+    iterations: int
+    primal_residual: float
+    dual_residual: float
+    solve_time_s: float
+    cost: float
+    qp_iterations: int = 0
+    ipm_problems: int = 0
+    slots: int = 0
+    obstacle_index: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("solved", "max_iterations")
+
+    @property
+    def first_control(self) -> tuple[float, float]:
+        return float(self.controls[0, 0]), float(self.controls[0, 1])
+
+
+# ----------------------------------------------------------------------------- models
+
+
+def _sinc(a: FloatArray) -> FloatArray:
+    """sin(a) / a and its derivative, exact to 1e-16 near 0 (series below 1e-4)."""
+    small = np.abs(a) < 1e-4
+    a_safe = np.where(small, 1.0, a)
+    s = np.where(small, 1.0 - a * a / 6.0, np.sin(a_safe) / a_safe)
+    ds = np.where(small, -a / 3.0, (a_safe * np.cos(a_safe) - np.sin(a_safe)) / (a_safe * a_safe))
+    return s, ds
+
+
+def rollout(state: FloatArray, controls: FloatArray, dt_s: float, model: DynamicsModel = "exact") -> FloatArray:
+    """States (T+1, 3) of controls (T, 2) from ``state`` (x, y, theta): the exact unicycle
+    arcs (``exact``, what the simulator integrates) or forward Euler (``euler``, the released
+    MPC's model). Headings are not wrapped."""
+    u = np.asarray(controls, float)
+    T = int(u.shape[0])
+    out = np.empty((T + 1, 3))
+    out[0] = state[:3]
+    th = state[2] + np.concatenate([[0.0], np.cumsum(u[:, 1] * dt_s)])
+    out[:, 2] = th
+    if model == "exact":
+        s, _ = _sinc(0.5 * dt_s * u[:, 1])
+        phi = th[:-1] + 0.5 * dt_s * u[:, 1]
+    else:
+        s = np.ones(T)
+        phi = th[:-1]
+    step = u[:, 0] * dt_s * s
+    out[0, 0:2] = state[:2]
+    out[1:, 0] = state[0] + np.cumsum(step * np.cos(phi))
+    out[1:, 1] = state[1] + np.cumsum(step * np.sin(phi))
+    return out
+
+
+def _linearise(
+    states: FloatArray, controls: FloatArray, dt_s: float, model: DynamicsModel
+) -> tuple[FloatArray, FloatArray]:
+    """Jacobians of x_{t+1}, y_{t+1} w.r.t. (theta_t, v_t, w_t) at the nominal (T, 2, 3), and
+    the constant part of x_{t+1}, y_{t+1} minus x_t, y_t: f - J (theta, v, w) (T, 2)."""
+    th = states[:-1, 2]
+    v = controls[:, 0]
+    w = controls[:, 1]
+    if model == "exact":
+        s, ds = _sinc(0.5 * dt_s * w)
+        ds = 0.5 * dt_s * ds
+        phi = th + 0.5 * dt_s * w
+    else:
+        s, ds = np.ones_like(w), np.zeros_like(w)
+        phi = th
+    c, sn = np.cos(phi), np.sin(phi)
+    J = np.empty((th.shape[0], 2, 3))
+    vdt = v * dt_s
+    J[:, 0, 0] = -vdt * s * sn
+    J[:, 1, 0] = vdt * s * c
+    J[:, 0, 1] = dt_s * s * c
+    J[:, 1, 1] = dt_s * s * sn
+    if model == "exact":
+        J[:, 0, 2] = vdt * (ds * c - s * sn * 0.5 * dt_s)
+        J[:, 1, 2] = vdt * (ds * sn + s * c * 0.5 * dt_s)
+    else:
+        J[:, :, 2] = 0.0
+    f = np.stack([vdt * s * c, vdt * s * sn], axis=1)
+    z = np.stack([th, v, w], axis=1)  # (T, 3)
+    const = f - np.einsum("tij,tj->ti", J, z)
+    return J, const
+
+
+def plan_cost(
+    config: RDAConfig, states: FloatArray, controls: FloatArray, safety: FloatArray, reference: FloatArray, ref_speed: float
+) -> float:
+    """The tracking objective ws |s - s_ref|^2 (steps 1..T) + wu (v - v_ref)^2 - slack_gain sum d."""
+    ds = states[1:] - reference[1:]
+    return float(
+        config.ws * (ds * ds).sum()
+        + config.wu * ((controls[:, 0] - ref_speed) ** 2).sum()
+        - config.slack_gain * float(np.sum(safety))
+    )
+
+
+def trajectory_distances(config: RDAConfig, states: FloatArray, obstacles: RDAObstacles) -> FloatArray:
+    """Signed distance (T+1, K) of the robot rectangle at each state to each obstacle at the
+    same step (constant-velocity motion), disks' radii subtracted."""
+    T1 = int(states.shape[0])
+    K = len(obstacles)
+    if K == 0:
+        return np.full((T1, 0), np.inf)
+    verts = obstacles.at(np.arange(T1), config.dt_s)  # (K, T1, E, 2)
+    poses = np.broadcast_to(states[None], (K, T1, 3)).reshape(-1, 3)
+    body = to_body(verts.reshape(K * T1, -1, 2), poses)
+    d = box_polygon_distance(body, 0.5 * config.length_m, 0.5 * config.width_m)[0]
+    return (d.reshape(K, T1) - obstacles.radii[:, None]).T
+
+
+# ----------------------------------------------------------------------------- the QP
+
+
+class _StateControlQP:
+    """The state/control problem (a) as an OSQP problem with a fixed sparsity pattern.
+
+    Variables: s_1..s_T (3T), u_0..u_{T-1} (2T), d_1..d_T (T), w_{m,t} (M T).
+    Rows: dynamics (3T, equalities), control bounds (2T), control rates (2(T-1)), distance
+    bounds (T), w >= 0 (M T), coupling w + y^T p_t - d_t >= lo (M T).
+    """
+
+    def __init__(self, cfg: RDAConfig) -> None:
+        T, M = cfg.horizon, cfg.max_obstacles
+        self.T, self.M = T, M
+        self.nx = 3 * T
+        self.nu = 2 * T
+        self.n = 6 * T + M * T
+        self.iX = 0
+        self.iU = 3 * T
+        self.iD = 5 * T
+        self.iW = 6 * T
+        rows: list[int] = []
+        cols: list[int] = []
+        self._dyn: dict[str, IntArray] = {}
+        r = 0
+        # dynamics rows: x_t, y_t, theta_t for t = 1..T
+        ent_x1, ent_xp, ent_th, ent_v, ent_w = [], [], [], [], []
+        for t in range(1, T + 1):
+            for c in range(3):
+                row = r + 3 * (t - 1) + c
+                rows.append(row)
+                cols.append(3 * (t - 1) + c)
+                ent_x1.append(len(rows) - 1)
+                if t >= 2:
+                    rows.append(row)
+                    cols.append(3 * (t - 2) + c)
+                    ent_xp.append(len(rows) - 1)
+                if c < 2:
+                    if t >= 2:
+                        rows.append(row)
+                        cols.append(3 * (t - 2) + 2)
+                        ent_th.append(len(rows) - 1)
+                    rows.append(row)
+                    cols.append(self.iU + 2 * (t - 1))
+                    ent_v.append(len(rows) - 1)
+                rows.append(row)
+                cols.append(self.iU + 2 * (t - 1) + 1)
+                ent_w.append(len(rows) - 1)
+        r += 3 * T
+        self.r_box_u = r
+        for i in range(2 * T):
+            rows.append(r + i)
+            cols.append(self.iU + i)
+        ent_box_u = list(range(len(rows) - 2 * T, len(rows)))
+        r += 2 * T
+        self.r_rate = r
+        ent_rate = []
+        for t in range(T - 1):
+            for c in range(2):
+                rows += [r + 2 * t + c, r + 2 * t + c]
+                cols += [self.iU + 2 * (t + 1) + c, self.iU + 2 * t + c]
+                ent_rate += [len(rows) - 2, len(rows) - 1]
+        r += 2 * (T - 1)
+        self.r_d = r
+        for t in range(T):
+            rows.append(r + t)
+            cols.append(self.iD + t)
+        ent_d = list(range(len(rows) - T, len(rows)))
+        r += T
+        self.r_w = r
+        for i in range(M * T):
+            rows.append(r + i)
+            cols.append(self.iW + i)
+        ent_w0 = list(range(len(rows) - M * T, len(rows)))
+        r += M * T
+        self.r_cpl = r
+        ent_cw, ent_cx, ent_cy, ent_cd = [], [], [], []
+        for m in range(M):
+            for t in range(1, T + 1):
+                row = r + m * T + (t - 1)
+                rows += [row, row, row, row]
+                cols += [self.iW + m * T + (t - 1), 3 * (t - 1), 3 * (t - 1) + 1, self.iD + t - 1]
+                k = len(rows)
+                ent_cw.append(k - 4)
+                ent_cx.append(k - 3)
+                ent_cy.append(k - 2)
+                ent_cd.append(k - 1)
+        r += M * T
+        self.m = r
+        nnz = len(rows)
+        ids = np.arange(1, nnz + 1, dtype=float)
+        A = sp.csc_matrix((ids, (np.array(rows), np.array(cols))), shape=(self.m, self.n))
+        A.sort_indices()
+        perm = np.rint(A.data).astype(np.int64) - 1  # csc position -> entry id
+        self._csc_of_entry = np.empty(nnz, np.int64)
+        self._csc_of_entry[perm] = np.arange(nnz)
+        self._vals = np.zeros(nnz)
+        self._A_pattern = A
+        e = self._csc_of_entry
+        self.e_x1 = e[np.array(ent_x1)]
+        self.e_xp = e[np.array(ent_xp, dtype=np.int64)]
+        self.e_th = e[np.array(ent_th, dtype=np.int64)]
+        self.e_v = e[np.array(ent_v)]
+        self.e_w = e[np.array(ent_w)]
+        self.e_box_u = e[np.array(ent_box_u)]
+        self.e_rate = e[np.array(ent_rate, dtype=np.int64)]
+        self.e_d = e[np.array(ent_d)]
+        self.e_w0 = e[np.array(ent_w0, dtype=np.int64)]
+        self.e_cw = e[np.array(ent_cw, dtype=np.int64)]
+        self.e_cx = e[np.array(ent_cx, dtype=np.int64)]
+        self.e_cy = e[np.array(ent_cy, dtype=np.int64)]
+        self.e_cd = e[np.array(ent_cd, dtype=np.int64)]
+        # order of the dynamics entries: for t: x row (x1, [xp, th], v, w), y row (same), theta row (x1, [xp], w)
+        self.data = np.zeros(nnz)
+        self.data[self.e_x1] = 1.0
+        self.data[self.e_xp] = -1.0
+        self.data[self.e_box_u] = 1.0
+        rate = np.tile([1.0, -1.0], 2 * (T - 1))
+        self.data[self.e_rate] = rate
+        self.data[self.e_d] = 1.0
+        self.data[self.e_w0] = 1.0
+        self.data[self.e_cw] = 1.0
+        self.data[self.e_cd] = -1.0
+        # the theta row's w entry is -dt; the x/y rows' w entries come from the Jacobian
+        wrow = np.array([c for t in range(T) for c in range(3)])
+        self._w_is_theta = wrow == 2
+        self._th_t = np.repeat(np.arange(2, T + 1), 2)  # t of each theta-Jacobian entry (x, y rows, t >= 2)
+        self.data[self.e_w[self._w_is_theta]] = -cfg.dt_s
+        # P: diagonal
+        self.P_diag = np.zeros(self.n)
+        self.P = sp.csc_matrix((np.ones(self.n), (np.arange(self.n), np.arange(self.n))), shape=(self.n, self.n))
+        self.solver: osqp.OSQP | None = None
+        self.cfg = cfg
+
+    def matrix(self) -> sp.csc_matrix:
+        A = self._A_pattern.copy()
+        A.data = self.data.copy()
+        return A
+
+    def solve(self, P_diag: FloatArray, q: FloatArray, lo: FloatArray, hi: FloatArray) -> tuple[FloatArray | None, int]:
+        """Solve with the current values (set up on the first call, updated in place after);
+        the solution, or None if OSQP did not solve it, and its iteration count."""
+        cfg = self.cfg
+        if self.solver is None:
+            self.solver = osqp.OSQP()
+            P = self.P.copy()
+            P.data = P_diag.copy()
+            self.solver.setup(
+                P,
+                q,
+                self.matrix(),
+                lo,
+                hi,
+                verbose=False,
+                eps_abs=cfg.osqp_eps,
+                eps_rel=cfg.osqp_eps,
+                max_iter=cfg.osqp_max_iter,
+                polish=True,
+                warm_starting=True,
+            )
+        else:
+            self.solver.update(q=q, l=lo, u=hi, Px=P_diag, Ax=self.data)
+        res = self.solver.solve(raise_error=False)
+        it = int(res.info.iter)
+        if res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x)):
+            return np.asarray(res.x), it
+        return None, it
+
+
+# ----------------------------------------------------------------------------- the solver
+
+
+@dataclass(slots=True)
+class _Slots:
+    """Per-slot state carried across calls (M slots, T steps)."""
+
+    lam: FloatArray  # (M, T, E) world-frame obstacle multipliers
+    mu: FloatArray  # (M, T, 4) robot multipliers
+    z: FloatArray  # (M, T)
+    zeta: FloatArray  # (M, T)
+    xi: FloatArray  # (M, T, 2) body frame
+    centre: FloatArray  # (M, 2) centre at the call, for matching
+    velocity: FloatArray  # (M, 2)
+    used: FloatArray  # (M,) bool: the slot held an obstacle
+
+
+class RDASolver:
+    """The RDA MPC solver (see the module docstring). Create once per configuration; call
+    :meth:`solve` every control step (it keeps the warm start); :meth:`reset` between
+    episodes."""
+
+    def __init__(self, config: RDAConfig) -> None:
+        config.validate()
+        self.config = config
+        self.hx = 0.5 * config.length_m
+        self.hy = 0.5 * config.width_m
+        self._h4 = np.array([self.hx, self.hy, self.hx, self.hy])
+        self._qp = _StateControlQP(config)
+        T = config.horizon
+        qp = self._qp
+        # the parts of the QP data that never change
+        self._P0 = np.zeros(qp.n)
+        self._P0[: 3 * T] = 2.0 * config.ws
+        self._P0[qp.iU : qp.iD : 2] = 2.0 * config.wu
+        self._P0[qp.iW :] = config.ro1
+        self._lo0 = np.full(qp.m, -np.inf)
+        self._hi0 = np.full(qp.m, np.inf)
+        rate = np.tile([config.a_max_mps2 * config.dt_s, config.alpha_max_radps2 * config.dt_s], T - 1)
+        self._lo0[qp.r_rate : qp.r_rate + 2 * (T - 1)] = -rate
+        self._hi0[qp.r_rate : qp.r_rate + 2 * (T - 1)] = rate
+        self._lo0[qp.r_d : qp.r_d + T] = config.min_sd_m
+        self._hi0[qp.r_d : qp.r_d + T] = config.max_sd_m
+        self._steps = np.arange(1, T + 1, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the warm start (controls, safety distances, multipliers)."""
+        cfg = self.config
+        T, M, E = cfg.horizon, cfg.max_obstacles, cfg.max_edges
+        self._u = np.zeros((T, 2))
+        self._d = np.full(T, cfg.max_sd_m)
+        self._slots = _Slots(
+            lam=np.zeros((M, T, E)),
+            mu=np.zeros((M, T, 4)),
+            z=np.zeros((M, T)),
+            zeta=np.zeros((M, T)),
+            xi=np.zeros((M, T, 2)),
+            centre=np.zeros((M, 2)),
+            velocity=np.zeros((M, 2)),
+            used=np.zeros(M, bool),
+        )
+        self._first = True
+
+    # ------------------------------------------------------------------ helpers
+
+    def _reference(self, reference: FloatArray, nominal: FloatArray) -> FloatArray:
+        T = self.config.horizon
+        ref = np.asarray(reference, float)
+        if ref.ndim == 1:
+            ref = np.broadcast_to(ref[:3], (T + 1, 3)).copy()
+        elif ref.shape[0] == T:
+            ref = np.concatenate([ref[:1], ref], axis=0)[:, :3].copy()
+        elif ref.shape[0] == T + 1:
+            ref = ref[:, :3].copy()
+        else:
+            raise ValueError(f"reference must be (3,), ({T}, 3) or ({T + 1}, 3); got {ref.shape}")
+        # headings unwrapped against the nominal trajectory (released MPC.pre_process)
+        ref[:, 2] = nominal[:, 2] + (ref[:, 2] - nominal[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
+        return ref
+
+    def _select(self, state: FloatArray, obstacles: RDAObstacles) -> IntArray:
+        """Indices of the obstacles in the slots: the ``max_obstacles`` nearest to the robot's
+        centre (surface distance, disks' radii subtracted)."""
+        K = len(obstacles)
+        M = self.config.max_obstacles
+        if K == 0 or M == 0:
+            return np.zeros(0, np.int64)
+        d = point_polygon_distance(state[:2], obstacles.vertices) - obstacles.radii
+        if K <= M:
+            return np.argsort(d, kind="stable")
+        return np.argsort(d, kind="stable")[:M]
+
+    def _match(self, idx: IntArray, centres: FloatArray) -> IntArray:
+        """For each selected obstacle, the previous slot whose state it inherits (-1: fresh)."""
+        cfg = self.config
+        sl = self._slots
+        n = int(idx.size)
+        M = cfg.max_obstacles
+        src = np.full(n, -1, np.int64)
+        if self._first or n == 0:
+            return src
+        if cfg.warm_start == "released":
+            return np.arange(n, dtype=np.int64)  # slot m keeps slot m's multipliers, whatever it holds now
+        prev = sl.centre + cfg.dt_s * sl.velocity
+        d = np.hypot(centres[:, None, 0] - prev[None, :, 0], centres[:, None, 1] - prev[None, :, 1])
+        d[:, ~sl.used] = np.inf
+        taken = np.zeros(M, bool)
+        for flat in np.argsort(d, axis=None).tolist():
+            i, j = divmod(flat, M)
+            if d[i, j] > cfg.match_radius_m:
+                break
+            if src[i] >= 0 or taken[j]:
+                continue
+            src[i] = j
+            taken[j] = True
+        return src
+
+    # ------------------------------------------------------------------ solve
+
+    def solve(
+        self,
+        state: FloatArray,
+        reference: FloatArray,
+        obstacles: RDAObstacles | None = None,
+        *,
+        velocity: tuple[float, float] | None = None,
+        ref_speed: float | None = None,
+    ) -> RDAResult:
+        """Plan from ``state`` (x, y, theta) with the executed ``velocity`` (v, w) (for the
+        first-control tie; default (0, 0)), tracking ``reference``: one pose (3,) repeated over
+        the horizon, or poses for steps 1..T (T, 3) or 0..T (T+1, 3). ``obstacles``: the
+        convex polygons and disks to avoid (the ``max_obstacles`` nearest are used).
+        ``ref_speed``: the speed reference (default ``config.ref_speed_mps``).
+
+        Never raises for a numerical failure: returns a result with ``ok`` false."""
+        t_start = time.perf_counter()
+        cfg = self.config
+        T, M, E = cfg.horizon, cfg.max_obstacles, cfg.max_edges
+        dt = cfg.dt_s
+        x0 = np.asarray(state, float)[:3].copy()
+        v_now, w_now = (0.0, 0.0) if velocity is None else (float(velocity[0]), float(velocity[1]))
+        vref = cfg.ref_speed_mps if ref_speed is None else float(ref_speed)
+        if obstacles is None:
+            obstacles = RDAObstacles.empty(E)
+        elif len(obstacles) and obstacles.vertices.shape[1] != E:
+            if obstacles.vertices.shape[1] > E:
+                raise ValueError(f"obstacles have {obstacles.vertices.shape[1]} vertices; max_edges is {E}")
+            obstacles = RDAObstacles.concat(RDAObstacles.empty(E), obstacles)
+        matched = cfg.warm_start == "matched"
+
+        # ---- nominal trajectory: the previous controls (shifted by one step) rolled out
+        u_prev = self._u
+        if matched and not self._first:
+            u_prev = np.concatenate([u_prev[1:], u_prev[-1:]], axis=0)
+        lo_u, hi_u = self._control_bounds(v_now, w_now)
+        lo_u2, hi_u2 = lo_u.reshape(T, 2), hi_u.reshape(T, 2)
+        u_bar = np.minimum(np.maximum(u_prev, lo_u2), hi_u2)
+        s_bar = rollout(x0, u_bar, dt, cfg.dynamics)
+        ref = self._reference(reference, s_bar)
+        d_bar = self._d
+        if matched and not self._first:
+            d_bar = np.concatenate([d_bar[1:], d_bar[-1:]])
+
+        # ---- obstacle slots
+        idx = self._select(x0, obstacles)
+        n_obs = int(idx.size)
+        slot_obs = np.full(M, -1, np.int64)
+        slot_obs[:n_obs] = idx
+        src = np.full(M, -1, np.int64)
+        if n_obs:
+            src[:n_obs] = self._match(idx, _centres(obstacles.vertices[idx], obstacles.counts[idx]))
+        if cfg.slot_padding == "repeat" and 0 < n_obs < M:
+            slot_obs[n_obs:] = idx[-1]
+            if cfg.warm_start == "released" and not self._first:
+                src[n_obs:] = np.arange(n_obs, M)
+        active = slot_obs >= 0
+        n_act = int(active.sum())
+        ob = slot_obs[active]
+        lam, mu, z, zeta, xi = self._inherit(src[active], n_act)
+        if n_act:
+            verts0 = obstacles.vertices[ob]  # (Ma, E, 2) at t = 0
+            vel = obstacles.velocities[ob]
+            radii = obstacles.radii[ob]
+            counts = obstacles.counts[ob]
+            shift = self._steps[None, :, None] * dt * vel[:, None, :]  # (Ma, T, 2)
+            verts = verts0[:, None, :, :] + shift[:, :, None, :]  # (Ma, T, E, 2)
+            A, b, real = halfspaces(verts0)
+            point = counts == 1
+            if point.any():
+                # a point (a disk's centre) is the degenerate box {c}: axis normals, b = A c
+                A[point] = 0.0
+                A[point, :4] = _POINT_A
+                real[point] = 0.0
+                real[point, :4] = 1.0
+                b[point] = (A[point] * verts0[point][:, :1, :]).sum(-1)
+            rect = _is_rectangle(A, real)
+            bt = b[:, None, :] + np.einsum("mek,mtk->mte", A, shift)  # b at each step
+            # the current pose (t = 0) and, for fresh slots, the nominal (t = 1..T): one distance call
+            fresh = np.flatnonzero(src[active] < 0) if matched else np.zeros(0, np.int64)
+            nf = int(fresh.size)
+            pts = np.concatenate([verts0, verts[fresh].reshape(nf * T, E, 2)], axis=0)
+            poses = np.concatenate([np.broadcast_to(x0, (n_act, 3)), np.broadcast_to(s_bar[1:], (nf, T, 3)).reshape(-1, 3)])
+            dist0, nrm0 = box_polygon_distance(to_body(pts, poses), self.hx, self.hy)
+            if bool((dist0[:n_act] - radii <= 0.0).any()):
+                return self._fail("infeasible_start", x0, t_start, ob, n_act)
+            if nf:
+                yb = nrm0[n_act:]
+                th = poses[n_act:, 2]
+                c, s = np.cos(th), np.sin(th)
+                yw = np.stack([c * yb[:, 0] - s * yb[:, 1], s * yb[:, 0] + c * yb[:, 1]], axis=1)
+                lam[fresh] = lambda_from_direction(
+                    yw, np.repeat(A[fresh], T, axis=0), np.repeat(real[fresh], T, axis=0), np.repeat(rect[fresh], T)
+                ).reshape(nf, T, E)
+                mu[fresh] = np.concatenate([np.maximum(-yb, 0.0), np.maximum(yb, 0.0)], axis=1).reshape(nf, T, 4)
+        else:
+            verts = np.zeros((0, T, E, 2))
+            radii = np.zeros(0)
+            A = np.zeros((0, E, 2))
+            bt = np.zeros((0, T, E))
+            real = np.zeros((0, E))
+            rect = np.zeros(0, bool)
+
+        # ---- ADMM
+        prim = dual = 0.0
+        qp_it = 0
+        n_ipm = 0
+        iters = 0
+        status = "max_iterations"
+        dist = np.full(T, np.inf)
+        rho_dual = cfg.ro1 if cfg.dual_penalty == "ro1" else 1.0
+        if n_act:
+            A_rep = np.repeat(A, T, axis=0)
+            real_rep = np.repeat(real, T, axis=0)
+            rect_rep = np.repeat(rect, T)
+            verts_flat = verts.reshape(n_act * T, E, 2)
+        for k in range(cfg.max_iterations):
+            P_diag, q, lo, hi = self._qp_values(x0, s_bar, u_bar, ref, vref, lo_u, hi_u, lam, mu, z, zeta, xi, A, bt, radii)
+            x_qp, it_k = self._qp.solve(P_diag, q, lo, hi)
+            qp_it += it_k
+            if x_qp is None:
+                if k == 0:
+                    return self._fail("solver_failure", x0, t_start, ob, n_act)
+                break
+            iters = k + 1
+            u_bar = np.minimum(np.maximum(x_qp[self._qp.iU : self._qp.iD].reshape(T, 2), lo_u2), hi_u2)
+            d_bar = np.clip(x_qp[self._qp.iD : self._qp.iW], cfg.min_sd_m, cfg.max_sd_m)
+            s_bar = rollout(x0, u_bar, dt, cfg.dynamics)
+            if n_act == 0:
+                prim = dual = 0.0
+                status = "solved"
+                break
+            # ---- (b): the dual sub-problems at the new nominal, then the multiplier updates
+            poses = np.broadcast_to(s_bar[1:], (n_act, T, 3)).reshape(-1, 3)
+            kappa = (zeta - d_bar[None, :] - radii[:, None]).reshape(-1)
+            sol = solve_dual(to_body(verts_flat, poses), self.hx, self.hy, kappa, xi.reshape(-1, 2), rho_dual, cfg.ro2)
+            n_ipm += int(sol.closed_form.size - np.count_nonzero(sol.closed_form))
+            dist = (sol.distance.reshape(n_act, T) - radii[:, None]).min(axis=0)
+            c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+            yb = sol.y_body
+            y_world = np.stack([c * yb[:, 0] - s * yb[:, 1], s * yb[:, 0] + c * yb[:, 1]], axis=1)
+            lam_new = lambda_from_direction(y_world, A_rep, real_rep, rect_rep).reshape(n_act, T, E)
+            qv = sol.q
+            mu_new = np.concatenate([np.maximum(qv, 0.0), np.maximum(-qv, 0.0)], axis=1).reshape(n_act, T, 4)
+            g = sol.value.reshape(n_act, T) - radii[:, None] - d_bar[None, :]
+            z_new = np.maximum(0.0, zeta + g)
+            dl, dm, dz = lam_new - lam, mu_new - mu, z_new - z
+            dual = float(((dl * dl).sum() + (dm * dm).sum() + (dz * dz).sum()) / n_act)
+            H = sol.alignment.reshape(n_act, T, 2)
+            prim = float(np.sqrt((H * H).sum()))
+            zeta = zeta + g - z_new
+            xi = xi + H
+            lam, mu, z = lam_new, mu_new, z_new
+            if dual < cfg.tolerance and prim < cfg.tolerance:
+                status = "solved"
+                break
+
+        # ---- keep the warm start
+        self._u = u_bar
+        self._d = d_bar
+        self._store(active, slot_obs, obstacles, lam, mu, z, zeta, xi)
+        self._first = False
+        return RDAResult(
+            status=status,
+            states=s_bar,
+            controls=u_bar,
+            safety_distances=d_bar,
+            distances=dist,
+            iterations=iters,
+            primal_residual=prim,
+            dual_residual=dual,
+            solve_time_s=time.perf_counter() - t_start,
+            cost=plan_cost(cfg, s_bar, u_bar, d_bar, ref, vref),
+            qp_iterations=qp_it,
+            ipm_problems=n_ipm,
+            slots=n_act,
+            obstacle_index=ob.copy(),
+        )
+
+    # ------------------------------------------------------------------ pieces
+
+    def _control_bounds(self, v_now: float, w_now: float) -> tuple[FloatArray, FloatArray]:
+        """Box bounds of u_0..u_{T-1} (2T,), the first control tied to the executed velocity."""
+        cfg = self.config
+        T = cfg.horizon
+        lo = np.tile([cfg.v_min_mps, -cfg.w_max_radps], T)
+        hi = np.tile([cfg.v_max_mps, cfg.w_max_radps], T)
+        if cfg.tie_first_control:
+            vlo, vhi = _reachable(v_now, cfg.a_max_mps2, cfg.decel_max_mps2, cfg.dt_s)
+            wlo, whi = _reachable(w_now, cfg.alpha_max_radps2, cfg.alpha_max_radps2, cfg.dt_s)
+            for i, (a, b, now) in enumerate(((vlo, vhi, v_now), (wlo, whi, w_now))):
+                a2, b2 = max(a, lo[i]), min(b, hi[i])
+                if a2 > b2:  # the executed velocity is outside the box: its nearest admissible value
+                    a2 = b2 = min(max(now, lo[i]), hi[i])
+                lo[i], hi[i] = a2, b2
+        return lo, hi
+
+    def _inherit(self, src: IntArray, n_act: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Multipliers of the active slots: inherited (shifted by one step with
+        ``warm_start="matched"``) where ``src >= 0``, zeros elsewhere (fresh slots get their
+        certificate afterwards)."""
+        cfg = self.config
+        T, E = cfg.horizon, cfg.max_edges
+        sl = self._slots
+        lam = np.zeros((n_act, T, E))
+        mu = np.zeros((n_act, T, 4))
+        z = np.zeros((n_act, T))
+        zeta = np.zeros((n_act, T))
+        xi = np.zeros((n_act, T, 2))
+        keep = src >= 0
+        if keep.any():
+            j = src[keep]
+            order = np.concatenate([np.arange(1, T), [T - 1]]) if cfg.warm_start == "matched" else np.arange(T)
+            lam[keep] = sl.lam[j][:, order]
+            mu[keep] = sl.mu[j][:, order]
+            z[keep] = sl.z[j][:, order]
+            zeta[keep] = sl.zeta[j][:, order]
+            xi[keep] = sl.xi[j][:, order]
+        return lam, mu, z, zeta, xi
+
+    def _store(
+        self,
+        active: FloatArray,
+        slot_obs: IntArray,
+        obstacles: RDAObstacles,
+        lam: FloatArray,
+        mu: FloatArray,
+        z: FloatArray,
+        zeta: FloatArray,
+        xi: FloatArray,
+    ) -> None:
+        sl = self._slots
+        a = np.flatnonzero(active)
+        sl.lam[:] = 0.0
+        sl.mu[:] = 0.0
+        sl.z[:] = 0.0
+        sl.zeta[:] = 0.0
+        sl.xi[:] = 0.0
+        sl.used[:] = False
+        if a.size:
+            ob = slot_obs[a]
+            sl.lam[a], sl.mu[a], sl.z[a], sl.zeta[a], sl.xi[a] = lam, mu, z, zeta, xi
+            sl.centre[a] = _centres(obstacles.vertices[ob], obstacles.counts[ob])
+            sl.velocity[a] = obstacles.velocities[ob]
+            sl.used[a] = True
+
+    def _qp_values(
+        self,
+        x0: FloatArray,
+        s_bar: FloatArray,
+        u_bar: FloatArray,
+        ref: FloatArray,
+        vref: float,
+        lo_u: FloatArray,
+        hi_u: FloatArray,
+        lam: FloatArray,
+        mu: FloatArray,
+        z: FloatArray,
+        zeta: FloatArray,
+        xi: FloatArray,
+        A: FloatArray,
+        bt: FloatArray,
+        radii: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """P (diagonal), q, l, u of the state/control QP at the nominal (s_bar, u_bar); the
+        constraint matrix values are written into the QP's data array."""
+        cfg = self.config
+        qp = self._qp
+        T, M = cfg.horizon, cfg.max_obstacles
+        dt = cfg.dt_s
+        n_act = int(lam.shape[0])
+        P = self._P0.copy()
+        q = np.zeros(qp.n)
+        q[: 3 * T] = (-2.0 * cfg.ws) * ref[1:].reshape(-1)
+        q[qp.iU : qp.iD : 2] = -2.0 * cfg.wu * vref
+        q[qp.iD : qp.iW] = -cfg.slack_gain
+        # dynamics, linearised at the nominal
+        J, const = _linearise(s_bar, u_bar, dt, cfg.dynamics)
+        data = qp.data
+        data[qp.e_th] = -J[1:, :, 0].reshape(-1)
+        data[qp.e_v] = -J[:, :, 1].reshape(-1)
+        wv = np.full((T, 3), -dt)
+        wv[:, 0:2] = -J[:, :, 2]
+        data[qp.e_w] = wv.reshape(-1)
+        rhs = np.zeros((T, 3))
+        rhs[:, 0:2] = const
+        rhs[0, 0:2] += x0[0:2] + J[0, :, 0] * x0[2]
+        rhs[0, 2] = x0[2]
+        lo = self._lo0.copy()
+        hi = self._hi0.copy()
+        lo[: 3 * T] = hi[: 3 * T] = rhs.reshape(-1)
+        lo[qp.r_box_u : qp.r_box_u + 2 * T] = lo_u
+        hi[qp.r_box_u : qp.r_box_u + 2 * T] = hi_u
+        # the slack rows (w >= 0) and the coupling rows (w >= -(I - r - d + zeta))
+        na = n_act * T
+        cx = np.zeros(M * T)
+        cy = np.zeros(M * T)
+        cd = np.zeros(M * T)
+        if n_act:
+            y = np.einsum("mte,mek->mtk", lam, A)  # (Ma, T, 2) world
+            off = (lam * bt).sum(-1) + (mu * self._h4).sum(-1) + radii[:, None] - zeta  # (Ma, T)
+            cx[:na] = y[..., 0].reshape(-1)
+            cy[:na] = y[..., 1].reshape(-1)
+            cd[:na] = -1.0
+            r0 = qp.r_cpl
+            if cfg.accelerated:
+                q[qp.iW : qp.iW + na] = cfg.exact_penalty
+                lo[qp.r_w : qp.r_w + na] = 0.0
+                lo[r0 : r0 + na] = off.reshape(-1)
+            else:  # w = -(I - r - d - z + zeta): the full square
+                lo[r0 : r0 + na] = hi[r0 : r0 + na] = (off + z).reshape(-1)
+            # alignment: H = G^T mu + R(theta)^T y + xi, linearised in theta_t
+            th = s_bar[1:, 2]
+            c, s = np.cos(th), np.sin(th)
+            yx, yy = y[..., 0], y[..., 1]
+            h1x = -s * yx + c * yy
+            h1y = -c * yx - s * yy
+            h0x = mu[..., 0] - mu[..., 2] + c * yx + s * yy + xi[..., 0] - h1x * th
+            h0y = mu[..., 1] - mu[..., 3] - s * yx + c * yy + xi[..., 1] - h1y * th
+            P[2 : 3 * T : 3] += cfg.ro2 * (h1x * h1x + h1y * h1y).sum(0)
+            q[2 : 3 * T : 3] += cfg.ro2 * (h0x * h1x + h0y * h1y).sum(0)
+        data[qp.e_cx] = cx
+        data[qp.e_cy] = cy
+        data[qp.e_cd] = cd
+        return P, q, lo, hi
+
+    def _fail(self, status: str, x0: FloatArray, t_start: float, idx: IntArray, n_slots: int) -> RDAResult:
+        cfg = self.config
+        T = cfg.horizon
+        u = np.zeros((T, 2))
+        self._u = u
+        return RDAResult(
+            status=status,
+            states=rollout(x0, u, cfg.dt_s, cfg.dynamics),
+            controls=u,
+            safety_distances=np.full(T, cfg.min_sd_m),
+            distances=np.full(T, np.nan),
+            iterations=0,
+            primal_residual=math.inf,
+            dual_residual=math.inf,
+            solve_time_s=time.perf_counter() - t_start,
+            cost=math.nan,
+            slots=n_slots,
+            obstacle_index=np.asarray(idx, np.int64).copy(),
+        )
+
+
+def _is_rectangle(A: FloatArray, real: FloatArray) -> FloatArray:
+    """Rows whose four normals are (n, n', -n, -n') with n' = left normal of n (K,)."""
+    if A.shape[1] < 4:
+        return np.zeros(A.shape[0], bool)
+    n0, n1, n2, n3 = A[:, 0], A[:, 1], A[:, 2], A[:, 3]
+    ok = (real[:, :4] > 0).all(axis=1) & ((real[:, 4:] == 0).all(axis=1) if A.shape[1] > 4 else True)
+    ok &= np.abs(n0 + n2).max(axis=1) < 1e-9
+    ok &= np.abs(n1 + n3).max(axis=1) < 1e-9
+    ok &= np.abs(n1[:, 0] + n0[:, 1]) < 1e-9
+    ok &= np.abs(n1[:, 1] - n0[:, 0]) < 1e-9
+    return ok
+
+
+def _reachable(prev: float, accel: float, decel: float, dt: float) -> tuple[float, float]:
+    """Velocities reachable in ``dt`` from ``prev`` (the simulator's rule: speeding up at
+    ``accel``, braking at ``decel``, crossing zero brakes first)."""
+    if prev >= 0.0:
+        hi = prev + accel * dt
+        t_stop = prev / decel
+        lo = prev - decel * dt if t_stop >= dt else -accel * (dt - t_stop)
+    else:
+        lo = prev - accel * dt
+        t_stop = -prev / decel
+        hi = prev + decel * dt if t_stop >= dt else accel * (dt - t_stop)
+    return lo, hi
+
+
+def _centres(verts: FloatArray, counts: IntArray) -> FloatArray:
+    """Mean of the real vertices (K, 2)."""
+    e = int(verts.shape[1])
+    mask = np.arange(e)[None, :] < np.asarray(counts)[:, None]
+    return (verts * mask[..., None]).sum(1) / np.maximum(mask.sum(1), 1)[:, None]
