@@ -23,3 +23,8 @@ def followbench_register_planners(registry: Any) -> None:
         "followbench_planners.reactive.dwa_traj:DWATrajPlanner",
         summary="DWA w/ Traj.: 2 s rollouts tracking the CVKF-predicted target path",
     )
+    registry.register(
+        "mpc",
+        "followbench_planners.mpc.mpc:MPCPlanner",
+        summary="MPC: RDA (ADMM, dual collision constraints) tracking the following pose (Han et al. 2023)",
+    )

@@ -154,12 +154,13 @@ def _ipm(
 ) -> tuple[FloatArray, FloatArray, int]:
     """Batched primal-dual interior point on x = (y1, y2, e1, e2, s):
 
-    min rho/2 s^2 + rho2/2 |e|^2  s.t.  C x + c0 >= 0 (K rows),  1 - |y|^2 >= 0.
+    min rho/2 s^2 + rho2/2 |e|^2  s.t.  C x + c0 >= 0 (K rows),  g(x) = 1 - |y|^2 = sg >= 0.
 
     Row k = (vertex j, sign pattern g): c = s + kappa - (v_j - g)^T y - g^T e + g^T xi; the
-    last row is s >= 0. A strictly feasible start is built directly (y = y0 inside the ball,
-    e = 0, s above every constraint), so only dual residuals and complementarity are driven
-    to zero (a feasible interior-point method)."""
+    last row is s >= 0. The linear rows start strictly feasible (y = y0 inside the ball, e = 0,
+    s above every row) and stay so; the ball carries a slack ``sg`` (as IPOPT treats a
+    nonlinear inequality), so that a step is never cut short by the ball's curvature.
+    Mehrotra predictor-corrector; problems that have converged are frozen."""
     n, ne = int(v.shape[0]), int(v.shape[1])
     g = _SIGNS * np.array([hx, hy])  # (4, 2)
     k = 4 * ne + 1
@@ -176,86 +177,92 @@ def _ipm(
     x[:, 4] = np.maximum(0.0, -sl0.min(axis=1)) + 1.0
     sl = np.einsum("nki,ni->nk", C, x) + c0
     z = 1.0 / sl
-    gb = 1.0 - (x[:, 0:2] ** 2).sum(1)
-    nu = 1.0 / gb
+    sg = 1.0 - (x[:, 0:2] ** 2).sum(1)
+    nu = 1.0 / sg
     diag = np.array([0.0, 0.0, rho2, rho2, rho])
     act = np.arange(n)  # the problems still iterating (converged ones are frozen)
     it = 0
     for it in range(1, max_iter + 1):  # noqa: B007
-        xa, za, sla, gba, nua, Ca = x[act], z[act], sl[act], gb[act], nu[act], C[act]
+        xa, za, sla, sga, nua, Ca = x[act], z[act], sl[act], sg[act], nu[act], C[act]
         Cta = Ca.transpose(0, 2, 1)
-        na = int(act.size)
         grad_f = diag * xa
-        grad_g = np.zeros((na, 5))
+        grad_g = np.zeros((int(act.size), 5))
         grad_g[:, 0:2] = -2.0 * xa[:, 0:2]
+        r_g = 1.0 - (xa[:, 0:2] ** 2).sum(1) - sga
         r_d = grad_f - np.einsum("nik,nk->ni", Cta, za) - nua[:, None] * grad_g
-        mu_avg = ((za * sla).sum(1) + nua * gba) / (k + 1)
+        mu_avg = ((za * sla).sum(1) + nua * sga) / (k + 1)
         scale = 1.0 + np.abs(grad_f).max(1)
-        conv = ((mu_avg < tol) & (np.abs(r_d).max(1) < 1e-6 * scale)) | (mu_avg < 1e-3 * tol)
+        conv = (mu_avg < tol) & (np.abs(r_d).max(1) < 1e-6 * scale) & (np.abs(r_g) < 1e-9)
+        conv |= (mu_avg < 1e-3 * tol) & (np.abs(r_g) < 1e-9)
         if conv.any():
-            act = act[~conv]
+            keep = ~conv
+            act = act[keep]
             if act.size == 0:
                 break
-            keep = ~conv
-            xa, za, sla, gba, nua, Ca, Cta = xa[keep], za[keep], sla[keep], gba[keep], nua[keep], Ca[keep], Cta[keep]
-            grad_f, grad_g, mu_avg = grad_f[keep], grad_g[keep], mu_avg[keep]
-            na = int(act.size)
+            xa, za, sla, sga, nua, Ca, Cta = xa[keep], za[keep], sla[keep], sga[keep], nua[keep], Ca[keep], Cta[keep]
+            grad_f, grad_g, r_g, mu_avg = grad_f[keep], grad_g[keep], r_g[keep], mu_avg[keep]
+        na = int(act.size)
         H = np.einsum("nik,nk,nkj->nij", Cta, za / sla, Ca)
         H[:, 0, 0] += 2.0 * nua
         H[:, 1, 1] += 2.0 * nua
         H[:, 2, 2] += rho2
         H[:, 3, 3] += rho2
         H[:, 4, 4] += rho
-        H += (nua / gba)[:, None, None] * grad_g[:, :, None] * grad_g[:, None, :]
+        H += (nua / sga)[:, None, None] * grad_g[:, :, None] * grad_g[:, None, :]
         try:
             Hinv = np.linalg.inv(H)
         except np.linalg.LinAlgError:
-            break  # numerically singular at the end of the path: keep the current (feasible) iterate
+            break  # numerically singular at the end of the path: keep the current iterate
 
         def direction(target_l, target_b):  # type: ignore[no-untyped-def]
-            # Newton direction toward z_k sl_k = target_l, nu g = target_b
-            rhs = -grad_f + np.einsum("nik,nk->ni", Cta, target_l / sla) + grad_g * (target_b / gba)[:, None]
+            # Newton direction toward z_k sl_k = target_l, nu sg = target_b, g(x) = sg
+            rhs = (
+                -grad_f
+                + np.einsum("nik,nk->ni", Cta, target_l / sla)
+                + grad_g * (target_b / sga - (nua / sga) * r_g)[:, None]
+            )
             dx = np.einsum("nij,nj->ni", Hinv, rhs)
             cdx = np.einsum("nki,ni->nk", Ca, dx)
             dz = target_l / sla - za - (za / sla) * cdx
-            gdx = (grad_g * dx).sum(1)
-            dnu = target_b / gba - nua - (nua / gba) * gdx
-            return dx, cdx, dz, gdx, dnu
+            dsg = (grad_g * dx).sum(1) + r_g
+            dnu = target_b / sga - nua - (nua / sga) * dsg
+            return dx, cdx, dz, dsg, dnu
 
-        def step(dx, cdx, dz, dnu, frac):  # type: ignore[no-untyped-def]
-            # longest step in (0, 1] keeping slacks, multipliers and the ball strictly inside
+        def step(cdx, dz, dsg, dnu, frac):  # type: ignore[no-untyped-def]
+            # the longest step in (0, 1] keeping the slacks and the multipliers positive
             with np.errstate(divide="ignore", invalid="ignore"):
                 a = np.where(cdx < 0, -frac * sla / cdx, np.inf).min(1)
                 a = np.minimum(a, np.where(dz < 0, -frac * za / dz, np.inf).min(1))
                 a = np.minimum(a, np.where(dnu < 0, -frac * nua / dnu, np.inf))
-                # g(x + a dx) = gb - 2 a y.dy - a^2 |dy|^2 >= (1 - frac) gb
-                qa = (dx[:, 0:2] ** 2).sum(1)
-                qb = 2.0 * (xa[:, 0:2] * dx[:, 0:2]).sum(1)
-                disc = qb * qb + 4.0 * qa * frac * gba
-                ab = np.where(qa > 0, (-qb + np.sqrt(disc)) / (2.0 * np.where(qa > 0, qa, 1.0)), np.inf)
-            return np.minimum(np.minimum(a, ab), 1.0)
+                a = np.minimum(a, np.where(dsg < 0, -frac * sga / dsg, np.inf))
+            return np.minimum(a, 1.0)
 
         zero = np.zeros(na)
-        dx, cdx, dz, gdx, dnu = direction(np.zeros((na, k)), zero)
-        a_aff = step(dx, cdx, dz, dnu, 1.0)
-        dy = dx[:, 0:2]
+        dx, cdx, dz, dsg, dnu = direction(np.zeros((na, k)), zero)
+        a_aff = step(cdx, dz, dsg, dnu, 1.0)
         sl_a = np.maximum(sla + a_aff[:, None] * cdx, 0.0)
         z_a = np.maximum(za + a_aff[:, None] * dz, 0.0)
-        nu_a = np.maximum(nua + a_aff * dnu, 0.0)
-        gb_a = np.maximum(gba - 2.0 * a_aff * (xa[:, 0:2] * dy).sum(1) - a_aff**2 * (dy * dy).sum(1), 0.0)
-        mu_aff = ((sl_a * z_a).sum(1) + gb_a * nu_a) / (k + 1)
+        mu_aff = ((sl_a * z_a).sum(1) + np.maximum(sga + a_aff * dsg, 0.0) * np.maximum(nua + a_aff * dnu, 0.0)) / (
+            k + 1
+        )
         sigma = np.clip((mu_aff / np.maximum(mu_avg, 1e-300)) ** 3, 0.0, 1.0)
         tau = (sigma * mu_avg)[:, None]
         # Mehrotra's second-order correction of the complementarity products
-        dx, cdx, dz, gdx, dnu = direction(tau - cdx * dz, tau[:, 0] - gdx * dnu)
-        a = step(dx, cdx, dz, dnu, 0.995)
+        dx, cdx, dz, dsg, dnu = direction(tau - cdx * dz, tau[:, 0] - dsg * dnu)
+        a = step(cdx, dz, dsg, dnu, 0.995)
         xa = xa + a[:, None] * dx
         x[act] = xa
         z[act] = za + a[:, None] * dz
         nu[act] = nua + a * dnu
-        sl[act] = np.maximum(np.einsum("nki,ni->nk", Ca, xa) + c0[act], 1e-300)
-        gb[act] = np.maximum(1.0 - (xa[:, 0:2] ** 2).sum(1), 1e-300)
-    return x[:, 0:2].copy(), x[:, 2:4].copy(), it
+        sg[act] = sga + a * dsg
+        sl[act] = sla + a[:, None] * cdx  # (positive by the step rule; recomputing C x + c0 loses it to rounding)
+    y, e = x[:, 0:2].copy(), x[:, 2:4].copy()
+    bad = ~(np.isfinite(y).all(1) & np.isfinite(e).all(1))
+    if bad.any():  # numerical breakdown (not seen in the tests): back to the feasible start
+        y[bad], e[bad] = y0[bad], 0.0
+    ny = np.sqrt((y * y).sum(1))
+    y /= np.maximum(ny, 1.0)[:, None]  # inside the ball to rounding
+    return y, e, it
 
 
 def lambda_from_direction(y_world: FloatArray, A: FloatArray, real: FloatArray, rect: FloatArray) -> FloatArray:

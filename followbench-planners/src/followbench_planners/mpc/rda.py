@@ -549,7 +549,7 @@ class _StateControlQP:
                 eps_abs=cfg.osqp_eps,
                 eps_rel=cfg.osqp_eps,
                 max_iter=cfg.osqp_max_iter,
-                polish=True,
+                polishing=True,
                 warm_starting=True,
             )
         else:
