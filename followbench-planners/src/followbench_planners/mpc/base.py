@@ -392,7 +392,7 @@ class RDAPlannerBase(FollowingPlanner):
         to it passes through the target, the via point beside it (facing along the way)."""
         assert per.goal is not None
         g = per.goal
-        if per.waypoint is not None and not np.allclose(per.waypoint, g.position):
+        if per.waypoint is not None and (per.waypoint[0] != g.x or per.waypoint[1] != g.y):
             r = per.robot
             wp = per.waypoint
             return np.array([wp[0], wp[1], math.atan2(wp[1] - r.y, wp[0] - r.x)]), None

@@ -101,6 +101,7 @@ def solve_dual(
     tol: float = 1e-10,
     max_iter: int = 40,
     penetration: bool = True,
+    certificate: bool = False,
 ) -> DualSolution:
     """Solve ``N`` dual sub-problems (see the module docstring).
 
@@ -109,7 +110,9 @@ def solve_dual(
     ``= zeta - d - r``; ``xi`` (N, 2) the scaled alignment multiplier (body frame);
     ``rho``, ``rho2`` the penalties. ``penetration``: where the nominal rectangle overlaps the
     obstacle, return the signed-distance certificate instead of the sub-problem's minimiser
-    (module docstring)."""
+    (module docstring). ``certificate``: the sub-problem with the alignment ``H = 0`` imposed
+    exactly instead of penalised (``rho2 -> inf``): then its minimiser is the distance
+    certificate everywhere (it maximises the bound), in closed form."""
     v = np.asarray(verts_body, float)
     n = int(v.shape[0])
     kappa = np.asarray(kappa, float).reshape(n)
@@ -125,6 +128,8 @@ def solve_dual(
         # penetrating nominal: the signed-distance certificate (see the module docstring)
         if penetration:
             ok |= dist <= 0
+        if certificate:  # the alignment imposed exactly (rho2 = inf): the certificate is the minimiser
+            ok[:] = True
         y[ok] = normal[ok]
         closed[ok] = 1.0
         rest = np.flatnonzero(~ok)

@@ -65,7 +65,7 @@ def halfspaces(verts: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     (padding) get ``A = 0, b = 0`` (the constraint ``0 <= 0``). A point has no real edge: it is
     described by its vertex alone (see the module docstring)."""
     v = np.asarray(verts, float)
-    e = np.roll(v, -1, axis=-2) - v
+    e = v[..., _next(int(v.shape[-2])), :] - v
     ee = (e * e).sum(-1)
     real = ee > _MIN_EDGE * _MIN_EDGE
     inv = np.where(real, 1.0 / np.sqrt(np.where(real, ee, 1.0)), 0.0)
@@ -112,8 +112,9 @@ def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[Float
     ax_ = np.clip(vx, -hx, hx) - vx
     ay_ = np.clip(vy, -hy, hy) - vy
     # (b) box corners to polygon edges
-    ex = np.roll(vx, -1, axis=1) - vx
-    ey = np.roll(vy, -1, axis=1) - vy
+    nxt = _next(int(v.shape[1]))
+    ex = vx[:, nxt] - vx
+    ey = vy[:, nxt] - vy
     ee = ex * ex + ey * ey
     real = ee > _MIN_EDGE * _MIN_EDGE
     inv_ee = np.where(real, 1.0 / np.where(real, ee, 1.0), 0.0)  # padding: t = 0, the vertex itself
@@ -160,6 +161,15 @@ def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[Float
 
 
 _CORNERS = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+_NEXT: dict[int, IntArray] = {}
+
+
+def _next(e: int) -> IntArray:
+    """Index of the next vertex, cyclic: (1, 2, ..., e - 1, 0)."""
+    nxt = _NEXT.get(e)
+    if nxt is None:
+        nxt = _NEXT[e] = np.roll(np.arange(e), -1)
+    return nxt
 _AXES = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
 
 
@@ -168,8 +178,9 @@ def point_polygon_distance(p: FloatArray, verts: FloatArray) -> FloatArray:
     repetition; points allowed), 0 inside."""
     v = np.asarray(verts, float)
     vx, vy = v[..., 0] - p[0], v[..., 1] - p[1]
-    ex = np.roll(vx, -1, axis=1) - vx
-    ey = np.roll(vy, -1, axis=1) - vy
+    nxt = _next(int(v.shape[1]))
+    ex = vx[:, nxt] - vx
+    ey = vy[:, nxt] - vy
     ee = ex * ex + ey * ey
     real = ee > _MIN_EDGE * _MIN_EDGE
     t = np.clip(-(vx * ex + vy * ey) / np.where(real, ee, 1.0), 0.0, 1.0)

@@ -89,6 +89,7 @@ DynamicsModel = Literal["exact", "euler"]
 WarmStart = Literal["matched", "released"]
 SlotPadding = Literal["none", "repeat"]
 DualPenalty = Literal["ro1", "one"]
+DualStep = Literal["certificate", "admm"]
 
 #: axis normals of a point obstacle (a degenerate box): its multipliers live on them
 _POINT_A = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
@@ -133,6 +134,7 @@ class RDAConfig:
     max_obstacles: int = 5
     max_edges: int = 4
     accelerated: bool = True
+    dual_step: DualStep = "certificate"
     tie_first_control: bool = True
     dynamics: DynamicsModel = "exact"
     dual_penalty: DualPenalty = "ro1"
@@ -141,7 +143,7 @@ class RDAConfig:
     #: a new obstacle inherits the multipliers of the previous slot whose (predicted) centre is
     #: this close (m), with ``warm_start="matched"``
     match_radius_m: float = 0.5
-    osqp_eps: float = 1e-5
+    osqp_eps: float = 1e-4
     osqp_max_iter: int = 4000
 
     @classmethod
@@ -400,7 +402,7 @@ class _StateControlQP:
 
     Variables: s_1..s_T (3T), u_0..u_{T-1} (2T), d_1..d_T (T), w_{m,t} (M T).
     Rows: dynamics (3T, equalities), control bounds (2T), control rates (2(T-1)), distance
-    bounds (T), w >= 0 (M T), coupling w + y^T p_t - d_t >= lo (M T).
+    bounds (T), w >= 0 (M T), coupling w + y^T p_t + c theta_t - d_t >= lo (M T).
     """
 
     def __init__(self, cfg: RDAConfig) -> None:
@@ -468,16 +470,17 @@ class _StateControlQP:
         ent_w0 = list(range(len(rows) - M * T, len(rows)))
         r += M * T
         self.r_cpl = r
-        ent_cw, ent_cx, ent_cy, ent_cd = [], [], [], []
+        ent_cw, ent_cx, ent_cy, ent_cth, ent_cd = [], [], [], [], []
         for m in range(M):
             for t in range(1, T + 1):
                 row = r + m * T + (t - 1)
-                rows += [row, row, row, row]
-                cols += [self.iW + m * T + (t - 1), 3 * (t - 1), 3 * (t - 1) + 1, self.iD + t - 1]
+                rows += [row, row, row, row, row]
+                cols += [self.iW + m * T + (t - 1), 3 * (t - 1), 3 * (t - 1) + 1, 3 * (t - 1) + 2, self.iD + t - 1]
                 k = len(rows)
-                ent_cw.append(k - 4)
-                ent_cx.append(k - 3)
-                ent_cy.append(k - 2)
+                ent_cw.append(k - 5)
+                ent_cx.append(k - 4)
+                ent_cy.append(k - 3)
+                ent_cth.append(k - 2)
                 ent_cd.append(k - 1)
         r += M * T
         self.m = r
@@ -503,6 +506,7 @@ class _StateControlQP:
         self.e_cw = e[np.array(ent_cw, dtype=np.int64)]
         self.e_cx = e[np.array(ent_cx, dtype=np.int64)]
         self.e_cy = e[np.array(ent_cy, dtype=np.int64)]
+        self.e_cth = e[np.array(ent_cth, dtype=np.int64)]
         self.e_cd = e[np.array(ent_cd, dtype=np.int64)]
         # order of the dynamics entries: for t: x row (x1, [xp, th], v, w), y row (same), theta row (x1, [xp], w)
         self.data = np.zeros(nnz)
@@ -524,6 +528,8 @@ class _StateControlQP:
         self.P_diag = np.zeros(self.n)
         self.P = sp.csc_matrix((np.ones(self.n), (np.arange(self.n), np.arange(self.n))), shape=(self.n, self.n))
         self.solver: osqp.OSQP | None = None
+        self.x_last: FloatArray | None = None
+        self.y_last: FloatArray | None = None
         self.cfg = cfg
 
     def matrix(self) -> sp.csc_matrix:
@@ -557,8 +563,50 @@ class _StateControlQP:
         res = self.solver.solve(raise_error=False)
         it = int(res.info.iter)
         if res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x)):
-            return np.asarray(res.x), it
+            self.x_last = np.asarray(res.x)
+            self.y_last = np.asarray(res.y)
+            return self.x_last, it
+        self.x_last = self.y_last = None
         return None, it
+
+    def warm(self, src: IntArray, shift: bool) -> None:
+        """Warm-start the next solve from the last solution moved to the new call: every
+        per-step block shifted one step (the horizon moved on) when ``shift``, the slot blocks
+        taken from the previous slots ``src`` (M,) (-1: zeros)."""
+        if self.solver is None or self.x_last is None or self.y_last is None:
+            return
+        T, M = self.T, self.M
+        o = np.concatenate([np.arange(1, T), [T - 1]]) if shift else np.arange(T)
+        o1 = np.concatenate([np.arange(1, T - 1), [T - 2]]) if (shift and T > 2) else np.arange(max(T - 1, 0))
+        x, y = self.x_last, self.y_last
+        keep = src >= 0
+        j = np.where(keep, src, 0)
+
+        def slots(a: FloatArray) -> FloatArray:
+            b = a.reshape(M, T)[j][:, o]
+            b[~keep] = 0.0
+            return b.reshape(-1)
+
+        xw = np.concatenate(
+            [
+                x[: 3 * T].reshape(T, 3)[o].reshape(-1),
+                x[self.iU : self.iD].reshape(T, 2)[o].reshape(-1),
+                x[self.iD : self.iW][o],
+                slots(x[self.iW :]),
+            ]
+        )
+        r = self.r_box_u
+        yw = np.concatenate(
+            [
+                y[: 3 * T].reshape(T, 3)[o].reshape(-1),
+                y[r : r + 2 * T].reshape(T, 2)[o].reshape(-1),
+                y[self.r_rate : self.r_rate + 2 * (T - 1)].reshape(T - 1, 2)[o1].reshape(-1),
+                y[self.r_d : self.r_d + T][o],
+                slots(y[self.r_w : self.r_w + M * T]),
+                slots(y[self.r_cpl : self.r_cpl + M * T]),
+            ]
+        )
+        self.solver.warm_start(x=xw, y=yw)
 
 
 # ----------------------------------------------------------------------------- the solver
@@ -797,6 +845,10 @@ class RDASolver:
             real_rep = np.repeat(real, T, axis=0)
             rect_rep = np.repeat(rect, T)
             verts_flat = verts.reshape(n_act * T, E, 2)
+        if not self._first:
+            qsrc = np.full(M, -1, np.int64)
+            qsrc[:n_act] = src[active]
+            self._qp.warm(qsrc, matched)
         for k in range(cfg.max_iterations):
             P_diag, q, lo, hi = self._qp_values(x0, s_bar, u_bar, ref, vref, lo_u, hi_u, lam, mu, z, zeta, xi, A, bt, radii)
             x_qp, it_k = self._qp.solve(P_diag, q, lo, hi)
@@ -816,7 +868,16 @@ class RDASolver:
             # ---- (b): the dual sub-problems at the new nominal, then the multiplier updates
             poses = np.broadcast_to(s_bar[1:], (n_act, T, 3)).reshape(-1, 3)
             kappa = (zeta - d_bar[None, :] - radii[:, None]).reshape(-1)
-            sol = solve_dual(to_body(verts_flat, poses), self.hx, self.hy, kappa, xi.reshape(-1, 2), rho_dual, cfg.ro2)
+            sol = solve_dual(
+                to_body(verts_flat, poses),
+                self.hx,
+                self.hy,
+                kappa,
+                xi.reshape(-1, 2),
+                rho_dual,
+                cfg.ro2,
+                certificate=cfg.dual_step == "certificate",
+            )
             n_ipm += int(sol.closed_form.size - np.count_nonzero(sol.closed_form))
             dist = (sol.distance.reshape(n_act, T) - radii[:, None]).min(axis=0)
             c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
@@ -979,11 +1040,26 @@ class RDASolver:
         cx = np.zeros(M * T)
         cy = np.zeros(M * T)
         cd = np.zeros(M * T)
+        cth = np.zeros(M * T)
         if n_act:
             y = np.einsum("mte,mek->mtk", lam, A)  # (Ma, T, 2) world
-            off = (lam * bt).sum(-1) + (mu * self._h4).sum(-1) + radii[:, None] - zeta  # (Ma, T)
-            cx[:na] = y[..., 0].reshape(-1)
-            cy[:na] = y[..., 1].reshape(-1)
+            mh = (mu * self._h4).sum(-1)
+            off = (lam * bt).sum(-1) + mh + radii[:, None] - zeta  # (Ma, T)
+            th = s_bar[1:, 2]
+            c, s = np.cos(th), np.sin(th)
+            yx, yy = y[..., 0], y[..., 1]
+            # d/dtheta of R(theta)^T y at the nominal
+            h1x = -s * yx + c * yy
+            h1y = -c * yx - s * yy
+            if cfg.dual_step == "certificate":
+                # the robot's support -mu^T h = -sigma_R(-R(theta)^T y), linearised in theta: the rotation's
+                # first-order effect on the distance (with the alignment exact, RDA's xi carries nothing)
+                qx, qy = mu[..., 0] - mu[..., 2], mu[..., 1] - mu[..., 3]
+                ct = self.hx * np.sign(qx) * h1x + self.hy * np.sign(qy) * h1y  # d(-sigma_R)/dtheta
+                cth[:na] = ct.reshape(-1)
+                off = off + ct * th[None, :]
+            cx[:na] = yx.reshape(-1)
+            cy[:na] = yy.reshape(-1)
             cd[:na] = -1.0
             r0 = qp.r_cpl
             if cfg.accelerated:
@@ -992,18 +1068,15 @@ class RDASolver:
                 lo[r0 : r0 + na] = off.reshape(-1)
             else:  # w = -(I - r - d - z + zeta): the full square
                 lo[r0 : r0 + na] = hi[r0 : r0 + na] = (off + z).reshape(-1)
-            # alignment: H = G^T mu + R(theta)^T y + xi, linearised in theta_t
-            th = s_bar[1:, 2]
-            c, s = np.cos(th), np.sin(th)
-            yx, yy = y[..., 0], y[..., 1]
-            h1x = -s * yx + c * yy
-            h1y = -c * yx - s * yy
-            h0x = mu[..., 0] - mu[..., 2] + c * yx + s * yy + xi[..., 0] - h1x * th
-            h0y = mu[..., 1] - mu[..., 3] - s * yx + c * yy + xi[..., 1] - h1y * th
-            P[2 : 3 * T : 3] += cfg.ro2 * (h1x * h1x + h1y * h1y).sum(0)
-            q[2 : 3 * T : 3] += cfg.ro2 * (h0x * h1x + h0y * h1y).sum(0)
+            if cfg.dual_step == "admm":
+                # alignment: H = G^T mu + R(theta)^T y + xi, linearised in theta_t
+                h0x = mu[..., 0] - mu[..., 2] + c * yx + s * yy + xi[..., 0] - h1x * th
+                h0y = mu[..., 1] - mu[..., 3] - s * yx + c * yy + xi[..., 1] - h1y * th
+                P[2 : 3 * T : 3] += cfg.ro2 * (h1x * h1x + h1y * h1y).sum(0)
+                q[2 : 3 * T : 3] += cfg.ro2 * (h0x * h1x + h0y * h1y).sum(0)
         data[qp.e_cx] = cx
         data[qp.e_cy] = cy
+        data[qp.e_cth] = cth
         data[qp.e_cd] = cd
         return P, q, lo, hi
 
