@@ -84,6 +84,8 @@ class DualSolution:
     ipm_iterations: int
     #: (N,) the signed distance of the nominal rectangle to the obstacle (before the radius offset)
     distance: FloatArray
+    #: (N, 2) the rectangle's closest point (body frame), where the certificate touches it
+    box_point: FloatArray
 
 
 def _support_box(q: FloatArray, hx: float, hy: float) -> FloatArray:
@@ -122,8 +124,10 @@ def solve_dual(
     closed = np.zeros(n)
     iters = 0
     dist = np.zeros(n)
+    point = np.zeros((n, 2))
     if n:
-        dist, normal = box_polygon_distance(v, hx, hy)
+        dist, normal, bpt = box_polygon_distance(v, hx, hy)
+        point[:] = bpt
         ok = (dist > 0) & (kappa + dist - _support_box(xi, hx, hy) >= 0)
         # penetrating nominal: the signed-distance certificate (see the module docstring)
         if penetration:
@@ -141,7 +145,14 @@ def solve_dual(
     q = e - y - xi
     value = -(v * y[:, None, :]).sum(-1).max(axis=1) - _support_box(q, hx, hy) if n else np.zeros(0)
     return DualSolution(
-        y_body=y, q=q, value=value, alignment=q + y, closed_form=closed, ipm_iterations=iters, distance=dist
+        y_body=y,
+        q=q,
+        value=value,
+        alignment=q + y,
+        closed_form=closed,
+        ipm_iterations=iters,
+        distance=dist,
+        box_point=point,
     )
 
 

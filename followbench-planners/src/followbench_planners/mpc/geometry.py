@@ -88,7 +88,7 @@ def to_body(points: FloatArray, poses: FloatArray) -> FloatArray:
     return out
 
 
-def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[FloatArray, FloatArray]:
+def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Signed distance between the box ``[-hx, hx] x [-hy, hy]`` and convex polygons.
 
     ``verts`` (N, E, 2): counter-clockwise vertices in the box's frame, padded by repeating
@@ -97,7 +97,9 @@ def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[Float
     * ``dist`` (N,): the Euclidean distance when separated, minus the penetration depth (the
       smallest separating-axis overlap) when they intersect;
     * ``normal`` (N, 2): unit vector from the polygon toward the box: the direction of the
-      shortest segment between them (separated), the axis of least overlap (intersecting).
+      shortest segment between them (separated), the axis of least overlap (intersecting);
+    * ``box_point`` (N, 2): the box's closest point (separated), its deepest point along the
+      axis (intersecting: a corner, or the middle of a face when the axis is a box axis).
 
     Separated pairs: the minimum over the (polygon vertex, box) and (box corner, polygon edge)
     point distances, exact for convex sets. Intersection: the separating-axis test on the box
@@ -109,8 +111,10 @@ def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[Float
     n = int(v.shape[0])
     vx, vy = v[..., 0], v[..., 1]
     # (a) polygon vertices to the box: clamp
-    ax_ = np.clip(vx, -hx, hx) - vx
-    ay_ = np.clip(vy, -hy, hy) - vy
+    cx_ = np.clip(vx, -hx, hx)
+    cy_ = np.clip(vy, -hy, hy)
+    ax_ = cx_ - vx
+    ay_ = cy_ - vy
     # (b) box corners to polygon edges
     nxt = _next(int(v.shape[1]))
     ex = vx[:, nxt] - vx
@@ -130,6 +134,11 @@ def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[Float
     rows = np.arange(n)
     dist = np.sqrt(d2[rows, i])
     gx, gy = dx[rows, i], dy[rows, i]
+    e_ = int(v.shape[1])
+    corner = np.maximum(i - e_, 0) // e_  # (b) candidates are (corner, edge), corner-major
+    box = np.empty((n, 2))
+    box[:, 0] = np.where(i < e_, cx_[rows, np.minimum(i, e_ - 1)], _CORNERS[corner, 0] * hx)
+    box[:, 1] = np.where(i < e_, cy_[rows, np.minimum(i, e_ - 1)], _CORNERS[corner, 1] * hy)
     # separating axes: +-x, +-y (box) and the polygon's outward normals (unit)
     ln = np.sqrt(ee)
     inv_ln = np.where(real, 1.0 / np.where(real, ln, 1.0), 0.0)
@@ -157,7 +166,12 @@ def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[Float
         normal[ov, 0] = ux[ov]
         normal[ov, 1] = uy[ov]
         dist = np.where(ov, -np.maximum(depth, 0.0), dist)
-    return dist, normal
+        # the box's deepest point along -normal (the support point toward the polygon)
+        sx = np.where(np.abs(ux) > 1e-12, -np.sign(ux) * hx, 0.0)
+        sy = np.where(np.abs(uy) > 1e-12, -np.sign(uy) * hy, 0.0)
+        box[ov, 0] = sx[ov]
+        box[ov, 1] = sy[ov]
+    return dist, normal, box
 
 
 _CORNERS = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])

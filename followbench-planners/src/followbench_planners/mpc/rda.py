@@ -91,6 +91,13 @@ SlotPadding = Literal["none", "repeat"]
 DualPenalty = Literal["ro1", "one"]
 DualStep = Literal["certificate", "admm"]
 
+#: certificate step: the update is damped (halved, down to _BETA_MIN) whenever the dual
+#: residual shrinks by less than this factor from one iteration to the next
+_CONTRACTION = 0.5
+_BETA_MIN = 0.125
+#: the first proximal weight on the controls after a step that increased the merit
+_PROX0 = 1.0
+
 #: axis normals of a point obstacle (a degenerate box): its multipliers live on them
 _POINT_A = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
 
@@ -249,6 +256,13 @@ class RDAObstacles:
             velocities=np.concatenate([p.velocities for p in parts]),
         )
 
+    def subset(self, index: IntArray) -> RDAObstacles:
+        """The obstacles ``index`` (e.g. a result's ``obstacle_index``)."""
+        i = np.asarray(index, np.int64)
+        return RDAObstacles(
+            vertices=self.vertices[i], counts=self.counts[i], radii=self.radii[i], velocities=self.velocities[i]
+        )
+
     def at(self, steps: FloatArray, dt_s: float) -> FloatArray:
         """Vertices at the given steps (S,): (K, S, E, 2)."""
         shift = np.asarray(steps, float)[None, :, None] * dt_s * self.velocities[:, None, :]  # (K, S, 2)
@@ -273,7 +287,8 @@ class RDAResult:
     (ws, wu and slack terms) of the plan; ``qp_iterations``: OSQP iterations summed over the
     ADMM iterations; ``ipm_problems``: dual sub-problems that needed the interior-point method
     (the rest were closed-form); ``slots``: obstacles in the problem (after padding);
-    ``obstacle_index`` (slots,): which input obstacle each slot holds (-1 for padding).
+    ``obstacle_index`` (slots,): which input obstacle each slot holds; ``reference`` (T+1, 3):
+    the reference as solved (one pose repeated, headings unwrapped against the nominal).
     """
 
     status: str
@@ -290,6 +305,7 @@ class RDAResult:
     ipm_problems: int = 0
     slots: int = 0
     obstacle_index: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
+    reference: FloatArray | None = None
 
     @property
     def ok(self) -> bool:
@@ -621,6 +637,7 @@ class _Slots:
     z: FloatArray  # (M, T)
     zeta: FloatArray  # (M, T)
     xi: FloatArray  # (M, T, 2) body frame
+    bpt: FloatArray  # (M, T, 2) the robot's closest point of each certificate (body frame)
     centre: FloatArray  # (M, 2) centre at the call, for matching
     velocity: FloatArray  # (M, 2)
     used: FloatArray  # (M,) bool: the slot held an obstacle
@@ -653,6 +670,9 @@ class RDASolver:
         self._lo0[qp.r_d : qp.r_d + T] = config.min_sd_m
         self._hi0[qp.r_d : qp.r_d + T] = config.max_sd_m
         self._steps = np.arange(1, T + 1, dtype=float)
+        #: set to a list to record (dual residual, primal residual, cost, controls, safety
+        #: distances) after every ADMM iteration (tests, diagnostics)
+        self.trace: list[tuple[float, float, float, FloatArray, FloatArray]] | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -667,6 +687,7 @@ class RDASolver:
             z=np.zeros((M, T)),
             zeta=np.zeros((M, T)),
             xi=np.zeros((M, T, 2)),
+            bpt=np.zeros((M, T, 2)),
             centre=np.zeros((M, 2)),
             velocity=np.zeros((M, 2)),
             used=np.zeros(M, bool),
@@ -788,7 +809,7 @@ class RDASolver:
         active = slot_obs >= 0
         n_act = int(active.sum())
         ob = slot_obs[active]
-        lam, mu, z, zeta, xi = self._inherit(src[active], n_act)
+        lam, mu, z, zeta, xi, bpt = self._inherit(src[active], n_act)
         if n_act:
             verts0 = obstacles.vertices[ob]  # (Ma, E, 2) at t = 0
             vel = obstacles.velocities[ob]
@@ -812,7 +833,7 @@ class RDASolver:
             nf = int(fresh.size)
             pts = np.concatenate([verts0, verts[fresh].reshape(nf * T, E, 2)], axis=0)
             poses = np.concatenate([np.broadcast_to(x0, (n_act, 3)), np.broadcast_to(s_bar[1:], (nf, T, 3)).reshape(-1, 3)])
-            dist0, nrm0 = box_polygon_distance(to_body(pts, poses), self.hx, self.hy)
+            dist0, nrm0, bp0 = box_polygon_distance(to_body(pts, poses), self.hx, self.hy)
             if bool((dist0[:n_act] - radii <= 0.0).any()):
                 return self._fail("infeasible_start", x0, t_start, ob, n_act)
             if nf:
@@ -824,6 +845,7 @@ class RDASolver:
                     yw, np.repeat(A[fresh], T, axis=0), np.repeat(real[fresh], T, axis=0), np.repeat(rect[fresh], T)
                 ).reshape(nf, T, E)
                 mu[fresh] = np.concatenate([np.maximum(-yb, 0.0), np.maximum(yb, 0.0)], axis=1).reshape(nf, T, 4)
+                bpt[fresh] = bp0[n_act:].reshape(nf, T, 2)
         else:
             verts = np.zeros((0, T, E, 2))
             radii = np.zeros(0)
@@ -840,6 +862,9 @@ class RDASolver:
         status = "max_iterations"
         dist = np.full(T, np.inf)
         rho_dual = cfg.ro1 if cfg.dual_penalty == "ro1" else 1.0
+        certificate = cfg.dual_step == "certificate"
+        beta = 1.0
+        dual_prev = math.inf
         if n_act:
             A_rep = np.repeat(A, T, axis=0)
             real_rep = np.repeat(real, T, axis=0)
@@ -849,8 +874,16 @@ class RDASolver:
             qsrc = np.full(M, -1, np.int64)
             qsrc[:n_act] = src[active]
             self._qp.warm(qsrc, matched)
+        prox = 0.0
+        merit_prev = math.inf
+        best: tuple[float, ...] | None = None
         for k in range(cfg.max_iterations):
-            P_diag, q, lo, hi = self._qp_values(x0, s_bar, u_bar, ref, vref, lo_u, hi_u, lam, mu, z, zeta, xi, A, bt, radii)
+            P_diag, q, lo, hi = self._qp_values(
+                x0, s_bar, u_bar, ref, vref, lo_u, hi_u, lam, mu, z, zeta, xi, bpt, A, bt, radii
+            )
+            if prox > 0.0:  # proximal (Levenberg-Marquardt) term on the controls: prox/2 |u - u_bar|^2
+                P_diag[self._qp.iU : self._qp.iD] += prox
+                q[self._qp.iU : self._qp.iD] -= prox * u_bar.reshape(-1)
             x_qp, it_k = self._qp.solve(P_diag, q, lo, hi)
             qp_it += it_k
             if x_qp is None:
@@ -876,7 +909,7 @@ class RDASolver:
                 xi.reshape(-1, 2),
                 rho_dual,
                 cfg.ro2,
-                certificate=cfg.dual_step == "certificate",
+                certificate=certificate,
             )
             n_ipm += int(sol.closed_form.size - np.count_nonzero(sol.closed_form))
             dist = (sol.distance.reshape(n_act, T) - radii[:, None]).min(axis=0)
@@ -886,23 +919,55 @@ class RDASolver:
             lam_new = lambda_from_direction(y_world, A_rep, real_rep, rect_rep).reshape(n_act, T, E)
             qv = sol.q
             mu_new = np.concatenate([np.maximum(qv, 0.0), np.maximum(-qv, 0.0)], axis=1).reshape(n_act, T, 4)
-            g = sol.value.reshape(n_act, T) - radii[:, None] - d_bar[None, :]
+            value = sol.value.reshape(n_act, T)
+            bpt_new = sol.box_point.reshape(n_act, T, 2)
+            # the dual residual of the undamped update (so that damping cannot fake convergence)
+            g = value - radii[:, None] - d_bar[None, :]
             z_new = np.maximum(0.0, zeta + g)
             dl, dm, dz = lam_new - lam, mu_new - mu, z_new - z
             dual = float(((dl * dl).sum() + (dm * dm).sum() + (dz * dz).sum()) / n_act)
+            if certificate and beta < 1.0:
+                # damped: a convex combination of two certificates is a certificate (a valid, less tight
+                # bound); used once the iterates stop contracting (a two-cycle of the nearest feature)
+                lam_new = lam + beta * dl
+                mu_new = mu + beta * dm
+                bpt_new = bpt + beta * (bpt_new - bpt)
+                gap = np.einsum("mek,tk->mte", A, s_bar[1:, 0:2]) - bt
+                value = (lam_new * gap).sum(-1) - (mu_new * self._h4).sum(-1)
+                g = value - radii[:, None] - d_bar[None, :]
+                z_new = np.maximum(0.0, zeta + g)
             H = sol.alignment.reshape(n_act, T, 2)
             prim = float(np.sqrt((H * H).sum()))
             zeta = zeta + g - z_new
             xi = xi + H
-            lam, mu, z = lam_new, mu_new, z_new
+            lam, mu, z, bpt = lam_new, mu_new, z_new, bpt_new
+            # merit: the objective plus the exact penalty of the true clearance violation
+            # (the problem's: d_t lowered to the true clearance, which may not fall below min_sd)
+            clear = (sol.distance.reshape(n_act, T) - radii[:, None]).min(axis=0)
+            merit = plan_cost(cfg, s_bar, u_bar, np.minimum(d_bar, clear), ref, vref) + cfg.exact_penalty * float(
+                np.maximum(cfg.min_sd_m - clear, 0.0).sum()
+            )
+            if best is None or merit < best[0]:
+                best = (merit, u_bar, d_bar, s_bar, lam, mu, z, zeta, xi, bpt, dist, prim, dual)
+            if self.trace is not None:
+                self.trace.append((dual, prim, merit, u_bar.copy(), d_bar.copy()))
             if dual < cfg.tolerance and prim < cfg.tolerance:
                 status = "solved"
                 break
+            if certificate and k >= 1 and dual > _CONTRACTION * dual_prev:
+                beta = max(0.5 * beta, _BETA_MIN)
+            dual_prev = dual
+            # the step made things worse (linearisation too far off): shorten the next one
+            prox = max(2.0 * prox, _PROX0) if merit > merit_prev + 1e-9 else (0.5 * prox if prox > _PROX0 else 0.0)
+            merit_prev = merit
+        if status != "solved" and best is not None and best[1] is not u_bar:
+            # stopped at the cap after a worse step: return (and warm-start from) the best iterate
+            _, u_bar, d_bar, s_bar, lam, mu, z, zeta, xi, bpt, dist, prim, dual = best
 
         # ---- keep the warm start
         self._u = u_bar
         self._d = d_bar
-        self._store(active, slot_obs, obstacles, lam, mu, z, zeta, xi)
+        self._store(active, slot_obs, obstacles, lam, mu, z, zeta, xi, bpt)
         self._first = False
         return RDAResult(
             status=status,
@@ -919,6 +984,7 @@ class RDASolver:
             ipm_problems=n_ipm,
             slots=n_act,
             obstacle_index=ob.copy(),
+            reference=ref,
         )
 
     # ------------------------------------------------------------------ pieces
@@ -939,7 +1005,7 @@ class RDASolver:
                 lo[i], hi[i] = a2, b2
         return lo, hi
 
-    def _inherit(self, src: IntArray, n_act: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    def _inherit(self, src: IntArray, n_act: int) -> tuple[FloatArray, ...]:
         """Multipliers of the active slots: inherited (shifted by one step with
         ``warm_start="matched"``) where ``src >= 0``, zeros elsewhere (fresh slots get their
         certificate afterwards)."""
@@ -951,6 +1017,7 @@ class RDASolver:
         z = np.zeros((n_act, T))
         zeta = np.zeros((n_act, T))
         xi = np.zeros((n_act, T, 2))
+        bpt = np.zeros((n_act, T, 2))
         keep = src >= 0
         if keep.any():
             j = src[keep]
@@ -960,7 +1027,8 @@ class RDASolver:
             z[keep] = sl.z[j][:, order]
             zeta[keep] = sl.zeta[j][:, order]
             xi[keep] = sl.xi[j][:, order]
-        return lam, mu, z, zeta, xi
+            bpt[keep] = sl.bpt[j][:, order]
+        return lam, mu, z, zeta, xi, bpt
 
     def _store(
         self,
@@ -972,6 +1040,7 @@ class RDASolver:
         z: FloatArray,
         zeta: FloatArray,
         xi: FloatArray,
+        bpt: FloatArray,
     ) -> None:
         sl = self._slots
         a = np.flatnonzero(active)
@@ -980,10 +1049,11 @@ class RDASolver:
         sl.z[:] = 0.0
         sl.zeta[:] = 0.0
         sl.xi[:] = 0.0
+        sl.bpt[:] = 0.0
         sl.used[:] = False
         if a.size:
             ob = slot_obs[a]
-            sl.lam[a], sl.mu[a], sl.z[a], sl.zeta[a], sl.xi[a] = lam, mu, z, zeta, xi
+            sl.lam[a], sl.mu[a], sl.z[a], sl.zeta[a], sl.xi[a], sl.bpt[a] = lam, mu, z, zeta, xi, bpt
             sl.centre[a] = _centres(obstacles.vertices[ob], obstacles.counts[ob])
             sl.velocity[a] = obstacles.velocities[ob]
             sl.used[a] = True
@@ -1002,6 +1072,7 @@ class RDASolver:
         z: FloatArray,
         zeta: FloatArray,
         xi: FloatArray,
+        bpt: FloatArray,
         A: FloatArray,
         bt: FloatArray,
         radii: FloatArray,
@@ -1052,10 +1123,10 @@ class RDASolver:
             h1x = -s * yx + c * yy
             h1y = -c * yx - s * yy
             if cfg.dual_step == "certificate":
-                # the robot's support -mu^T h = -sigma_R(-R(theta)^T y), linearised in theta: the rotation's
-                # first-order effect on the distance (with the alignment exact, RDA's xi carries nothing)
-                qx, qy = mu[..., 0] - mu[..., 2], mu[..., 1] - mu[..., 3]
-                ct = self.hx * np.sign(qx) * h1x + self.hy * np.sign(qy) * h1y  # d(-sigma_R)/dtheta
+                # the rotation's first-order effect on the distance: the robot's closest point b (body
+                # frame) moves by R'(theta) b (with the alignment exact, RDA's xi carries nothing)
+                bx, by = bpt[..., 0], bpt[..., 1]
+                ct = yx * (-s * bx - c * by) + yy * (c * bx - s * by)
                 cth[:na] = ct.reshape(-1)
                 off = off + ct * th[None, :]
             cx[:na] = yx.reshape(-1)
