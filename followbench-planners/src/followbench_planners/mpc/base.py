@@ -56,7 +56,12 @@ RDA_PARAMS: tuple[ParamSpec, ...] = (
         help=f"steps of dt; MPC horizon N_hor ({_TAB}: 10; released receding=10, {_SCRIPT})",
     ),
     ParamSpec(
-        name="ws", type="float", default=10.0, low=0.0, high=1e4, help=f"weight of |s - s_ref|^2 (released ws=10, {_SCRIPT})"
+        name="ws",
+        type="float",
+        default=10.0,
+        low=0.0,
+        high=1e4,
+        help=f"weight of |s - s_ref|^2 (released ws=10, {_SCRIPT})",
     ),
     ParamSpec(
         name="wu",
@@ -82,8 +87,22 @@ RDA_PARAMS: tuple[ParamSpec, ...] = (
         high=1e4,
         help=f"reward per metre of safety distance d_t (released slack_gain=10, {_SCRIPT})",
     ),
-    ParamSpec(name="ro1", type="float", default=200.0, low=1e-6, high=1e6, help=f"ADMM penalty of the distance term ({_RDA}: 200)"),
-    ParamSpec(name="ro2", type="float", default=1.0, low=1e-6, high=1e6, help=f"ADMM penalty of the alignment term ({_RDA}: 1)"),
+    ParamSpec(
+        name="ro1",
+        type="float",
+        default=200.0,
+        low=1e-6,
+        high=1e6,
+        help=f"ADMM penalty of the distance term ({_RDA}: 200)",
+    ),
+    ParamSpec(
+        name="ro2",
+        type="float",
+        default=1.0,
+        low=1e-6,
+        high=1e6,
+        help=f"ADMM penalty of the alignment term ({_RDA}: 1)",
+    ),
     ParamSpec(
         name="dual_penalty",
         type="str",
@@ -379,9 +398,7 @@ class RDAPlannerBase(FollowingPlanner):
             if cv and per.target_velocity is not None:
                 pred = per.target_prediction
                 tv = np.asarray(pred.velocities[0] if pred is not None else per.target_velocity, float)
-            parts.append(
-                RDAObstacles.from_disks(per.target_position[None], per.target_radius, tv[None], max_edges=E)
-            )
+            parts.append(RDAObstacles.from_disks(per.target_position[None], per.target_radius, tv[None], max_edges=E))
         return (RDAObstacles.concat(*parts) if parts else RDAObstacles.empty(E)), dropped
 
     # ------------------------------------------------------------------ control

@@ -56,7 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from followbench.types import FloatArray, IntArray
+from followbench.types import FloatArray
 from followbench_planners.mpc.geometry import box_polygon_distance
 
 __all__ = ["DualSolution", "lambda_from_direction", "solve_dual"]
@@ -125,6 +125,20 @@ def solve_dual(
     iters = 0
     dist = np.zeros(n)
     point = np.zeros((n, 2))
+    if n and certificate:
+        # the alignment imposed exactly (rho2 = inf): the certificate is the minimiser everywhere, and its
+        # bound is the signed distance itself (the gap along the separating / least-overlap axis)
+        dist, normal, bpt = box_polygon_distance(v, hx, hy)
+        return DualSolution(
+            y_body=normal,
+            q=-normal,
+            value=dist,
+            alignment=np.zeros((n, 2)),
+            closed_form=np.ones(n),
+            ipm_iterations=0,
+            distance=dist,
+            box_point=bpt,
+        )
     if n:
         dist, normal, bpt = box_polygon_distance(v, hx, hy)
         point[:] = bpt
@@ -132,8 +146,6 @@ def solve_dual(
         # penetrating nominal: the signed-distance certificate (see the module docstring)
         if penetration:
             ok |= dist <= 0
-        if certificate:  # the alignment imposed exactly (rho2 = inf): the certificate is the minimiser
-            ok[:] = True
         y[ok] = normal[ok]
         closed[ok] = 1.0
         rest = np.flatnonzero(~ok)
@@ -230,32 +242,10 @@ def _ipm(
         except np.linalg.LinAlgError:
             break  # numerically singular at the end of the path: keep the current iterate
 
-        def direction(target_l, target_b):  # type: ignore[no-untyped-def]
-            # Newton direction toward z_k sl_k = target_l, nu sg = target_b, g(x) = sg
-            rhs = (
-                -grad_f
-                + np.einsum("nik,nk->ni", Cta, target_l / sla)
-                + grad_g * (target_b / sga - (nua / sga) * r_g)[:, None]
-            )
-            dx = np.einsum("nij,nj->ni", Hinv, rhs)
-            cdx = np.einsum("nki,ni->nk", Ca, dx)
-            dz = target_l / sla - za - (za / sla) * cdx
-            dsg = (grad_g * dx).sum(1) + r_g
-            dnu = target_b / sga - nua - (nua / sga) * dsg
-            return dx, cdx, dz, dsg, dnu
-
-        def step(cdx, dz, dsg, dnu, frac):  # type: ignore[no-untyped-def]
-            # the longest step in (0, 1] keeping the slacks and the multipliers positive
-            with np.errstate(divide="ignore", invalid="ignore"):
-                a = np.where(cdx < 0, -frac * sla / cdx, np.inf).min(1)
-                a = np.minimum(a, np.where(dz < 0, -frac * za / dz, np.inf).min(1))
-                a = np.minimum(a, np.where(dnu < 0, -frac * nua / dnu, np.inf))
-                a = np.minimum(a, np.where(dsg < 0, -frac * sga / dsg, np.inf))
-            return np.minimum(a, 1.0)
-
         zero = np.zeros(na)
-        dx, cdx, dz, dsg, dnu = direction(np.zeros((na, k)), zero)
-        a_aff = step(cdx, dz, dsg, dnu, 1.0)
+        kk = (Hinv, grad_f, grad_g, Ca, Cta, za, sla, nua, sga, r_g)
+        dx, cdx, dz, dsg, dnu = _ipm_direction(kk, np.zeros((na, k)), zero)
+        a_aff = _ipm_step(za, sla, nua, sga, cdx, dz, dsg, dnu, 1.0)
         sl_a = np.maximum(sla + a_aff[:, None] * cdx, 0.0)
         z_a = np.maximum(za + a_aff[:, None] * dz, 0.0)
         mu_aff = ((sl_a * z_a).sum(1) + np.maximum(sga + a_aff * dsg, 0.0) * np.maximum(nua + a_aff * dnu, 0.0)) / (
@@ -264,8 +254,8 @@ def _ipm(
         sigma = np.clip((mu_aff / np.maximum(mu_avg, 1e-300)) ** 3, 0.0, 1.0)
         tau = (sigma * mu_avg)[:, None]
         # Mehrotra's second-order correction of the complementarity products
-        dx, cdx, dz, dsg, dnu = direction(tau - cdx * dz, tau[:, 0] - dsg * dnu)
-        a = step(cdx, dz, dsg, dnu, 0.995)
+        dx, cdx, dz, dsg, dnu = _ipm_direction(kk, tau - cdx * dz, tau[:, 0] - dsg * dnu)
+        a = _ipm_step(za, sla, nua, sga, cdx, dz, dsg, dnu, 0.995)
         xa = xa + a[:, None] * dx
         x[act] = xa
         z[act] = za + a[:, None] * dz
@@ -281,6 +271,42 @@ def _ipm(
     return y, e, it
 
 
+def _ipm_direction(
+    kk: tuple[FloatArray, ...], target_l: FloatArray, target_b: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Newton direction of :func:`_ipm` toward z_k sl_k = target_l, nu sg = target_b, g(x) = sg."""
+    Hinv, grad_f, grad_g, Ca, Cta, za, sla, nua, sga, r_g = kk
+    rhs = (
+        -grad_f + np.einsum("nik,nk->ni", Cta, target_l / sla) + grad_g * (target_b / sga - (nua / sga) * r_g)[:, None]
+    )
+    dx = np.einsum("nij,nj->ni", Hinv, rhs)
+    cdx = np.einsum("nki,ni->nk", Ca, dx)
+    dz = target_l / sla - za - (za / sla) * cdx
+    dsg = (grad_g * dx).sum(1) + r_g
+    dnu = target_b / sga - nua - (nua / sga) * dsg
+    return dx, cdx, dz, dsg, dnu
+
+
+def _ipm_step(
+    za: FloatArray,
+    sla: FloatArray,
+    nua: FloatArray,
+    sga: FloatArray,
+    cdx: FloatArray,
+    dz: FloatArray,
+    dsg: FloatArray,
+    dnu: FloatArray,
+    frac: float,
+) -> FloatArray:
+    """The longest step in (0, 1] keeping the slacks and the multipliers positive (fraction ``frac``)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = np.where(cdx < 0, -frac * sla / cdx, np.inf).min(1)
+        a = np.minimum(a, np.where(dz < 0, -frac * za / dz, np.inf).min(1))
+        a = np.minimum(a, np.where(dnu < 0, -frac * nua / dnu, np.inf))
+        a = np.minimum(a, np.where(dsg < 0, -frac * sga / dsg, np.inf))
+    return np.minimum(a, 1.0)
+
+
 def lambda_from_direction(y_world: FloatArray, A: FloatArray, real: FloatArray, rect: FloatArray) -> FloatArray:
     """``lambda >= 0`` (N, E) with ``A^T lambda = y`` and ``lambda^T b = sigma_O(y)`` (the best
     representation of the direction ``y`` (N, 2)): ``y`` decomposed on the two consecutive
@@ -289,7 +315,7 @@ def lambda_from_direction(y_world: FloatArray, A: FloatArray, real: FloatArray, 
     ``rect`` (N,) rows whose normals are (n, n', -n, -n') with n' the left normal of n (a
     rectangle, or a point's axis normals): there ``lambda = max(0, A y)`` directly."""
     y = np.asarray(y_world, float)
-    n, e = int(A.shape[0]), int(A.shape[1])
+    e = int(A.shape[1])
     lam = np.maximum(np.einsum("nek,nk->ne", A, y), 0.0)
     gen = np.flatnonzero(~np.asarray(rect, bool))
     if gen.size == 0:

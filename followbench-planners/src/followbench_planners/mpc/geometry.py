@@ -184,6 +184,8 @@ def _next(e: int) -> IntArray:
     if nxt is None:
         nxt = _NEXT[e] = np.roll(np.arange(e), -1)
     return nxt
+
+
 _AXES = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
 
 

@@ -59,9 +59,10 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 import osqp
 import scipy.sparse as sp
 
@@ -151,7 +152,7 @@ class RDAConfig:
     #: this close (m), with ``warm_start="matched"``
     match_radius_m: float = 0.5
     osqp_eps: float = 1e-4
-    osqp_max_iter: int = 4000
+    osqp_max_iter: int = 1000
 
     @classmethod
     def from_robot(cls, robot: RobotSpec, dt_s: float = 0.1, **overrides: object) -> RDAConfig:
@@ -263,7 +264,7 @@ class RDAObstacles:
             vertices=self.vertices[i], counts=self.counts[i], radii=self.radii[i], velocities=self.velocities[i]
         )
 
-    def at(self, steps: FloatArray, dt_s: float) -> FloatArray:
+    def at(self, steps: npt.ArrayLike, dt_s: float) -> FloatArray:
         """Vertices at the given steps (S,): (K, S, E, 2)."""
         shift = np.asarray(steps, float)[None, :, None] * dt_s * self.velocities[:, None, :]  # (K, S, 2)
         return self.vertices[:, None, :, :] + shift[:, :, None, :]
@@ -319,12 +320,18 @@ class RDAResult:
 # ----------------------------------------------------------------------------- models
 
 
-def _sinc(a: FloatArray) -> FloatArray:
-    """sin(a) / a and its derivative, exact to 1e-16 near 0 (series below 1e-4)."""
-    small = np.abs(a) < 1e-4
-    a_safe = np.where(small, 1.0, a)
-    s = np.where(small, 1.0 - a * a / 6.0, np.sin(a_safe) / a_safe)
-    ds = np.where(small, -a / 3.0, (a_safe * np.cos(a_safe) - np.sin(a_safe)) / (a_safe * a_safe))
+def _sinc(a: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """sin(a) / a and its derivative. |a| = |w| dt / 2 is at most 0.16 for the robot (pi rad/s,
+    0.1 s): up to 0.2 the Taylor series to a^8 is exact to 1e-15; beyond, the closed form."""
+    if a.size and float(np.abs(a).max()) > 0.2:
+        small = np.abs(a) < 1e-4
+        a_safe = np.where(small, 1.0, a)
+        s = np.where(small, 1.0 - a * a / 6.0, np.sin(a_safe) / a_safe)
+        ds = np.where(small, -a / 3.0, (a_safe * np.cos(a_safe) - np.sin(a_safe)) / (a_safe * a_safe))
+        return s, ds
+    a2 = a * a
+    s = 1.0 + a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0 + a2 * (1.0 / 362880.0))))
+    ds = a * (-1.0 / 3.0 + a2 * (1.0 / 30.0 + a2 * (-1.0 / 840.0 + a2 * (1.0 / 45360.0))))
     return s, ds
 
 
@@ -385,7 +392,12 @@ def _linearise(
 
 
 def plan_cost(
-    config: RDAConfig, states: FloatArray, controls: FloatArray, safety: FloatArray, reference: FloatArray, ref_speed: float
+    config: RDAConfig,
+    states: FloatArray,
+    controls: FloatArray,
+    safety: FloatArray,
+    reference: FloatArray,
+    ref_speed: float,
 ) -> float:
     """The tracking objective ws |s - s_ref|^2 (steps 1..T) + wu (v - v_ref)^2 - slack_gain sum d."""
     ds = states[1:] - reference[1:]
@@ -578,7 +590,9 @@ class _StateControlQP:
             self.solver.update(q=q, l=lo, u=hi, Px=P_diag, Ax=self.data)
         res = self.solver.solve(raise_error=False)
         it = int(res.info.iter)
-        if res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x)):
+        # solved, solved inaccurately, or stopped at the iteration cap (its last iterate: the controls are clipped
+        # to their boxes by the caller; the cap is rarely reached, 0.2 % of the recorded set's QPs exceed 500)
+        if res.info.status_val in (1, 2, 7) and res.x is not None and np.all(np.isfinite(res.x)):
             self.x_last = np.asarray(res.x)
             self.y_last = np.asarray(res.y)
             return self.x_last, it
@@ -628,6 +642,24 @@ class _StateControlQP:
 # ----------------------------------------------------------------------------- the solver
 
 
+class _Iterate(NamedTuple):
+    """One ADMM iterate (kept to return the best one when the iterations stop at the cap)."""
+
+    merit: float
+    u: FloatArray
+    d: FloatArray
+    s: FloatArray
+    lam: FloatArray
+    mu: FloatArray
+    z: FloatArray
+    zeta: FloatArray
+    xi: FloatArray
+    bpt: FloatArray
+    dist: FloatArray
+    prim: float
+    dual: float
+
+
 @dataclass(slots=True)
 class _Slots:
     """Per-slot state carried across calls (M slots, T steps)."""
@@ -640,7 +672,7 @@ class _Slots:
     bpt: FloatArray  # (M, T, 2) the robot's closest point of each certificate (body frame)
     centre: FloatArray  # (M, 2) centre at the call, for matching
     velocity: FloatArray  # (M, 2)
-    used: FloatArray  # (M,) bool: the slot held an obstacle
+    used: npt.NDArray[np.bool_]  # (M,): the slot held an obstacle
 
 
 class RDASolver:
@@ -670,9 +702,9 @@ class RDASolver:
         self._lo0[qp.r_d : qp.r_d + T] = config.min_sd_m
         self._hi0[qp.r_d : qp.r_d + T] = config.max_sd_m
         self._steps = np.arange(1, T + 1, dtype=float)
-        #: set to a list to record (dual residual, primal residual, cost, controls, safety
-        #: distances) after every ADMM iteration (tests, diagnostics)
-        self.trace: list[tuple[float, float, float, FloatArray, FloatArray]] | None = None
+        #: set to a list to record (dual residual, primal residual, merit, controls, safety
+        #: distances, the dual residual's lambda / mu / z parts) after every ADMM iteration
+        self.trace: list[tuple[Any, ...]] | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -780,6 +812,7 @@ class RDASolver:
                 raise ValueError(f"obstacles have {obstacles.vertices.shape[1]} vertices; max_edges is {E}")
             obstacles = RDAObstacles.concat(RDAObstacles.empty(E), obstacles)
         matched = cfg.warm_start == "matched"
+        certificate = cfg.dual_step == "certificate"
 
         # ---- nominal trajectory: the previous controls (shifted by one step) rolled out
         u_prev = self._u
@@ -829,10 +862,15 @@ class RDASolver:
             rect = _is_rectangle(A, real)
             bt = b[:, None, :] + np.einsum("mek,mtk->mte", A, shift)  # b at each step
             # the current pose (t = 0) and, for fresh slots, the nominal (t = 1..T): one distance call
-            fresh = np.flatnonzero(src[active] < 0) if matched else np.zeros(0, np.int64)
+            if certificate:  # every certificate recomputed at the new nominal before the first QP
+                fresh = np.arange(n_act)
+            else:
+                fresh = np.flatnonzero(src[active] < 0) if matched else np.zeros(0, np.int64)
             nf = int(fresh.size)
             pts = np.concatenate([verts0, verts[fresh].reshape(nf * T, E, 2)], axis=0)
-            poses = np.concatenate([np.broadcast_to(x0, (n_act, 3)), np.broadcast_to(s_bar[1:], (nf, T, 3)).reshape(-1, 3)])
+            poses = np.concatenate(
+                [np.broadcast_to(x0, (n_act, 3)), np.broadcast_to(s_bar[1:], (nf, T, 3)).reshape(-1, 3)]
+            )
             dist0, nrm0, bp0 = box_polygon_distance(to_body(pts, poses), self.hx, self.hy)
             if bool((dist0[:n_act] - radii <= 0.0).any()):
                 return self._fail("infeasible_start", x0, t_start, ob, n_act)
@@ -846,6 +884,9 @@ class RDASolver:
                 ).reshape(nf, T, E)
                 mu[fresh] = np.concatenate([np.maximum(-yb, 0.0), np.maximum(yb, 0.0)], axis=1).reshape(nf, T, 4)
                 bpt[fresh] = bp0[n_act:].reshape(nf, T, 2)
+                # the slack of the distance constraint of the certificate (not 0: a fresh slot would
+                # otherwise report its whole clearance as a change of z)
+                z[fresh] = np.maximum(0.0, dist0[n_act:].reshape(nf, T) - radii[fresh][:, None] - d_bar[None, :])
         else:
             verts = np.zeros((0, T, E, 2))
             radii = np.zeros(0)
@@ -862,7 +903,6 @@ class RDASolver:
         status = "max_iterations"
         dist = np.full(T, np.inf)
         rho_dual = cfg.ro1 if cfg.dual_penalty == "ro1" else 1.0
-        certificate = cfg.dual_step == "certificate"
         beta = 1.0
         dual_prev = math.inf
         if n_act:
@@ -876,7 +916,7 @@ class RDASolver:
             self._qp.warm(qsrc, matched)
         prox = 0.0
         merit_prev = math.inf
-        best: tuple[float, ...] | None = None
+        best: _Iterate | None = None
         for k in range(cfg.max_iterations):
             P_diag, q, lo, hi = self._qp_values(
                 x0, s_bar, u_bar, ref, vref, lo_u, hi_u, lam, mu, z, zeta, xi, bpt, A, bt, radii
@@ -948,9 +988,10 @@ class RDASolver:
                 np.maximum(cfg.min_sd_m - clear, 0.0).sum()
             )
             if best is None or merit < best[0]:
-                best = (merit, u_bar, d_bar, s_bar, lam, mu, z, zeta, xi, bpt, dist, prim, dual)
+                best = _Iterate(merit, u_bar, d_bar, s_bar, lam, mu, z, zeta, xi, bpt, dist, prim, dual)
             if self.trace is not None:
-                self.trace.append((dual, prim, merit, u_bar.copy(), d_bar.copy()))
+                parts = ((dl * dl).sum() / n_act, (dm * dm).sum() / n_act, (dz * dz).sum() / n_act)
+                self.trace.append((dual, prim, merit, u_bar.copy(), d_bar.copy(), parts))
             if dual < cfg.tolerance and prim < cfg.tolerance:
                 status = "solved"
                 break
@@ -960,9 +1001,11 @@ class RDASolver:
             # the step made things worse (linearisation too far off): shorten the next one
             prox = max(2.0 * prox, _PROX0) if merit > merit_prev + 1e-9 else (0.5 * prox if prox > _PROX0 else 0.0)
             merit_prev = merit
-        if status != "solved" and best is not None and best[1] is not u_bar:
+        if status != "solved" and best is not None and best.u is not u_bar:
             # stopped at the cap after a worse step: return (and warm-start from) the best iterate
-            _, u_bar, d_bar, s_bar, lam, mu, z, zeta, xi, bpt, dist, prim, dual = best
+            u_bar, d_bar, s_bar, dist = best.u, best.d, best.s, best.dist
+            lam, mu, z, zeta, xi, bpt = best.lam, best.mu, best.z, best.zeta, best.xi, best.bpt
+            prim, dual = best.prim, best.dual
 
         # ---- keep the warm start
         self._u = u_bar
@@ -1032,7 +1075,7 @@ class RDASolver:
 
     def _store(
         self,
-        active: FloatArray,
+        active: npt.NDArray[np.bool_],
         slot_obs: IntArray,
         obstacles: RDAObstacles,
         lam: FloatArray,

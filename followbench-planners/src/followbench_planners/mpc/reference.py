@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -136,7 +137,9 @@ class ReferenceSolver:
         Ap = ca.SX.sym("A", E, 2 * M)
         bp = ca.SX.sym("b", E, M * T)
         rp = ca.SX.sym("r", M)
-        cost = cfg.ws * ca.sumsqr(X[:, 1:] - ref[:, 1:]) + cfg.wu * ca.sumsqr(U[0, :] - vref) - cfg.slack_gain * ca.sum1(D)
+        cost = (
+            cfg.ws * ca.sumsqr(X[:, 1:] - ref[:, 1:]) + cfg.wu * ca.sumsqr(U[0, :] - vref) - cfg.slack_gain * ca.sum1(D)
+        )
         g = [X[:, 0] - x0]
         lbg = [0.0] * 3
         ubg = [0.0] * 3
@@ -183,7 +186,7 @@ class ReferenceSolver:
         self._nlp = {"x": w_all, "f": cost, "g": ca.vertcat(*g), "p": params}
         self._lbg = np.array(lbg, float)
         self._ubg = np.array(ubg, float)
-        opts = {
+        opts: dict[str, Any] = {
             "ipopt.print_level": 0,
             "print_time": 0,
             "ipopt.tol": ipopt_tol,
@@ -246,9 +249,15 @@ class ReferenceSolver:
         s0 = rollout(x0, u0, cfg.dt_s, cfg.dynamics)
         lam0, mu0, d0 = self._certificates(s0, obstacles, slot_index, A)
         w0 = np.concatenate(
-            [s0.T.reshape(-1, order="F"), u0.T.reshape(-1, order="F"), d0, lam0.reshape(-1, order="F"), mu0.reshape(-1, order="F")]
+            [
+                s0.T.reshape(-1, order="F"),
+                u0.T.reshape(-1, order="F"),
+                d0,
+                lam0.reshape(-1, order="F"),
+                mu0.reshape(-1, order="F"),
+            ]
         )
-        n_x, n_u, n_d, n_l, n_m = self._sizes
+        n_x, n_u, n_d, _, _ = self._sizes
         lbx = np.full(w0.shape, -np.inf)
         ubx = np.full(w0.shape, np.inf)
         o = n_x
