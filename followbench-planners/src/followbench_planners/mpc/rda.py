@@ -97,7 +97,14 @@ DualStep = Literal["certificate", "admm"]
 _CONTRACTION = 0.5
 _BETA_MIN = 0.125
 #: the first proximal weight on the controls after a step that increased the merit
-_PROX0 = 1.0
+_PROX0 = 4.0
+#: a second corner whose projection on the separating direction is within this of the closest one
+#: gets its own coupling row (m)
+_TIE_M = 0.1
+#: coupling rows per (slot, step): the robot corners nearest the obstacle along the separating direction
+_ROWS = 2
+#: the robot's corners in the body frame (unit half-extents)
+_CORNERS = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 
 #: axis normals of a point obstacle (a degenerate box): its multipliers live on them
 _POINT_A = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
@@ -430,7 +437,8 @@ class _StateControlQP:
 
     Variables: s_1..s_T (3T), u_0..u_{T-1} (2T), d_1..d_T (T), w_{m,t} (M T).
     Rows: dynamics (3T, equalities), control bounds (2T), control rates (2(T-1)), distance
-    bounds (T), w >= 0 (M T), coupling w + y^T p_t + c theta_t - d_t >= lo (M T).
+    bounds (T), w >= 0 (M T), coupling w + y^T p_t + c theta_t - d_t >= lo (2 M T: one row for
+    each of the two robot corners that face the obstacle, sharing the slack w).
     """
 
     def __init__(self, cfg: RDAConfig) -> None:
@@ -499,18 +507,19 @@ class _StateControlQP:
         r += M * T
         self.r_cpl = r
         ent_cw, ent_cx, ent_cy, ent_cth, ent_cd = [], [], [], [], []
-        for m in range(M):
-            for t in range(1, T + 1):
-                row = r + m * T + (t - 1)
-                rows += [row, row, row, row, row]
-                cols += [self.iW + m * T + (t - 1), 3 * (t - 1), 3 * (t - 1) + 1, 3 * (t - 1) + 2, self.iD + t - 1]
-                k = len(rows)
-                ent_cw.append(k - 5)
-                ent_cx.append(k - 4)
-                ent_cy.append(k - 3)
-                ent_cth.append(k - 2)
-                ent_cd.append(k - 1)
-        r += M * T
+        for c in range(_ROWS):  # one row per robot corner facing the obstacle (c-major blocks)
+            for m in range(M):
+                for t in range(1, T + 1):
+                    row = r + c * M * T + m * T + (t - 1)
+                    rows += [row, row, row, row, row]
+                    cols += [self.iW + m * T + (t - 1), 3 * (t - 1), 3 * (t - 1) + 1, 3 * (t - 1) + 2, self.iD + t - 1]
+                    k = len(rows)
+                    ent_cw.append(k - 5)
+                    ent_cx.append(k - 4)
+                    ent_cy.append(k - 3)
+                    ent_cth.append(k - 2)
+                    ent_cd.append(k - 1)
+        r += _ROWS * M * T
         self.m = r
         nnz = len(rows)
         ids = np.arange(1, nnz + 1, dtype=float)
@@ -633,7 +642,7 @@ class _StateControlQP:
                 y[self.r_rate : self.r_rate + 2 * (T - 1)].reshape(T - 1, 2)[o1].reshape(-1),
                 y[self.r_d : self.r_d + T][o],
                 slots(y[self.r_w : self.r_w + M * T]),
-                slots(y[self.r_cpl : self.r_cpl + M * T]),
+                *(slots(y[self.r_cpl + c * M * T : self.r_cpl + (c + 1) * M * T]) for c in range(_ROWS)),
             ]
         )
         self.solver.warm_start(x=xw, y=yw)
@@ -820,7 +829,7 @@ class RDASolver:
             u_prev = np.concatenate([u_prev[1:], u_prev[-1:]], axis=0)
         lo_u, hi_u = self._control_bounds(v_now, w_now)
         lo_u2, hi_u2 = lo_u.reshape(T, 2), hi_u.reshape(T, 2)
-        u_bar = np.minimum(np.maximum(u_prev, lo_u2), hi_u2)
+        u_bar = self._project(u_prev, lo_u2, hi_u2)
         s_bar = rollout(x0, u_bar, dt, cfg.dynamics)
         ref = self._reference(reference, s_bar)
         d_bar = self._d
@@ -931,7 +940,7 @@ class RDASolver:
                     return self._fail("solver_failure", x0, t_start, ob, n_act)
                 break
             iters = k + 1
-            u_bar = np.minimum(np.maximum(x_qp[self._qp.iU : self._qp.iD].reshape(T, 2), lo_u2), hi_u2)
+            u_bar = self._project(x_qp[self._qp.iU : self._qp.iD].reshape(T, 2), lo_u2, hi_u2)
             d_bar = np.clip(x_qp[self._qp.iD : self._qp.iW], cfg.min_sd_m, cfg.max_sd_m)
             s_bar = rollout(x0, u_bar, dt, cfg.dynamics)
             if n_act == 0:
@@ -981,12 +990,8 @@ class RDASolver:
             zeta = zeta + g - z_new
             xi = xi + H
             lam, mu, z, bpt = lam_new, mu_new, z_new, bpt_new
-            # merit: the objective plus the exact penalty of the true clearance violation
-            # (the problem's: d_t lowered to the true clearance, which may not fall below min_sd)
-            clear = (sol.distance.reshape(n_act, T) - radii[:, None]).min(axis=0)
-            merit = plan_cost(cfg, s_bar, u_bar, np.minimum(d_bar, clear), ref, vref) + cfg.exact_penalty * float(
-                np.maximum(cfg.min_sd_m - clear, 0.0).sum()
-            )
+            # merit: the problem's own measure of the plan (see _merit)
+            merit = self._merit(s_bar, u_bar, d_bar, dist, ref, vref)
             if best is None or merit < best[0]:
                 best = _Iterate(merit, u_bar, d_bar, s_bar, lam, mu, z, zeta, xi, bpt, dist, prim, dual)
             if self.trace is not None:
@@ -999,7 +1004,8 @@ class RDASolver:
                 beta = max(0.5 * beta, _BETA_MIN)
             dual_prev = dual
             # the step made things worse (linearisation too far off): shorten the next one
-            prox = max(2.0 * prox, _PROX0) if merit > merit_prev + 1e-9 else (0.5 * prox if prox > _PROX0 else 0.0)
+            if merit > merit_prev + 1e-9 * (1.0 + abs(merit_prev)):
+                prox = max(4.0 * prox, _PROX0)  # kept for the rest of the call: the iterations oscillate
             merit_prev = merit
         if status != "solved" and best is not None and best.u is not u_bar:
             # stopped at the cap after a worse step: return (and warm-start from) the best iterate
@@ -1047,6 +1053,33 @@ class RDASolver:
                     a2 = b2 = min(max(now, lo[i]), hi[i])
                 lo[i], hi[i] = a2, b2
         return lo, hi
+
+    def _merit(
+        self, s: FloatArray, u: FloatArray, d: FloatArray, clear: FloatArray, ref: FloatArray, vref: float
+    ) -> float:
+        """The objective with d_t lowered to the true clearance, plus the exact penalty of the
+        clearance below min_sd: the problem's own measure of a plan."""
+        cfg = self.config
+        viol = float(np.maximum(cfg.min_sd_m - clear, 0.0).sum())
+        return plan_cost(cfg, s, u, np.minimum(d, clear), ref, vref) + cfg.exact_penalty * viol
+
+    def _project(self, u: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+        """The QP's controls made exactly feasible (OSQP meets its constraints to its tolerance):
+        a forward pass clipping each control to its box and to the rate limits from the previous one."""
+        cfg = self.config
+        rv, rw = cfg.a_max_mps2 * cfg.dt_s, cfg.alpha_max_radps2 * cfg.dt_s
+        out = u.tolist()
+        lo_l, hi_l = lo.tolist(), hi.tolist()
+        pv = pw = 0.0
+        for t, (v, w) in enumerate(out):
+            (lv, lw), (hv, hw) = lo_l[t], hi_l[t]
+            if t:
+                lv, hv = max(lv, pv - rv), min(hv, pv + rv)
+                lw, hw = max(lw, pw - rw), min(hw, pw + rw)
+            pv = lv if v < lv else (hv if v > hv else v)
+            pw = lw if w < lw else (hw if w > hw else w)
+            out[t] = [pv, pw]
+        return np.array(out)
 
     def _inherit(self, src: IntArray, n_act: int) -> tuple[FloatArray, ...]:
         """Multipliers of the active slots: inherited (shifted by one step with
@@ -1151,47 +1184,76 @@ class RDASolver:
         hi[qp.r_box_u : qp.r_box_u + 2 * T] = hi_u
         # the slack rows (w >= 0) and the coupling rows (w >= -(I - r - d + zeta))
         na = n_act * T
-        cx = np.zeros(M * T)
-        cy = np.zeros(M * T)
-        cd = np.zeros(M * T)
-        cth = np.zeros(M * T)
+        nr = _ROWS * M * T
+        cx = np.zeros((_ROWS, M * T))
+        cy = np.zeros((_ROWS, M * T))
+        cth = np.zeros((_ROWS, M * T))
+        cd = np.zeros((_ROWS, M * T))
+        r0 = qp.r_cpl
         if n_act:
-            y = np.einsum("mte,mek->mtk", lam, A)  # (Ma, T, 2) world
-            mh = (mu * self._h4).sum(-1)
-            off = (lam * bt).sum(-1) + mh + radii[:, None] - zeta  # (Ma, T)
+            y = np.einsum("mte,mek->mtk", lam, A)  # (Ma, T, 2) world: the separating direction
+            lb = (lam * bt).sum(-1)  # lambda^T b_t: the obstacle's support along it
             th = s_bar[1:, 2]
             c, s = np.cos(th), np.sin(th)
             yx, yy = y[..., 0], y[..., 1]
-            # d/dtheta of R(theta)^T y at the nominal
-            h1x = -s * yx + c * yy
-            h1y = -c * yx - s * yy
-            if cfg.dual_step == "certificate":
-                # the rotation's first-order effect on the distance: the robot's closest point b (body
-                # frame) moves by R'(theta) b (with the alignment exact, RDA's xi carries nothing)
+            lo_c = np.full((_ROWS, M * T), -np.inf)
+            if cfg.dual_step == "certificate" and cfg.accelerated:
+                # row 0: the certificate's bound, its rotation term from the robot's closest point b (body
+                # frame), which moves by R'(theta) b: the exact first-order distance. Row 1: where a second
+                # corner is nearly as close along y (a face parallel to the obstacle's: the closest point can
+                # jump between the two corners as the robot turns), that corner's bound too, so that turning
+                # either way is seen
+                base = lb + radii[:, None] - zeta  # (Ma, T)
                 bx, by = bpt[..., 0], bpt[..., 1]
-                ct = yx * (-s * bx - c * by) + yy * (c * bx - s * by)
-                cth[:na] = ct.reshape(-1)
-                off = off + ct * th[None, :]
-            cx[:na] = yx.reshape(-1)
-            cy[:na] = yy.reshape(-1)
-            cd[:na] = -1.0
-            r0 = qp.r_cpl
-            if cfg.accelerated:
+                pb = yx * (c * bx - s * by) + yy * (s * bx + c * by)  # y . R(theta) b
+                db = yx * (-s * bx - c * by) + yy * (c * bx - s * by)  # y . R'(theta) b
+                cx[0, :na] = yx.reshape(-1)
+                cy[0, :na] = yy.reshape(-1)
+                cd[0, :na] = -1.0
+                cth[0, :na] = db.reshape(-1)
+                lo_c[0, :na] = (base - pb + db * th[None, :]).reshape(-1)
+                cb = _CORNERS * np.array([self.hx, self.hy])  # (4, 2)
+                ox = c[:, None] * cb[None, :, 0] - s[:, None] * cb[None, :, 1]  # (T, 4) world offsets R c
+                oy = s[:, None] * cb[None, :, 0] + c[:, None] * cb[None, :, 1]
+                proj = yx[..., None] * ox[None] + yy[..., None] * oy[None]  # (Ma, T, 4)
+                der = -yx[..., None] * oy[None] + yy[..., None] * ox[None]  # y . R'(theta) c
+                order = np.argsort(proj, axis=-1)[..., :2]
+                pj = np.take_along_axis(proj, order, axis=-1)
+                dj = np.take_along_axis(der, order, axis=-1)
+                tie = (pj[..., 1] - pj[..., 0] < _TIE_M).reshape(-1)  # two corners of one face
+                cx[1, :na] = np.where(tie, yx.reshape(-1), 0.0)
+                cy[1, :na] = np.where(tie, yy.reshape(-1), 0.0)
+                cd[1, :na] = np.where(tie, -1.0, 0.0)
+                cth[1, :na] = np.where(tie, dj[..., 1].reshape(-1), 0.0)
+                lo_c[1, :na] = np.where(tie, (base - pj[..., 1] + dj[..., 1] * th[None, :]).reshape(-1), -np.inf)
                 q[qp.iW : qp.iW + na] = cfg.exact_penalty
                 lo[qp.r_w : qp.r_w + na] = 0.0
-                lo[r0 : r0 + na] = off.reshape(-1)
-            else:  # w = -(I - r - d - z + zeta): the full square
-                lo[r0 : r0 + na] = hi[r0 : r0 + na] = (off + z).reshape(-1)
+            else:
+                # RDA's single row with the robot multipliers mu fixed (the rotation enters through H)
+                off = lb + (mu * self._h4).sum(-1) + radii[:, None] - zeta  # (Ma, T)
+                cx[0, :na] = yx.reshape(-1)
+                cy[0, :na] = yy.reshape(-1)
+                cd[0, :na] = -1.0
+                if cfg.accelerated:
+                    q[qp.iW : qp.iW + na] = cfg.exact_penalty
+                    lo[qp.r_w : qp.r_w + na] = 0.0
+                    lo_c[0, :na] = off.reshape(-1)
+                else:  # w = -(I - r - d - z + zeta): the full square
+                    lo_c[0, :na] = (off + z).reshape(-1)
+                    hi[r0 : r0 + na] = lo_c[0, :na]
+            lo[r0 : r0 + nr] = lo_c.reshape(-1)
             if cfg.dual_step == "admm":
                 # alignment: H = G^T mu + R(theta)^T y + xi, linearised in theta_t
+                h1x = -s * yx + c * yy
+                h1y = -c * yx - s * yy
                 h0x = mu[..., 0] - mu[..., 2] + c * yx + s * yy + xi[..., 0] - h1x * th
                 h0y = mu[..., 1] - mu[..., 3] - s * yx + c * yy + xi[..., 1] - h1y * th
                 P[2 : 3 * T : 3] += cfg.ro2 * (h1x * h1x + h1y * h1y).sum(0)
                 q[2 : 3 * T : 3] += cfg.ro2 * (h0x * h1x + h0y * h1y).sum(0)
-        data[qp.e_cx] = cx
-        data[qp.e_cy] = cy
-        data[qp.e_cth] = cth
-        data[qp.e_cd] = cd
+        data[qp.e_cx] = cx.reshape(-1)
+        data[qp.e_cy] = cy.reshape(-1)
+        data[qp.e_cth] = cth.reshape(-1)
+        data[qp.e_cd] = cd.reshape(-1)
         return P, q, lo, hi
 
     def _fail(self, status: str, x0: FloatArray, t_start: float, idx: IntArray, n_slots: int) -> RDAResult:
