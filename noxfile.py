@@ -8,6 +8,8 @@ local 2-CPU instance).
 
 from __future__ import annotations
 
+import os
+
 import nox
 
 nox.options.default_venv_backend = "venv"  # pip, not uv: torch==2.13.0 comes from local disk
@@ -126,9 +128,26 @@ def bench(session: nox.Session) -> None:
     _install(session, *ALL_DISTS, "examples/followbench-myplanner")
     session.install("pyrvo", "pytest-benchmark")
     irsim = _irsim_python(session)
-    for script in ("bench_simulator.py", "bench_crowd.py", "bench_planners.py", "bench_sweep.py"):
+    # the original RDA solver (bench_mpc.py times it on the same problems): not on PyPI; with FB_RDA_SRC set to a
+    # checkout of hanruihua/RDA-planner, its dependencies (cvxpy 1.5.2, pathos) get a virtualenv of their own
+    rda_src = os.environ.get("FB_RDA_SRC")
+    rda = ("--rda-src", rda_src, "--rda-python", _rda_python(session)) if rda_src else ()
+    for script in ("bench_simulator.py", "bench_crowd.py", "bench_planners.py", "bench_mpc.py", "bench_sweep.py"):
         extra = ("--irsim-python", irsim) if script == "bench_simulator.py" else ()
+        extra = rda if script == "bench_mpc.py" else extra
         session.run("python", f"benchmarks/{script}", *extra, *session.posargs)
+
+
+def _rda_python(session: nox.Session) -> str:
+    """The interpreter of the original RDA solver's virtualenv (cvxpy 1.5.2 + pathos, created on first use)."""
+    from pathlib import Path
+
+    venv = Path(session.create_tmp()) / "rda-venv"
+    python = venv / "bin" / "python"
+    if not python.exists():
+        session.run("python", "-m", "venv", str(venv))
+        session.run(str(python), "-m", "pip", "install", "-q", "cvxpy==1.5.2", "pathos", external=True)
+    return str(python)
 
 
 def _irsim_python(session: nox.Session) -> str:

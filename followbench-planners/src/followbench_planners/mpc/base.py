@@ -15,8 +15,9 @@ Obstacles (world frame) given to :class:`~followbench_planners.mpc.rda.RDASolver
   Kalman track over the horizon (``people_motion=cv``, ``people_shape=disk``); released:
   static axis-aligned 2r x 2r squares at their observed positions
   (``people_motion=static``, ``people_shape=square``, ``get_visible_humans``);
-* the visible target (``avoid_target``, the shared option): a disk moving along its Kalman
-  track; released: not an obstacle.
+* the visible target (``avoid_target``, the shared option): a disk inflated by
+  ``target_margin_m``, moving at its velocity and measured turn rate (``target_motion``); released:
+  not an obstacle.
 
 A rectangle that overlaps the robot's footprint at its current pose is dropped (a perception
 artefact: a real one would already be a collision) and counted in ``info["dropped"]``; a
@@ -102,6 +103,16 @@ RDA_PARAMS: tuple[ParamSpec, ...] = (
         low=1e-6,
         high=1e6,
         help=f"ADMM penalty of the alignment term ({_RDA}: 1)",
+    ),
+    ParamSpec(
+        name="dual_step",
+        type="str",
+        default="certificate",
+        choices=("certificate", "admm"),
+        released="admm",
+        help="dual step: the exact distance certificate per slot, alignment imposed exactly, robot support "
+        f"linearised in the heading (ours); admm = RDA's penalised dual sub-problem with the alignment multiplier "
+        f"xi ({_RDA}), solved exactly",
     ),
     ParamSpec(
         name="dual_penalty",
@@ -269,6 +280,15 @@ def cluster_params(
             f"horizon (ours) or stand still (released: velocity 0, {script})",
         ),
         ParamSpec(
+            name="target_motion",
+            type="str",
+            default="turning",
+            choices=("turning", "predicted", "static"),
+            help="with avoid_target: the target disk (inflated by target_margin_m) moves at its velocity and measured "
+            "turn rate (turning, ours: a target that turns back on the robot), along its CVKF track (predicted), or "
+            "stands still; released: the target is no obstacle (avoid_target=false)",
+        ),
+        ParamSpec(
             name="people_shape",
             type="str",
             default="disk",
@@ -300,6 +320,7 @@ def rda_config(p: dict[str, Any], context: PlannerContext) -> RDAConfig:
         max_obstacles=int(p["max_obstacles"]),
         max_edges=int(p["max_edges"]),
         accelerated=bool(p["accelerated"]),
+        dual_step=p["dual_step"],
         tie_first_control=bool(p["tie_first_control"]),
         dynamics=p["dynamics_model"],
         dual_penalty=p["dual_penalty"],
@@ -393,25 +414,49 @@ class RDAPlannerBase(FollowingPlanner):
                 parts.append(RDAObstacles.from_polygons(polys, vel, max_edges=E))
             else:
                 parts.append(RDAObstacles.from_disks(pos, rad, vel, max_edges=E))
+        path = None
         if per.avoid_target and per.target_position is not None:
+            # the target, inflated by target_margin_m (it does not yield)
             tv = np.zeros(2)
-            if cv and per.target_velocity is not None:
-                pred = per.target_prediction
-                tv = np.asarray(pred.velocities[0] if pred is not None else per.target_velocity, float)
-            parts.append(RDAObstacles.from_disks(per.target_position[None], per.target_radius, tv[None], max_edges=E))
-        return (RDAObstacles.concat(*parts) if parts else RDAObstacles.empty(E)), dropped
+            motion = self.p["target_motion"]
+            if motion != "static" and per.target_velocity is not None:
+                tv = np.asarray(per.target_velocity, float)
+                if motion == "turning":  # its velocity and turn rate (the shared give-way prediction)
+                    assert self.context is not None
+                    times = np.arange(1, int(self.p["horizon"]) + 1) * self.context.dt_s
+                    path = self.detour.predict(np.zeros(2), tv, times)
+                elif per.target_prediction is not None:  # the CVKF track
+                    tv = np.asarray(per.target_prediction.velocities[0], float)
+            radius = per.target_radius + self.p["target_margin_m"]
+            assert self.context is not None
+            rs = self.context.robot
+            rel = to_body(per.target_position[None, None, :], np.array([[obs.robot.x, obs.robot.y, obs.robot.theta]]))
+            gap = float(box_polygon_distance(rel, 0.5 * rs.length_m, 0.5 * rs.width_m)[0][0]) - per.target_radius
+            if gap < self.p["target_margin_m"] + 0.05:  # already inside the margin: shrink it to what is left
+                radius = per.target_radius + max(0.0, gap - 0.05)
+            parts.append(RDAObstacles.from_disks(per.target_position[None], radius, tv[None], max_edges=E))
+        out = RDAObstacles.concat(*parts) if parts else RDAObstacles.empty(E)
+        if path is not None:
+            out = out.with_path(len(out) - 1, path)
+        return out, dropped
 
     # ------------------------------------------------------------------ control
 
     def reference(self, obs: Observation, per: Perception) -> tuple[FloatArray, float | None]:
         """The reference for steps 0..T (T+1, 3) or one pose (3,), and the speed reference
         (None = ``ref_speed_mps``). Default (Alg. mpc): the goal pose repeated; while the way
-        to it passes through the target, the via point beside it (facing along the way)."""
+        to it passes through the target, the via point beside it (facing along the way); while
+        giving way to the target, the escape point with the present heading and a zero speed
+        reference (ours: the shared give-way, docs/planners.md)."""
         assert per.goal is not None
         g = per.goal
         if per.waypoint is not None and (per.waypoint[0] != g.x or per.waypoint[1] != g.y):
             r = per.robot
             wp = per.waypoint
+            if per.give_way:
+                # getting out of the target's way (it does not yield): keep the heading, no forward speed
+                # reference, so that the robot backs or sidesteps to the escape point instead of turning round
+                return np.array([wp[0], wp[1], r.theta]), 0.0
             return np.array([wp[0], wp[1], math.atan2(wp[1] - r.y, wp[0] - r.x)]), None
         return np.array([g.x, g.y, g.theta]), None
 

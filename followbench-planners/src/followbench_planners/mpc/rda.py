@@ -56,6 +56,7 @@ form (``z = max(0, .)``; released: whatever point of the optimal interval ECOS r
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -198,14 +199,17 @@ class RDAObstacles:
     ``vertices`` (K, E, 2): convex polygons, counter-clockwise, padded by repeating the last
     vertex (``counts`` (K,) the real vertex counts); a disk is its centre (count 1) with
     ``radii`` (K,) its radius (0 for polygons). ``velocities`` (K, 2): constant-velocity
-    motion over the horizon (m/s; zeros = static). Build with :meth:`from_polygons`,
-    :meth:`from_disks` and :meth:`concat`.
+    motion over the horizon (m/s; zeros = static). ``paths`` (K, H, 2), optional: the
+    obstacle's displacement at steps 1..H instead (any predicted motion, e.g. a turning person;
+    NaN rows, and steps beyond H, move at ``velocities``). Build with :meth:`from_polygons`, :meth:`from_disks`
+    and :meth:`concat`.
     """
 
     vertices: FloatArray
     counts: IntArray
     radii: FloatArray
     velocities: FloatArray
+    paths: FloatArray | None = None
 
     def __len__(self) -> int:
         return int(self.vertices.shape[0])
@@ -245,11 +249,45 @@ class RDAObstacles:
         verts = np.repeat(c[:, None, :], max_edges, axis=1)
         return RDAObstacles(vertices=verts, counts=np.ones(k, np.int64), radii=r, velocities=vel)
 
+    def with_path(self, index: int, path: FloatArray) -> RDAObstacles:
+        """The same obstacles with obstacle ``index`` moving along ``path`` (H, 2): its
+        displacement at steps 1..H."""
+        path = np.asarray(path, float)
+        H = int(path.shape[0])
+        paths = np.full((len(self), H, 2), np.nan)
+        if self.paths is not None:
+            h = min(H, int(self.paths.shape[1]))
+            paths[:, :h] = self.paths[:, :h]
+        paths[index] = path
+        return dataclasses.replace(self, paths=paths)
+
+    def displacement(self, steps: npt.ArrayLike, dt_s: float) -> FloatArray:
+        """Each obstacle's displacement at the given steps (S,) of ``dt_s``: (K, S, 2), along its
+        path where it has one, at its velocity elsewhere."""
+        st = np.asarray(steps, float)
+        out = st[None, :, None] * dt_s * self.velocities[:, None, :]
+        if self.paths is not None:
+            k = np.rint(st).astype(np.int64)
+            inside = (k >= 1) & (k <= int(self.paths.shape[1]))
+            if inside.any():
+                take = self.paths[:, k[inside] - 1]
+                out[:, inside] = np.where(np.isnan(take), out[:, inside], take)
+        return out
+
     @staticmethod
     def concat(*parts: RDAObstacles) -> RDAObstacles:
         parts = tuple(p for p in parts if len(p))
         if not parts:
             return RDAObstacles.empty()
+        paths: FloatArray | None = None
+        if any(p.paths is not None for p in parts):
+            H = max(int(p.paths.shape[1]) for p in parts if p.paths is not None)
+            paths = np.full((sum(len(p) for p in parts), H, 2), np.nan)  # NaN: at its velocity
+            k = 0
+            for p in parts:
+                if p.paths is not None:
+                    paths[k : k + len(p), : p.paths.shape[1]] = p.paths
+                k += len(p)
         e = max(int(p.vertices.shape[1]) for p in parts)
         verts = []
         for p in parts:
@@ -262,18 +300,23 @@ class RDAObstacles:
             counts=np.concatenate([p.counts for p in parts]),
             radii=np.concatenate([p.radii for p in parts]),
             velocities=np.concatenate([p.velocities for p in parts]),
+            paths=paths,
         )
 
     def subset(self, index: IntArray) -> RDAObstacles:
         """The obstacles ``index`` (e.g. a result's ``obstacle_index``)."""
         i = np.asarray(index, np.int64)
         return RDAObstacles(
-            vertices=self.vertices[i], counts=self.counts[i], radii=self.radii[i], velocities=self.velocities[i]
+            vertices=self.vertices[i],
+            counts=self.counts[i],
+            radii=self.radii[i],
+            velocities=self.velocities[i],
+            paths=None if self.paths is None else self.paths[i],
         )
 
     def at(self, steps: npt.ArrayLike, dt_s: float) -> FloatArray:
         """Vertices at the given steps (S,): (K, S, E, 2)."""
-        shift = np.asarray(steps, float)[None, :, None] * dt_s * self.velocities[:, None, :]  # (K, S, 2)
+        shift = self.displacement(steps, dt_s)  # (K, S, 2)
         return self.vertices[:, None, :, :] + shift[:, :, None, :]
 
 
@@ -854,10 +897,9 @@ class RDASolver:
         lam, mu, z, zeta, xi, bpt = self._inherit(src[active], n_act)
         if n_act:
             verts0 = obstacles.vertices[ob]  # (Ma, E, 2) at t = 0
-            vel = obstacles.velocities[ob]
             radii = obstacles.radii[ob]
             counts = obstacles.counts[ob]
-            shift = self._steps[None, :, None] * dt * vel[:, None, :]  # (Ma, T, 2)
+            shift = obstacles.displacement(self._steps, dt)[ob]  # (Ma, T, 2)
             verts = verts0[:, None, :, :] + shift[:, :, None, :]  # (Ma, T, E, 2)
             A, b, real = halfspaces(verts0)
             point = counts == 1
@@ -1131,7 +1173,7 @@ class RDASolver:
             ob = slot_obs[a]
             sl.lam[a], sl.mu[a], sl.z[a], sl.zeta[a], sl.xi[a], sl.bpt[a] = lam, mu, z, zeta, xi, bpt
             sl.centre[a] = _centres(obstacles.vertices[ob], obstacles.counts[ob])
-            sl.velocity[a] = obstacles.velocities[ob]
+            sl.velocity[a] = obstacles.displacement(np.ones(1), self.config.dt_s)[ob, 0] / self.config.dt_s
             sl.used[a] = True
 
     def _qp_values(

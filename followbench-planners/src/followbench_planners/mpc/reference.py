@@ -211,7 +211,7 @@ class ReferenceSolver:
                 Ak = np.zeros((E, 2))
                 Ak[:4] = _POINT_A
                 bk = Ak @ v0[0]
-            shift = np.arange(1, T + 1)[:, None] * cfg.dt_s * obstacles.velocities[k][None, :]  # (T, 2)
+            shift = obstacles.displacement(np.arange(1, T + 1), cfg.dt_s)[k]  # (T, 2)
             A[m] = Ak
             b[m] = bk[None, :] + shift @ Ak.T
             r[m] = obstacles.radii[k]

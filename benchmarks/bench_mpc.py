@@ -1,0 +1,341 @@
+"""The MPC family on a recorded episode set: plan() timings beside the original's, and the
+reference check of the RDA solver against IPOPT.
+
+Episode set: ``mpc`` driven closed loop for ``--steps`` steps on five scenes (the two of the
+paper's Table tab:ciStats, Perpendicular Crossing with 20 humans and Cluttered Space with 20
+obstacles and 30 humans, plus corridor, doorway and random crowd; back following at 1.5 m,
+``robot=followbench``), its observations recorded. Each planner then replays the observations
+(fresh planner per episode, one process) and we report the median and p95 of ``plan()`` and
+of the solver alone (``PlanDebug.info["solve_ms"]``), the ADMM iterations and how many calls
+stopped below the tolerance within the iteration cap.
+
+    python benchmarks/bench_mpc.py [--steps 150] [--ipopt-every 6] [--no-ipopt]
+        [--rda-src PATH --rda-python PATH]
+
+* IPOPT reference check: every ``--ipopt-every``-th recorded ``mpc`` problem is solved again by
+  the OBCA nonlinear program (CasADi + IPOPT, :mod:`followbench_planners.mpc.reference`, best
+  of two starts: our plan and zero controls) and both plans are scored on the same problem
+  (:func:`~followbench_planners.mpc.reference.evaluate_plan`): our cost against IPOPT's and
+  our largest constraint violation, at the planner's settings (as solved in the episode) and
+  solved to convergence (50 iterations, tolerance 1e-5, OSQP 1e-6, cold).
+* The original: with ``--rda-src`` (a checkout of hanruihua/RDA-planner) and ``--rda-python``
+  (an interpreter with cvxpy 1.5.2 and pathos from PyPI; the RDA planner itself is not on
+  PyPI) the released solver is timed on the same problems in the same run
+  (``benchmarks/_rda_original.py``). Without them the reference figures are printed:
+  measured on a 2-core machine like this one, one process: ~30 ms median, ~120 ms with 4
+  forced ADMM iterations; the paper's 48.4 ms (i9-12900K).
+
+Targets (2-core machine, one process): mpc plan() median <= 3 ms, p95 <= 8 ms at horizon 10
+with 5 obstacle slots.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import tempfile
+import time
+from typing import Any
+
+import numpy as np
+
+from followbench.runner import RunOptions, make_planner, make_world, run_episode
+
+SCENES = (
+    ("perpendicular", {"humans": 20}, 1),
+    ("cluttered", {"obstacles": 20, "humans": 30}, 0),
+    ("corridor", {}, 2),
+    ("doorway", {}, 3),
+    ("random", {}, 4),
+)
+_CONFIG_KEYS = (
+    "horizon",
+    "dt_s",
+    "length_m",
+    "width_m",
+    "v_max_mps",
+    "w_max_radps",
+    "a_max_mps2",
+    "alpha_max_radps2",
+    "ref_speed_mps",
+)
+PAPER_MS = {"mpc": 48.4, "mpc-traj": 94.0, "mpc-ds": 48.1}
+TARGET_MS = {"mpc": (3.0, 8.0), "mpc-traj": (6.0, 15.0), "mpc-ds": (None, None)}
+ORIGINAL_REF_MS = (30.0, 120.0)  # median per call (warm-started, 1-2 iterations), 4 forced iterations
+
+
+class _Recorder:
+    """A planner wrapper that records the observations it is given."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.observations: list[Any] = []
+        self.context: Any = None
+
+    def reset(self, context: Any, rng: np.random.Generator) -> None:
+        self.context = context
+        self.inner.reset(context, rng)
+
+    def plan(self, obs: Any) -> Any:
+        self.observations.append(obs)
+        return self.inner.plan(obs)
+
+
+def record(steps: int) -> list[tuple[str, Any, list[Any]]]:
+    out = []
+    for scen, params, seed in SCENES:
+        rec = _Recorder(make_planner("mpc", {}).obj)
+        world = make_world(scen, params, seed).obj
+        run_episode(rec, world, seed, options=RunOptions(max_steps=steps))
+        out.append((f"{scen} s{seed}", rec.context, rec.observations))
+    return out
+
+
+def replay(name: str, episodes: list[tuple[str, Any, list[Any]]], capture: bool = False) -> dict[str, Any]:
+    """Time ``plan()`` of planner ``name`` on every recorded observation."""
+    plan_s: list[float] = []
+    solve_ms: list[float] = []
+    iters: list[float] = []
+    status: list[float] = []
+    modes: list[str] = []
+    problems: list[dict[str, Any]] = []
+    for e, (_, ctx, obs_list) in enumerate(episodes):
+        planner = make_planner(name, {}).obj
+        planner.reset(ctx, np.random.default_rng(0))
+        if capture:
+            solve = planner.solver.solve
+
+            def spy(state, reference, obstacles=None, *, velocity=None, ref_speed=None, _solve=solve, _e=e):  # type: ignore[no-untyped-def]
+                res = _solve(state, reference, obstacles, velocity=velocity, ref_speed=ref_speed)
+                problems.append(
+                    {
+                        "episode": _e,
+                        "state": np.asarray(state, float).copy(),
+                        "velocity": tuple(velocity or (0.0, 0.0)),
+                        "reference": np.asarray(reference, float).copy(),
+                        "ref_speed": ref_speed,
+                        "obstacles": obstacles,
+                        "result": res,
+                    }
+                )
+                return res
+
+            planner.solver.solve = spy
+        for o in obs_list:
+            t0 = time.perf_counter()
+            cmd = planner.plan(o)
+            plan_s.append(time.perf_counter() - t0)
+            info = cmd.debug.info if cmd.debug is not None else {}
+            modes.append(cmd.debug.mode if cmd.debug is not None else "")
+            if "solve_ms" in info:
+                solve_ms.append(info["solve_ms"])
+                iters.append(info.get("iterations", 0.0))
+                status.append(info.get("status", 0.0))
+    return {
+        "plan_ms": 1e3 * np.array(plan_s),
+        "solve_ms": np.array(solve_ms),
+        "iterations": np.array(iters),
+        "status": np.array(status),
+        "modes": np.array(modes),
+        "problems": problems,
+    }
+
+
+def _q(a: np.ndarray, p: float) -> float:
+    return float(np.percentile(a, p)) if a.size else math.nan
+
+
+def ipopt_check(problems: list[dict[str, Any]], every: int, config: Any) -> dict[str, dict[str, float]]:
+    """Our plans against IPOPT's on every ``every``-th problem with obstacles."""
+    from followbench_planners.mpc.rda import RDASolver
+    from followbench_planners.mpc.reference import ReferenceSolver, best_of, evaluate_plan
+
+    sel = [p for p in problems if p["result"].ok and p["result"].slots > 0][::every]
+    conv_cfg = dataclasses.replace(config, max_iterations=50, tolerance=1e-5, osqp_eps=1e-6)
+    refs: dict[int, ReferenceSolver] = {}
+    rows: dict[str, list[tuple[float, float]]] = {"planner settings": [], "converged": []}
+    t_ipopt: list[float] = []
+    for pr in sel:
+        res = pr["result"]
+        state, vel, vref = pr["state"], pr["velocity"], pr["ref_speed"] or config.ref_speed_mps
+        obs = pr["obstacles"]
+        sub = obs.subset(res.obstacle_index)
+        conv = RDASolver(conv_cfg).solve(state, pr["reference"], sub, velocity=vel, ref_speed=vref)
+        for label, r in (("planner settings", res), ("converged", conv)):
+            if not r.ok:
+                continue
+            M = r.slots
+            if M not in refs:
+                refs[M] = ReferenceSolver(config, M)
+            idx = np.arange(M) if label == "converged" else r.obstacle_index
+            src = sub if label == "converged" else obs
+            t0 = time.perf_counter()
+            best = best_of(
+                [
+                    refs[M].solve(state, vel, r.reference, vref, src, idx, r.controls),
+                    refs[M].solve(state, vel, r.reference, vref, src, idx, None),
+                ]
+            )
+            t_ipopt.append(time.perf_counter() - t0)
+            ours = evaluate_plan(config, state, vel, r.reference, vref, src.subset(idx), r.controls, r.safety_distances)
+            theirs = evaluate_plan(
+                config, state, vel, r.reference, vref, src.subset(idx), best.controls, best.safety_distances
+            )
+            rows[label].append(((ours.cost - theirs.cost) / max(abs(theirs.cost), 1e-9), ours.violation))
+    out = {}
+    for label, vals in rows.items():
+        rel = np.array([v[0] for v in vals])
+        viol = np.array([v[1] for v in vals])
+        out[label] = {
+            "n": float(rel.size),
+            "median_pct": 100 * float(np.median(rel)),
+            "p90_pct": 100 * _q(rel, 90),
+            "max_pct": 100 * float(rel.max()),
+            "within_2pct": float((rel <= 0.02).mean()),
+            "max_violation_mm": 1e3 * float(viol.max()),
+        }
+    out["ipopt"] = {"median_ms": 1e3 * float(np.median(t_ipopt)) / 2.0}
+    return out
+
+
+def original_timings(problems: list[dict[str, Any]], config: Any, rda_src: str, rda_python: str) -> dict[str, Any]:
+    """Run benchmarks/_rda_original.py on the same problems (another interpreter)."""
+    data = {
+        "config": {
+            k: getattr(config, k)
+            for k in (
+                "horizon",
+                "dt_s",
+                "length_m",
+                "width_m",
+                "v_max_mps",
+                "w_max_radps",
+                "a_max_mps2",
+                "alpha_max_radps2",
+                "ref_speed_mps",
+            )
+        },
+        "problems": [
+            {
+                "episode": p["episode"],
+                "state": [float(v) for v in p["state"][:3]],
+                "goal": [float(v) for v in np.asarray(p["reference"]).reshape(-1, 3)[-1]],
+                "vertices": p["obstacles"].vertices.tolist() if p["obstacles"] is not None else [],
+                "counts": p["obstacles"].counts.tolist() if p["obstacles"] is not None else [],
+                "radii": p["obstacles"].radii.tolist() if p["obstacles"] is not None else [],
+            }
+            for p in problems
+        ],
+    }
+    with tempfile.TemporaryDirectory() as tmp:
+        src = os.path.join(tmp, "problems.json")
+        dst = os.path.join(tmp, "out.json")
+        with open(src, "w") as fh:
+            json.dump(data, fh)
+        here = os.path.dirname(os.path.abspath(__file__))
+        subprocess.run(
+            [rda_python, os.path.join(here, "_rda_original.py"), "--rda-src", rda_src, src, dst],
+            check=True,
+            timeout=3600,
+        )
+        with open(dst) as fh:
+            return json.load(fh)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=150)
+    ap.add_argument("--ipopt-every", type=int, default=6)
+    ap.add_argument("--no-ipopt", action="store_true")
+    ap.add_argument("--planners", default="mpc,mpc-traj,mpc-ds")
+    ap.add_argument("--rda-src", default=os.environ.get("FB_RDA_SRC"))
+    ap.add_argument("--rda-python", default=os.environ.get("FB_RDA_PYTHON"))
+    args = ap.parse_args()
+
+    t0 = time.perf_counter()
+    episodes = record(args.steps)
+    n_obs = sum(len(o) for _, _, o in episodes)
+    print(
+        f"recorded {len(episodes)} episodes, {n_obs} steps ({time.perf_counter() - t0:.0f} s): "
+        + ", ".join(e[0] for e in episodes)
+    )
+    from followbench.plugins import get_registry
+
+    known = set(get_registry().names("planner"))
+    names = [n for n in args.planners.split(",") if n in known]
+    results = {}
+    for name in names:
+        results[name] = replay(name, episodes, capture=(name == "mpc"))
+    print()
+    print("plan() and solver per call, ms (median / p95); ADMM iterations; calls stopped below the tolerance")
+    print(
+        f"{'planner':10s} {'plan() ms':>16s} {'solver ms':>16s} {'iterations 1/2/3/4':>20s} {'converged':>10s} "
+        f"{'target':>12s} {'paper':>7s}"
+    )
+    for name, r in results.items():
+        p, s, it = r["plan_ms"], r["solve_ms"], r["iterations"].astype(int)
+        hist = "/".join(str(int((it == k).sum())) for k in (1, 2, 3, 4))
+        conv = float((r["status"] == 1.0).mean()) if r["status"].size else math.nan
+        tgt = TARGET_MS.get(name, (None, None))
+        tgt_s = f"{tgt[0]:.0f} / {tgt[1]:.0f}" if tgt[0] is not None else "-"
+        print(
+            f"{name:10s} {np.median(p):7.2f} / {_q(p, 95):6.2f} {np.median(s):7.2f} / {_q(s, 95):6.2f} "
+            f"{hist:>20s} {100 * conv:9.1f}% {tgt_s:>12s} {PAPER_MS.get(name, math.nan):7.1f}"
+        )
+        if name == "mpc-ds":
+            vis = r["modes"] == "follow"
+            for label, m in (("visible", vis), ("searching", ~vis)):
+                if m.any():
+                    print(f"   mpc-ds {label:10s} plan() median {np.median(p[m]):.2f} ms over {int(m.sum())} calls")
+    if "mpc" in results:
+        from followbench_planners.mpc.base import rda_config
+
+        cfg = rda_config(make_planner("mpc", {}).obj.p, episodes[0][1])
+        problems = results["mpc"]["problems"]
+        print()
+        if args.rda_src and args.rda_python:
+            orig = original_timings(problems, cfg, args.rda_src, args.rda_python)
+            for label in ("released", "forced4"):
+                ts = 1e3 * np.array(orig[label]["times_s"])
+                its = np.array(orig[label]["iterations"])
+                print(
+                    f"original RDA ({label}: {'early stop 0.2' if label == 'released' else '4 forced iterations'}), "
+                    f"same problems: median {np.median(ts):.1f} ms, p95 {_q(ts, 95):.1f} ms, "
+                    f"{np.mean(its):.2f} iterations per call (one process, cvxpy + ECOS; "
+                    f"built in {orig['build_s']:.1f} s)"
+                )
+            ours = results["mpc"]["solve_ms"]
+            print(
+                f"ours (same problems, solver alone): median {np.median(ours):.2f} ms: "
+                f"{np.median(1e3 * np.array(orig['released']['times_s'])) / np.median(ours):.0f}x faster"
+            )
+        else:
+            print(
+                f"original RDA (reference, 2-core machine, one process): ~{ORIGINAL_REF_MS[0]:.0f} ms median, "
+                f"~{ORIGINAL_REF_MS[1]:.0f} ms for 4 forced iterations; paper 48.4 ms (i9-12900K). "
+                "Give --rda-src and --rda-python to time it here."
+            )
+        if not args.no_ipopt:
+            chk = ipopt_check(problems, args.ipopt_every, cfg)
+            print()
+            print("reference check against IPOPT (OBCA), our cost relative to IPOPT's on the same problem")
+            print(
+                f"{'settings':18s} {'problems':>8s} {'median':>8s} {'p90':>8s} {'max':>8s} {'<= 2 %':>8s} "
+                f"{'max violation':>14s}"
+            )
+            for label in ("planner settings", "converged"):
+                c = chk[label]
+                print(
+                    f"{label:18s} {int(c['n']):8d} {c['median_pct']:7.2f}% {c['p90_pct']:7.2f}% {c['max_pct']:7.2f}% "
+                    f"{100 * c['within_2pct']:7.1f}% {c['max_violation_mm']:11.2f} mm"
+                )
+            print(f"IPOPT median solve time {chk['ipopt']['median_ms']:.0f} ms per start")
+    print(f"\ntotal {time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
