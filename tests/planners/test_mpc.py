@@ -88,7 +88,7 @@ def test_people_are_moving_disks_and_the_target_a_disk() -> None:
     assert disks.all() and o.radii == pytest.approx([0.3, 0.5])  # the target inflated by target_margin_m
     assert o.velocities[0] == pytest.approx([0.0, -1.0], abs=1e-9)  # the Kalman track (exact measurement)
     assert o.vertices[1, 0] == pytest.approx([4.0, 0.0])  # the target, walking on at 1 m/s (no turn yet)
-    assert o.displacement(np.arange(1, 4), 0.1)[1] == pytest.approx([[0.1, 0.0], [0.2, 0.0], [0.3, 0.0]])
+    assert np.allclose(o.displacement(np.arange(1, 4), 0.1)[1], [[0.1, 0.0], [0.2, 0.0], [0.3, 0.0]])
     # released: static squares, the target not avoided
     p2 = MPCPlanner(people_motion="static", people_shape="square", avoid_target=False)
     p2.reset(context(), np.random.default_rng(0))
