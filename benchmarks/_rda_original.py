@@ -97,6 +97,7 @@ def main() -> None:
     for name, threshold in (("released", 0.2), ("forced4", -1.0)):
         solver.iter_threshold = threshold
         times: list[float] = []
+        cpu: list[float] = []
         iters: list[int] = []
         episode = None
         u = np.zeros((2, T))
@@ -132,14 +133,16 @@ def main() -> None:
             obs.sort(key=lambda o: o[0])
             count["n"] = 0
             t0 = time.perf_counter()
+            c0 = time.thread_time()
             try:
                 u_opt, _ = solver.iterative_solve(np.hstack(nom), u, refs, cfg["ref_speed_mps"], [o[1] for o in obs])
                 u = np.asarray(u_opt)
             except Exception:  # noqa: BLE001 - the released planner catches everything too (zero command)
                 u = np.zeros((2, T))
             times.append(time.perf_counter() - t0)
+            cpu.append(time.thread_time() - c0)
             iters.append(count["n"])
-        out[name] = {"times_s": times, "iterations": iters}
+        out[name] = {"times_s": times, "cpu_s": cpu, "iterations": iters}
     with open(args.out, "w") as fh:
         json.dump(out, fh)
 

@@ -4,7 +4,8 @@ reference check of the RDA solver against IPOPT.
 Episode set: ``mpc`` driven closed loop for ``--steps`` steps on five scenes (the two of the
 paper's Table tab:ciStats, Perpendicular Crossing with 20 humans and Cluttered Space with 20
 obstacles and 30 humans, plus corridor, doorway and random crowd; back following at 1.5 m,
-``robot=followbench``), its observations recorded. Each planner then replays the observations
+``robot=followbench``), its observations recorded, plus copies of the first two with the
+target hidden for steps 50-99 (the search path). Each planner then replays the observations
 (fresh planner per episode, one process) and we report the median and p95 of ``plan()`` and
 of the solver alone (``PlanDebug.info["solve_ms"]``), the ADMM iterations and how many calls
 stopped below the tolerance within the iteration cap.
@@ -25,8 +26,11 @@ stopped below the tolerance within the iteration cap.
   measured on a 2-core machine like this one, one process: ~30 ms median, ~120 ms with 4
   forced ADMM iterations; the paper's 48.4 ms (i9-12900K).
 
-Targets (2-core machine, one process): mpc plan() median <= 3 ms, p95 <= 8 ms at horizon 10
-with 5 obstacle slots.
+Targets (2-core machine, one process, horizon 10, 5 obstacle slots): mpc plan() median <= 3 ms,
+p95 <= 8 ms; mpc-traj median <= 6 ms, p95 <= 15 ms; mpc-ds within 1 ms of mpc (median, same
+calls) while the target is visible and median <= 6 ms while searching. Wall clock and the
+thread's CPU time are both printed: on a loaded machine the wall clock includes waiting for a
+core.
 """
 
 from __future__ import annotations
@@ -63,8 +67,10 @@ _CONFIG_KEYS = (
     "alpha_max_radps2",
     "ref_speed_mps",
 )
+#: steps of the two occluded copies of the first two episodes during which the target is hidden
+OCCLUSION = (50, 100)
 PAPER_MS = {"mpc": 48.4, "mpc-traj": 94.0, "mpc-ds": 48.1}
-TARGET_MS = {"mpc": (3.0, 8.0), "mpc-traj": (6.0, 15.0), "mpc-ds": (None, None)}
+TARGET_MS = {"mpc": (3.0, 8.0), "mpc-traj": (6.0, 15.0), "mpc-ds": (None, None)}  # mpc-ds: see its two lines
 ORIGINAL_REF_MS = (30.0, 120.0)  # median per call (warm-started, 1-2 iterations), 4 forced iterations
 
 
@@ -85,6 +91,21 @@ class _Recorder:
         return self.inner.plan(obs)
 
 
+def machine_speed() -> tuple[float, float]:
+    """This thread's CPU time of two fixed workloads: one numpy call on 40 numbers (us) and one
+    empty Python loop iteration (ns). Printed with the timings, so that figures taken on a
+    loaded (or another) machine can be compared."""
+    a = np.ones(40)
+    c0 = time.thread_time()
+    for _ in range(100_000):
+        np.add(a, a)
+    c1 = time.thread_time()
+    for _ in range(1_000_000):
+        pass
+    c2 = time.thread_time()
+    return 10.0 * (c1 - c0), 1e3 * (c2 - c1)
+
+
 def record(steps: int) -> list[tuple[str, Any, list[Any]]]:
     out = []
     for scen, params, seed in SCENES:
@@ -92,16 +113,25 @@ def record(steps: int) -> list[tuple[str, Any, list[Any]]]:
         world = make_world(scen, params, seed).obj
         run_episode(rec, world, seed, options=RunOptions(max_steps=steps))
         out.append((f"{scen} s{seed}", rec.context, rec.observations))
+    # the target is rarely lost in these scenes: two copies with it hidden for OCCLUSION steps
+    # (the search paths of the planners; the robot's recorded motion is mpc's)
+    k0, k1 = OCCLUSION
+    for name, ctx, obs in out[:2]:
+        hidden = [dataclasses.replace(o, target=None) if k0 <= k < k1 else o for k, o in enumerate(obs)]
+        out.append((f"{name} occluded {k0}-{k1}", ctx, hidden))
     return out
 
 
 def replay(name: str, episodes: list[tuple[str, Any, list[Any]]], capture: bool = False) -> dict[str, Any]:
     """Time ``plan()`` of planner ``name`` on every recorded observation."""
     plan_s: list[float] = []
+    plan_cpu_s: list[float] = []
     solve_ms: list[float] = []
     iters: list[float] = []
     status: list[float] = []
     modes: list[str] = []
+    visible: list[bool] = []
+    solve_cpu: list[float] = []
     problems: list[dict[str, Any]] = []
     for e, (_, ctx, obs_list) in enumerate(episodes):
         planner = make_planner(name, {}).obj
@@ -110,7 +140,9 @@ def replay(name: str, episodes: list[tuple[str, Any, list[Any]]], capture: bool 
             solve = planner.solver.solve
 
             def spy(state, reference, obstacles=None, *, velocity=None, ref_speed=None, _solve=solve, _e=e):  # type: ignore[no-untyped-def]
+                c0 = time.thread_time()
                 res = _solve(state, reference, obstacles, velocity=velocity, ref_speed=ref_speed)
+                solve_cpu.append(time.thread_time() - c0)
                 problems.append(
                     {
                         "episode": _e,
@@ -126,22 +158,28 @@ def replay(name: str, episodes: list[tuple[str, Any, list[Any]]], capture: bool 
 
             planner.solver.solve = spy
         for o in obs_list:
+            c0 = time.thread_time()
             t0 = time.perf_counter()
             cmd = planner.plan(o)
             plan_s.append(time.perf_counter() - t0)
+            plan_cpu_s.append(time.thread_time() - c0)
             info = cmd.debug.info if cmd.debug is not None else {}
             modes.append(cmd.debug.mode if cmd.debug is not None else "")
+            visible.append(o.target is not None)
             if "solve_ms" in info:
                 solve_ms.append(info["solve_ms"])
                 iters.append(info.get("iterations", 0.0))
                 status.append(info.get("status", 0.0))
     return {
         "plan_ms": 1e3 * np.array(plan_s),
+        "plan_cpu_ms": 1e3 * np.array(plan_cpu_s),
         "solve_ms": np.array(solve_ms),
         "iterations": np.array(iters),
         "status": np.array(status),
         "modes": np.array(modes),
+        "visible": np.array(visible, bool),
         "problems": problems,
+        "solve_cpu_ms": 1e3 * np.array(solve_cpu),
     }
 
 
@@ -202,6 +240,38 @@ def ipopt_check(problems: list[dict[str, Any]], every: int, config: Any) -> dict
     return out
 
 
+def box_ablation(steps: int = 60) -> list[tuple[float, bool, float, float]]:
+    """A 0.6 x 1.0 m box across the way to a goal 2.4 m beyond it, 0.1 m off the line (a
+    centred box makes the side it is passed on a tie of rounding errors; robot at the origin,
+    v in [-2, 2] m/s): closed loop on the simulator's robot model with and without the exact
+    penalty and the penetration certificate. Per variant: the exact penalty, the certificate,
+    the least clearance reached (-1: collision) and the least clearance any plan predicted."""
+    from followbench.sim.robot import clip_command, integrate
+    from followbench.types import RobotSpec
+    from followbench_planners.mpc.rda import RDAConfig, RDAObstacles, RDASolver, trajectory_distances
+
+    robot = RobotSpec(v_min_mps=-2.0, v_max_mps=2.0)
+    box = RDAObstacles.from_polygons([np.array([[2.0, -0.4], [2.6, -0.4], [2.6, 0.6], [2.0, 0.6]])])
+    out = []
+    for penalty, certificate in ((0.0, False), (0.0, True), (1000.0, False), (1000.0, True)):
+        cfg = RDAConfig.from_robot(robot, exact_penalty=penalty, penetration_certificate=certificate)
+        solver = RDASolver(cfg)
+        s, v = np.zeros(3), (0.0, 0.0)
+        reached, planned = math.inf, math.inf
+        for _ in range(steps):
+            res = solver.solve(s, (5.0, 0.0, 0.0), box, velocity=v)
+            if not res.ok:
+                reached = -1.0
+                break
+            planned = min(planned, float(res.distances.min()))
+            vv, ww, _ = clip_command(float(res.first_control[0]), float(res.first_control[1]), *v, robot, cfg.dt_s)
+            s = np.array(integrate(s[0], s[1], s[2], vv, ww, cfg.dt_s))
+            v = (vv, ww)
+            reached = min(reached, float(trajectory_distances(cfg, s[None], box)[0].min()))
+        out.append((penalty, certificate, reached, planned))
+    return out
+
+
 def original_timings(problems: list[dict[str, Any]], config: Any, rda_src: str, rda_python: str) -> dict[str, Any]:
     """Run benchmarks/_rda_original.py on the same problems (another interpreter)."""
     data = {
@@ -257,6 +327,8 @@ def main() -> None:
     args = ap.parse_args()
 
     t0 = time.perf_counter()
+    speed0 = machine_speed()
+    print(f"machine: numpy call on 40 numbers {speed0[0]:.2f} us, empty Python loop {speed0[1]:.0f} ns (CPU time)")
     episodes = record(args.steps)
     n_obs = sum(len(o) for _, _, o in episodes)
     print(
@@ -271,26 +343,48 @@ def main() -> None:
     for name in names:
         results[name] = replay(name, episodes, capture=(name == "mpc"))
     print()
-    print("plan() and solver per call, ms (median / p95); ADMM iterations; calls stopped below the tolerance")
     print(
-        f"{'planner':10s} {'plan() ms':>16s} {'solver ms':>16s} {'iterations 1/2/3/4':>20s} {'converged':>10s} "
-        f"{'target':>12s} {'paper':>7s}"
+        "plan() per call, ms (median / p95): wall clock and this thread's CPU time; the solver alone "
+        "(info solve_ms); ADMM iterations; calls stopped below the tolerance"
+    )
+    print(
+        f"{'planner':10s} {'calls':>6s} {'plan() wall':>16s} {'plan() CPU':>16s} {'solver':>16s} "
+        f"{'iterations 1/2/3/4':>20s} {'converged':>10s} {'target':>10s} {'paper':>7s}"
     )
     for name, r in results.items():
-        p, s, it = r["plan_ms"], r["solve_ms"], r["iterations"].astype(int)
+        p, c, s, it = r["plan_ms"], r["plan_cpu_ms"], r["solve_ms"], r["iterations"].astype(int)
         hist = "/".join(str(int((it == k).sum())) for k in (1, 2, 3, 4))
         conv = float((r["status"] == 1.0).mean()) if r["status"].size else math.nan
         tgt = TARGET_MS.get(name, (None, None))
         tgt_s = f"{tgt[0]:.0f} / {tgt[1]:.0f}" if tgt[0] is not None else "-"
         print(
-            f"{name:10s} {np.median(p):7.2f} / {_q(p, 95):6.2f} {np.median(s):7.2f} / {_q(s, 95):6.2f} "
-            f"{hist:>20s} {100 * conv:9.1f}% {tgt_s:>12s} {PAPER_MS.get(name, math.nan):7.1f}"
+            f"{name:10s} {p.size:6d} {np.median(p):7.2f} / {_q(p, 95):6.2f} {np.median(c):7.2f} / {_q(c, 95):6.2f} "
+            f"{_q(s, 50):7.2f} / {_q(s, 95):6.2f} {hist:>20s} {100 * conv:9.1f}% {tgt_s:>10s} "
+            f"{PAPER_MS.get(name, math.nan):7.1f}"
         )
-        if name == "mpc-ds":
-            vis = r["modes"] == "follow"
-            for label, m in (("visible", vis), ("searching", ~vis)):
-                if m.any():
-                    print(f"   mpc-ds {label:10s} plan() median {np.median(p[m]):.2f} ms over {int(m.sum())} calls")
+    if "mpc-ds" in results:
+        r = results["mpc-ds"]
+        vis = r["visible"]
+        print()
+        for label, m in (("target visible", vis), ("searching", ~vis)):
+            if not m.any():
+                print(f"mpc-ds {label}: no calls")
+                continue
+            line = (
+                f"mpc-ds {label:15s} {int(m.sum()):5d} calls: plan() wall {np.median(r['plan_ms'][m]):.2f} / "
+                f"{_q(r['plan_ms'][m], 95):.2f} ms, CPU {np.median(r['plan_cpu_ms'][m]):.2f} / "
+                f"{_q(r['plan_cpu_ms'][m], 95):.2f} ms"
+            )
+            if label == "target visible" and "mpc" in results:
+                ref = results["mpc"]
+                same = m[: ref["plan_ms"].size] if ref["plan_ms"].size == m.size else None
+                if same is not None:
+                    dw = np.median(r["plan_ms"][same]) - np.median(ref["plan_ms"][same])
+                    dc = np.median(r["plan_cpu_ms"][same]) - np.median(ref["plan_cpu_ms"][same])
+                    line += f"; mpc on the same calls: {dw:+.2f} ms wall, {dc:+.2f} ms CPU (target: within 1 ms)"
+            else:
+                line += " (target: median <= 6 ms)"
+            print(line)
     if "mpc" in results:
         from followbench_planners.mpc.base import rda_config
 
@@ -301,17 +395,19 @@ def main() -> None:
             orig = original_timings(problems, cfg, args.rda_src, args.rda_python)
             for label in ("released", "forced4"):
                 ts = 1e3 * np.array(orig[label]["times_s"])
+                cs = 1e3 * np.array(orig[label]["cpu_s"])
                 its = np.array(orig[label]["iterations"])
                 print(
-                    f"original RDA ({label}: {'early stop 0.2' if label == 'released' else '4 forced iterations'}), "
-                    f"same problems: median {np.median(ts):.1f} ms, p95 {_q(ts, 95):.1f} ms, "
-                    f"{np.mean(its):.2f} iterations per call (one process, cvxpy + ECOS; "
-                    f"built in {orig['build_s']:.1f} s)"
+                    f"original RDA ({'early stop 0.2' if label == 'released' else '4 forced iterations'}), same "
+                    f"problems: wall {np.median(ts):.1f} / {_q(ts, 95):.1f} ms, CPU {np.median(cs):.1f} / "
+                    f"{_q(cs, 95):.1f} ms (median / p95), {np.mean(its):.2f} iterations per call (one process, "
+                    f"cvxpy + ECOS; built in {orig['build_s']:.1f} s)"
                 )
-            ours = results["mpc"]["solve_ms"]
+            ours = results["mpc"]["solve_cpu_ms"]
+            theirs = 1e3 * np.array(orig["released"]["cpu_s"])
             print(
-                f"ours (same problems, solver alone): median {np.median(ours):.2f} ms: "
-                f"{np.median(1e3 * np.array(orig['released']['times_s'])) / np.median(ours):.0f}x faster"
+                f"ours, the solver alone on the same problems: CPU {np.median(ours):.2f} / {_q(ours, 95):.2f} ms: "
+                f"{np.median(theirs) / np.median(ours):.1f}x faster (median CPU)"
             )
         else:
             print(
@@ -334,6 +430,14 @@ def main() -> None:
                     f"{100 * c['within_2pct']:7.1f}% {c['max_violation_mm']:11.2f} mm"
                 )
             print(f"IPOPT median solve time {chk['ipopt']['median_ms']:.0f} ms per start")
+    print()
+    print("box straight ahead, goal 2.4 m beyond it (closed loop, 60 steps): least clearance reached / planned")
+    for penalty, certificate, reached, planned in box_ablation():
+        got = "collision" if reached < 0 else f"{reached:.3f} m"
+        print(f"  exact_penalty {penalty:6.0f}  penetration_certificate {certificate!s:5s}  {got:>10s}", end="")
+        print(f"  {planned:7.3f} m")
+    speed1 = machine_speed()
+    print(f"machine at the end: numpy call {speed1[0]:.2f} us, Python loop {speed1[1]:.0f} ns")
     print(f"\ntotal {time.perf_counter() - t0:.0f} s")
 
 

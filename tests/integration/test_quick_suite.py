@@ -24,7 +24,7 @@ pytest.importorskip("followbench_scenarios")
 
 from followbench.bench.store import ResultStore  # noqa: E402
 
-PLANNERS = ("sfm", "dwa", "dwa-traj")
+PLANNERS = ("sfm", "dwa", "dwa-traj", "mpc")
 
 #: planner -> (episodes ended by a collision with an obstacle, a human, the target;
 #: mean ASR %, mean TVR %), profile ``paper``, this version
@@ -32,6 +32,7 @@ MEASURED: dict[str, tuple[int, int, int, float, float]] = {
     "sfm": (3, 1, 0, 93.8, 95.8),
     "dwa": (0, 2, 0, 96.9, 84.5),
     "dwa-traj": (0, 0, 1, 98.4, 89.7),
+    "mpc": (0, 0, 0, 100.0, 94.2),
 }
 COUNT_TOL = 2  # episodes, per kind
 PCT_TOL = 3.0  # percentage points

@@ -28,3 +28,13 @@ def followbench_register_planners(registry: Any) -> None:
         "followbench_planners.mpc.mpc:MPCPlanner",
         summary="MPC: RDA (ADMM, dual collision constraints) tracking the following pose (Han et al. 2023)",
     )
+    registry.register(
+        "mpc-traj",
+        "followbench_planners.mpc.mpc_traj:MPCTrajPlanner",
+        summary="MPC w/ Traj.: RDA tracking the CVKF-predicted target trajectory, braking when NIS > 4",
+    )
+    registry.register(
+        "mpc-ds",
+        "followbench_planners.mpc.mpc_ds:MPCDSPlanner",
+        summary="MPC w/ DS: RDA MPC, RPF-Search's overtaking / fluid field on loss (Ye et al. 2025)",
+    )

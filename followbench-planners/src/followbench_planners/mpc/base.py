@@ -115,6 +115,15 @@ RDA_PARAMS: tuple[ParamSpec, ...] = (
         f"xi ({_RDA}), solved exactly",
     ),
     ParamSpec(
+        name="penetration_certificate",
+        type="bool",
+        default=True,
+        released=False,
+        help="where the nominal overlaps an obstacle, bound the distance by the signed-distance certificate "
+        "(least-overlap axis), which points out of it (ours); released: the dual bound is 0 for every multiplier "
+        "there and gives no way out",
+    ),
+    ParamSpec(
         name="dual_penalty",
         type="str",
         default="ro1",
@@ -308,7 +317,7 @@ def rda_config(p: dict[str, Any], context: PlannerContext) -> RDAConfig:
         horizon=int(p["horizon"]),
         ws=float(p["ws"]),
         wu=float(p["wu"]),
-        ref_speed_mps=float(p["ref_speed_mps"]),
+        ref_speed_mps=float(p.get("ref_speed_mps", 4.0)),
         slack_gain=float(p["slack_gain"]),
         ro1=float(p["ro1"]),
         ro2=float(p["ro2"]),
@@ -321,6 +330,7 @@ def rda_config(p: dict[str, Any], context: PlannerContext) -> RDAConfig:
         max_edges=int(p["max_edges"]),
         accelerated=bool(p["accelerated"]),
         dual_step=p["dual_step"],
+        penetration_certificate=bool(p["penetration_certificate"]),
         tie_first_control=bool(p["tie_first_control"]),
         dynamics=p["dynamics_model"],
         dual_penalty=p["dual_penalty"],
@@ -431,7 +441,8 @@ class RDAPlannerBase(FollowingPlanner):
             assert self.context is not None
             rs = self.context.robot
             rel = to_body(per.target_position[None, None, :], np.array([[obs.robot.x, obs.robot.y, obs.robot.theta]]))
-            gap = float(box_polygon_distance(rel, 0.5 * rs.length_m, 0.5 * rs.width_m)[0][0]) - per.target_radius
+            gap = _point_box_distance(float(rel[0, 0, 0]), float(rel[0, 0, 1]), 0.5 * rs.length_m, 0.5 * rs.width_m)
+            gap -= per.target_radius
             if gap < self.p["target_margin_m"] + 0.05:  # already inside the margin: shrink it to what is left
                 radius = per.target_radius + max(0.0, gap - 0.05)
             parts.append(RDAObstacles.from_disks(per.target_position[None], radius, tv[None], max_edges=E))
@@ -512,3 +523,16 @@ class RDAPlannerBase(FollowingPlanner):
 
 # the shared parameter list of an MPC planner (its cluster parameters come after)
 BASE_PARAMS = (*COMMON_PARAMS, *RDA_PARAMS)
+
+
+def _point_box_distance(px: float, py: float, hx: float, hy: float) -> float:
+    """Signed distance from the body-frame point (px, py) to the box [-hx, hx] x [-hy, hy]
+    (minus the penetration depth inside): :func:`~followbench_planners.mpc.geometry.box_polygon_distance`
+    for one point, in scalar arithmetic."""
+    ax = min(max(px, -hx), hx) - px
+    ay = min(max(py, -hy), hy) - py
+    dist = math.sqrt(ax * ax + ay * ay)
+    depth = min(px + hx, hx - px, py + hy, hy - py)
+    if depth <= 0.0 and dist > 0.0:
+        return dist
+    return -max(depth, 0.0)

@@ -129,10 +129,15 @@ def solve_dual(
         # the alignment imposed exactly (rho2 = inf): the certificate is the minimiser everywhere, and its
         # bound is the signed distance itself (the gap along the separating / least-overlap axis)
         dist, normal, bpt = box_polygon_distance(v, hx, hy)
+        value = dist
+        if not penetration and bool((dist <= 0.0).any()):  # the dual bound's maximum there: y = 0, bound 0
+            inside = dist <= 0.0
+            normal = np.where(inside[:, None], 0.0, normal)
+            value = np.where(inside, 0.0, dist)
         return DualSolution(
             y_body=normal,
             q=-normal,
-            value=dist,
+            value=value,
             alignment=np.zeros((n, 2)),
             closed_form=np.ones(n),
             ipm_iterations=0,

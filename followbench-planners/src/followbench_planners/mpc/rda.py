@@ -59,6 +59,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, NamedTuple
 
@@ -151,6 +152,9 @@ class RDAConfig:
     max_edges: int = 4
     accelerated: bool = True
     dual_step: DualStep = "certificate"
+    #: inside an obstacle, the signed-distance certificate (ours; released: the dual bound, 0 for
+    #: every multiplier there, so no gradient out of it)
+    penetration_certificate: bool = True
     tie_first_control: bool = True
     dynamics: DynamicsModel = "exact"
     dual_penalty: DualPenalty = "ro1"
@@ -754,6 +758,10 @@ class RDASolver:
         self._lo0[qp.r_d : qp.r_d + T] = config.min_sd_m
         self._hi0[qp.r_d : qp.r_d + T] = config.max_sd_m
         self._steps = np.arange(1, T + 1, dtype=float)
+        #: an extra smooth cost of the planned positions, linearised each iteration: called with the
+        #: nominal positions (T, 2) of steps 1..T, returns its gradient (T, 2) and a curvature (T,)
+        #: >= 0 added to the positions' diagonal (e.g. MPC w/ Traj.'s target-obstruction term)
+        self.extra_cost: Callable[[FloatArray], tuple[FloatArray, FloatArray]] | None = None
         #: set to a list to record (dual residual, primal residual, merit, controls, safety
         #: distances, the dual residual's lambda / mu / z parts) after every ADMM iteration
         self.trace: list[tuple[Any, ...]] | None = None
@@ -1001,6 +1009,7 @@ class RDASolver:
                 rho_dual,
                 cfg.ro2,
                 certificate=certificate,
+                penetration=cfg.penetration_certificate,
             )
             n_ipm += int(sol.closed_form.size - np.count_nonzero(sol.closed_form))
             dist = (sol.distance.reshape(n_act, T) - radii[:, None]).min(axis=0)
@@ -1207,6 +1216,13 @@ class RDASolver:
         q[: 3 * T] = (-2.0 * cfg.ws) * ref[1:].reshape(-1)
         q[qp.iU : qp.iD : 2] = -2.0 * cfg.wu * vref
         q[qp.iD : qp.iW] = -cfg.slack_gain
+        if self.extra_cost is not None:
+            grad, curv = self.extra_cost(s_bar[1:, 0:2])
+            curv = np.maximum(np.asarray(curv, float), 0.0)
+            P[0 : 3 * T : 3] += curv
+            P[1 : 3 * T : 3] += curv
+            q[0 : 3 * T : 3] += grad[:, 0] - curv * s_bar[1:, 0]
+            q[1 : 3 * T : 3] += grad[:, 1] - curv * s_bar[1:, 1]
         # dynamics, linearised at the nominal
         J, const = _linearise(s_bar, u_bar, dt, cfg.dynamics)
         data = qp.data
