@@ -1,7 +1,7 @@
 """Test sessions: each package alone, all together, lint, typecheck, benchmarks.
 
 Run everything CI runs with ``nox`` (the default sessions: tests, integration, lint,
-typecheck). Other sessions: ``nox -s slow`` (exhaustive scenario checks), ``nox -s bench``
+typecheck, docs). Other sessions: ``nox -s slow`` (exhaustive scenario checks), ``nox -s bench``
 (benchmarks, prints our figures beside the reference ones), ``nox -s ray`` (Ray executor on a
 local 2-CPU instance).
 """
@@ -15,14 +15,15 @@ import nox
 nox.options.default_venv_backend = "venv"  # pip, not uv: torch==2.13.0 comes from local disk
 nox.options.download_python = "never"
 nox.options.reuse_venv = "yes"
-nox.options.sessions = ["tests", "integration", "lint", "typecheck"]
+nox.options.sessions = ["tests", "integration", "lint", "typecheck", "docs"]
 
 CONSTRAINTS = ("-c", "constraints.txt")
 TEST_DEPS = ("pytest>=7", "hypothesis>=6")
 
-# package folder -> (its in-repo dependencies, its test folder)
+# package folder -> (its in-repo dependencies, its test folder(s), space-separated)
 PACKAGES = {
-    "core": (("followbench-core",), "tests/core"),
+    # tests/misbehaving: a plugin whose planners misbehave on purpose (needs core only)
+    "core": (("followbench-core",), "tests/core tests/misbehaving"),
     "planners": (("followbench-core", "followbench-planners"), "tests/planners"),
     "scenarios": (("followbench-core", "followbench-scenarios"), "tests/scenarios"),
 }
@@ -56,7 +57,7 @@ def tests(session: nox.Session, package: str) -> None:
     dists, folder = PACKAGES[package]
     _install(session, *dists)
     session.run("python", "-c", GUARD, ",".join(dists))
-    session.run("pytest", folder, *session.posargs)
+    session.run("pytest", *folder.split(), *session.posargs)
 
 
 @nox.session
@@ -110,12 +111,52 @@ def typecheck(session: nox.Session) -> None:
     )
 
 
+# The documentation site's tools, pinned with the packages whose changes alter what the build
+# accepts or warns about (docutils, the Markdown parser, Pygments).
+DOCS_DEPS = (
+    "sphinx==9.0.4",
+    "myst-parser==5.2.0",
+    "furo==2025.12.19",
+    "docutils==0.22.4",
+    "markdown-it-py==4.3.0",
+    "mdit-py-plugins==0.7.0",
+    "pygments==2.21.0",
+)
+
+
+@nox.session
+def docs(session: nox.Session) -> None:
+    """The documentation site: every page of docs/ (MyST Markdown) and the API reference
+    generated from core's docstrings (autodoc), built with warnings as errors, so that a broken
+    link or anchor, a page left out of the index or a docstring that does not parse fails.
+    Output: build/docs/html/index.html. New pages need no configuration (docs/index.md picks
+    them up by pattern)."""
+    session.install(*CONSTRAINTS, "./followbench-core")
+    session.install(*CONSTRAINTS, *DOCS_DEPS)
+    # -E: read every page afresh, so an unchanged page's warnings are not hidden by the cache
+    session.run("sphinx-build", "-W", "--keep-going", "-E", "-q", "-b", "html", "docs", "build/docs/html")
+
+
 @nox.session
 def slow(session: nox.Session) -> None:
     """Exhaustive checks (every scenario x every Table V value x 100 seeds, long ORCA runs)."""
     _install(session, *ALL_DISTS)
     session.install("pyrvo")
     session.run("pytest", "tests", "-m", "slow", *session.posargs)
+
+
+#: benchmarks/ scripts the bench session runs, in this order (one per line: each family adds its own)
+BENCH_SCRIPTS = (
+    "bench_simulator.py",
+    "bench_crowd.py",
+    "bench_planners.py",
+    "bench_sweep.py",
+    "bench_render.py",
+    "bench_adap_rpf.py",
+    "bench_rl.py",
+    "bench_bso_hfc.py",
+    "bench_mpc.py",
+)
 
 
 @nox.session
@@ -127,12 +168,15 @@ def bench(session: nox.Session) -> None:
     and bench_simulator.py times it on the same world in the same run."""
     _install(session, *ALL_DISTS, "examples/followbench-myplanner")
     session.install("pyrvo", "pytest-benchmark")
+    # bench_adap_rpf.py times our batched MPPI against pytorch-mppi's (the released Adap-RPF's solver)
+    session.install(*CONSTRAINTS, "pytorch-mppi==0.9.1")
     irsim = _irsim_python(session)
     # the original RDA solver (bench_mpc.py times it on the same problems): not on PyPI; with FB_RDA_SRC set to a
     # checkout of hanruihua/RDA-planner, its dependencies (cvxpy 1.5.2, pathos) get a virtualenv of their own
     rda_src = os.environ.get("FB_RDA_SRC")
     rda = ("--rda-src", rda_src, "--rda-python", _rda_python(session)) if rda_src else ()
-    for script in ("bench_simulator.py", "bench_crowd.py", "bench_planners.py", "bench_mpc.py", "bench_sweep.py"):
+    session.install(*CONSTRAINTS, "imageio>=2.31", "imageio-ffmpeg>=0.4")  # followbench-core[render]: MP4 replays
+    for script in BENCH_SCRIPTS:
         extra = ("--irsim-python", irsim) if script == "bench_simulator.py" else ()
         extra = rda if script == "bench_mpc.py" else extra
         session.run("python", f"benchmarks/{script}", *extra, *session.posargs)

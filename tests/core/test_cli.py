@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import importlib.metadata as md
 import json
 
 import pytest
 from click.testing import CliRunner
 
 from followbench.cli.main import cli
+from followbench.plugins import registry as registry_mod
 
 from .conftest import BROKEN_IMPORT, GOOD_PLUGIN
 
@@ -46,9 +48,17 @@ def followbench_register_scenarios(registry):
 
 
 @pytest.fixture
-def site(fake_site):  # type: ignore[no-untyped-def]
+def site(fake_site, monkeypatch):  # type: ignore[no-untyped-def]
     fake_site("fb-good", "1.2.0", {"good": "fb_good_plugin"}, {"fb_good_plugin": GOOD_PLUGIN})
-    fake_site("fb-scen", "0.3", {"scen": "fb_scen_plugin"}, {"fb_scen_plugin": SCENARIO_PLUGIN})
+    path = fake_site("fb-scen", "0.3", {"scen": "fb_scen_plugin"}, {"fb_scen_plugin": SCENARIO_PLUGIN})
+
+    def fake_and_core(group: str):  # type: ignore[no-untyped-def]
+        # the fake distributions and core (its simulator), whatever else is installed here
+        dists = [*md.distributions(path=[str(path)]), md.distribution("followbench-core")]
+        return [ep for d in dists for ep in d.entry_points if ep.group == group]
+
+    monkeypatch.setattr(registry_mod.md, "entry_points", fake_and_core)
+    registry_mod.reset_registry()
     return fake_site
 
 
@@ -147,7 +157,7 @@ def test_run_writes_log_and_prints_metrics(site, tmp_path) -> None:  # type: ign
         ),
         (
             ("--planner", "straight", "--scenario", "hallway", "--profile", "paperz"),
-            "error: unknown metric profile 'paperz' (known: followbench-v1, paper)\n",
+            "error: unknown metric profile 'paperz' (known: followbench, followbench-v1, paper)\n",
         ),
     ],
 )
@@ -158,10 +168,38 @@ def test_bad_input_messages(site, args, message) -> None:  # type: ignore[no-unt
     assert "Traceback" not in out.output
 
 
+NEEDY_PLUGIN = """
+from followbench.plugins import hookimpl
+
+@hookimpl
+def followbench_register_planners(registry):
+    registry.register("learned", "fb_needy:Learned", summary="needs torch", requires=("torch",),
+                      install_hint="pip install needy[torch]")
+    registry.register("exotic", "fb_needy:Exotic", summary="needs a module nobody has",
+                      requires=("fb_no_such_module_xyz",), install_hint="pip install exotic")
+"""
+
+
+def test_doctor_names_only_registered_planners(fake_site) -> None:  # type: ignore[no-untyped-def]
+    """The optional-dependency table names the planners that declare a module (from the registry),
+    never a fixed list of planners that may not be installed."""
+    fake_site("fb-needy", "0.1", {"needy": "fb_needy"}, {"fb_needy": NEEDY_PLUGIN})
+    info = json.loads(invoke("doctor", "--json").stdout)
+    purpose = {o["module"]: o for o in info["optional"]}
+    assert purpose["torch"]["for"] == "learned planners (followbench-planners[torch]); needed by planner learned"
+    assert purpose["fb_no_such_module_xyz"] == {
+        "module": "fb_no_such_module_xyz",
+        "present": False,
+        "version": None,
+        "for": "needed by planner exotic",
+    }
+    assert "needed by" not in purpose["osqp"]["for"] and "MPC" not in json.dumps(info["optional"])
+
+
 def test_doctor_json(site) -> None:  # type: ignore[no-untyped-def]
     out = invoke("doctor", "--json")
     assert out.exit_code == 0
     info = json.loads(out.stdout)
     assert info["followbench-core"] == "0.1.0"
-    assert {p["name"] for p in info["plugins"]} == {"good", "scen"}
+    assert {p["name"] for p in info["plugins"]} == {"core", "good", "scen"}
     assert any(o["module"] == "imageio" for o in info["optional"])

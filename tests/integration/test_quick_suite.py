@@ -1,9 +1,11 @@
 """The bundled ``quick`` suite, run to the end by every built-in planner (issue 7, "Done when").
 
-``fb bench quick --planners sfm,dwa,dwa-traj --workers 2``: all 16 paper scenario types,
+``fb bench quick --planners sfm,dwa,dwa-traj,bso-hfc --workers 2`` (and, under ``-m slow``, the
+slower planners): all 16 paper scenario types,
 small crowds, 2 seeds, back and side following at 1.5 m, 64 episodes per planner (about a
-minute on 2 cores). Every episode must run to its end or to a collision (no planner error,
-no crash, no timeout), and the per-planner outcome must match ``MEASURED``: how many
+minute on 2 cores for the reactive planners, bso-hfc at a few ms per plan adds the most; rl's
+64 episodes took 443 s of CPU on a busy machine). Every episode must run to its end or to a
+collision (no planner error, no crash, no timeout), and the per-planner outcome must match ``MEASURED``: how many
 episodes ended in a collision (by kind) and the mean ASR and TVR. The crowd and layout
 scenes do make the planners collide sometimes (the benchmark's point); a change in those
 counts beyond the tolerance is a regression, or an improvement (then update the table).
@@ -12,6 +14,7 @@ counts beyond the tolerance is a regression, or an improvement (then update the 
 from __future__ import annotations
 
 import collections
+import importlib.util
 import json
 import subprocess
 import sys
@@ -24,15 +27,20 @@ pytest.importorskip("followbench_scenarios")
 
 from followbench.bench.store import ResultStore  # noqa: E402
 
-PLANNERS = ("sfm", "dwa", "dwa-traj", "mpc")
+PLANNERS = ("sfm", "dwa", "dwa-traj", "bso-hfc", "mpc")
+#: Planners whose 64 episodes take minutes on 2 cores: checked by ``nox -s slow`` (``-m slow``) only.
+SLOW_PLANNERS = ("adap-rpf", "rl") if importlib.util.find_spec("torch") is not None else ()
 
 #: planner -> (episodes ended by a collision with an obstacle, a human, the target;
-#: mean ASR %, mean TVR %), profile ``paper``, this version
+#: mean ASR %, mean TVR %), profile ``paper`` (TVR over N_max), this version
 MEASURED: dict[str, tuple[int, int, int, float, float]] = {
-    "sfm": (3, 1, 0, 93.8, 95.8),
-    "dwa": (0, 2, 0, 96.9, 84.5),
-    "dwa-traj": (0, 0, 1, 98.4, 89.7),
+    "sfm": (3, 1, 0, 93.8, 93.6),
+    "dwa": (0, 3, 0, 95.3, 87.6),
+    "dwa-traj": (0, 0, 1, 98.4, 89.3),
+    "bso-hfc": (0, 0, 0, 100.0, 97.8),
     "mpc": (0, 0, 0, 100.0, 94.2),
+    "adap-rpf": (0, 0, 0, 100.0, 99.3),
+    "rl": (0, 0, 14, 78.1, 66.4),
 }
 COUNT_TOL = 2  # episodes, per kind
 PCT_TOL = 3.0  # percentage points
@@ -40,8 +48,17 @@ PCT_TOL = 3.0  # percentage points
 
 @pytest.fixture(scope="module")
 def quick_rows(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[dict[str, Any]]]:
+    return _quick(tmp_path_factory, PLANNERS)
+
+
+@pytest.fixture(scope="module")
+def slow_quick_rows(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[dict[str, Any]]]:
+    return _quick(tmp_path_factory, SLOW_PLANNERS)
+
+
+def _quick(tmp_path_factory: pytest.TempPathFactory, planners: tuple[str, ...]) -> dict[str, list[dict[str, Any]]]:
     store = tmp_path_factory.mktemp("quick") / "quick.sqlite"
-    cmd = [sys.executable, "-m", "followbench.cli.main", "bench", "quick", "--planners", ",".join(PLANNERS)]
+    cmd = [sys.executable, "-m", "followbench.cli.main", "bench", "quick", "--planners", ",".join(planners)]
     proc = subprocess.run(
         [*cmd, "--workers", "2", "--store", str(store), "--json"], capture_output=True, text=True, timeout=1200
     )
@@ -87,3 +104,10 @@ def test_quick_suite_outcome_matches_the_measured_table(
         assert abs(g - w) <= COUNT_TOL, (planner, got, want, collided)
     for g, w in zip(got[3:], want[3:], strict=True):
         assert abs(g - w) <= PCT_TOL, (planner, got, want, collided)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planner", SLOW_PLANNERS)
+def test_quick_suite_slow_planners(slow_quick_rows: dict[str, list[dict[str, Any]]], planner: str) -> None:
+    test_quick_suite_runs_every_episode_to_its_end(slow_quick_rows, planner)
+    test_quick_suite_outcome_matches_the_measured_table(slow_quick_rows, planner)

@@ -38,3 +38,22 @@ def followbench_register_planners(registry: Any) -> None:
         "followbench_planners.mpc.mpc_ds:MPCDSPlanner",
         summary="MPC w/ DS: RDA MPC, RPF-Search's overtaking / fluid field on loss (Ye et al. 2025)",
     )
+    registry.register(
+        "bso-hfc",
+        "followbench_planners.bso_hfc.planner:BSOHFCPlanner",
+        summary="BSO-HFC: Hybrid A* + B-spline optimisation + OSQP MPC tracker (Lyu & Wu 2025)",
+    )
+    registry.register(
+        "adap-rpf",
+        "followbench_planners.adap_rpf.planner:AdapRPFPlanner",
+        summary="Adap-RPF: Sobol following-point candidates + prediction-aware MPPI (torch)",
+        requires=("torch",),
+        install_hint="pip install 'followbench-planners[torch]'",
+    )
+    registry.register(
+        "rl",
+        "followbench_planners.rl.planner:RLPlanner",
+        summary="RL-based: MCTS with A2C value networks and an LSTM human-action prior (Leisiazar et al. 2025)",
+        requires=("torch",),
+        install_hint="pip install 'followbench-planners[torch]'",
+    )

@@ -82,8 +82,11 @@ class ReportResult:
 
 
 def load_rows(store_path: str | Path, profile: str | None = None) -> tuple[list[dict[str, Any]], str | None]:
-    """Decoded rows of one metric profile (default: the store's only profile, else ``paper``)."""
-    with ResultStore(store_path, create=False) as store:
+    """Decoded rows of one metric profile (default: the store's only profile, else ``paper``).
+
+    Rows run with ``compat`` other than ``followbench`` are labelled ``<planner> [<compat>]``, so
+    that a store holding default and released runs reports them side by side, never pooled."""
+    with ResultStore(store_path, create=False, readonly=True) as store:
         profiles = store.profiles()
         if profile is None:
             profile = (
@@ -94,6 +97,10 @@ def load_rows(store_path: str | Path, profile: str | None = None) -> tuple[list[
         elif profiles and profile not in profiles:
             raise StoreError(f"{store_path}: no rows with metric profile {profile!r} (it has: {', '.join(profiles)})")
         rows = store.rows(where="WHERE profile = ?", args=(profile,)) if profile is not None else []
+    for r in rows:  # released-mode rows are their own planner in every table: never pooled with the defaults
+        compat = r.get("compat")
+        if compat not in (None, "followbench"):
+            r["planner"] = f"{r['planner']} [{compat}]"
     return rows, profile
 
 
@@ -480,6 +487,20 @@ def _replays(rows: list[dict[str, Any]], out_dir: Path, warnings: list[str]) -> 
 
     out: dict[str, tuple[Path, dict]] = {}
     worst = worst_failures(rows)
+    if not worst:
+        unsuccessful = [r for r in rows if r["success"] == 0]
+        logged = [r for r in unsuccessful if r.get("log_path")]
+        if logged:
+            warnings.append(
+                f"no replays: the episode logs of the {len(logged)} unsuccessful episode(s) are not where the "
+                f"store says (moved or deleted?), e.g. {logged[0]['log_path']}"
+            )
+        elif unsuccessful:
+            warnings.append(
+                f"no replays: none of the {len(unsuccessful)} unsuccessful episode(s) kept its episode log; "
+                "run fb bench with --logs DIR to keep logs (into a new --store: episodes already in a store "
+                "are not run again)"
+            )
     if worst:
         (out_dir / "replays").mkdir(exist_ok=True)
     for p, r in sorted(worst.items()):
@@ -648,7 +669,7 @@ def export_store(store_path: str | Path, out_path: str | Path, fmt: str = "csv")
             raise FollowbenchError(
                 "Parquet export needs pyarrow: pip install 'followbench-core[parquet]' (or use --format csv)"
             ) from None
-    with ResultStore(store_path, create=False) as store:
+    with ResultStore(store_path, create=False, readonly=True) as store:
         rows = store.rows()
     names: dict[str, None] = {}
     for r in rows:

@@ -47,7 +47,7 @@ from typing import ClassVar
 import numpy as np
 
 from followbench.params import ParamSpec
-from followbench.types import FloatArray, Observation, RobotSpec
+from followbench.types import BoolArray, FloatArray, Observation, RobotSpec
 from followbench_planners.common.base import COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception, avoid_people
 
 __all__ = [
@@ -64,23 +64,60 @@ __all__ = [
     "sample_window",
     "waypoint",
     "window_counts",
+    "window_decelerations",
 ]
 
 _T = "paper Tab. appendixHyperparams (DWA)"
 
+#: DWA ``no_feasible=escape``: clearance (m) kept beyond the stopping distance once inside the inflated margin.
+ESCAPE_MARGIN_M = 0.1
+#: Shared by DWA and DWA w/ Traj.: how fast the window may slow down.
+WINDOW_BRAKING = ParamSpec(
+    name="window_braking",
+    type="str",
+    default="robot",
+    choices=("robot", "accel"),
+    help="deceleration of the dynamic window: the robot's braking limit (ours: what the base can do) or its "
+    "acceleration limit both ways (released dwa.py / dwa_improve.py use acce for both); equal for the "
+    "default robot, different for robot=released (50x braking)",
+    released="accel",
+)
+#: Shared by DWA and DWA w/ Traj.: what is admissible when the robot is already inside the inflated margin.
+ESCAPE_INSIDE_MARGIN = ParamSpec(
+    name="escape_inside_margin",
+    type="bool",
+    default=True,
+    help="inside the inflated obstacle margin, rollouts that do not get closer stay admissible, so the robot "
+    "can drive out (ours); false = released: every such rollout is infeasible and the robot only rotates",
+    released=False,
+)
+
+
+def window_decelerations(robot: RobotSpec, braking: str = "robot") -> tuple[float, float]:
+    """(linear, angular) deceleration of the dynamic window: the robot's braking limits
+    (``robot``; default the acceleration limits) or its acceleration limits (``accel``, as the
+    released dwa.py / dwa_improve.py, which use ``acce`` both ways)."""
+    if braking == "accel":
+        return robot.a_max_mps2, robot.alpha_max_radps2
+    dec = robot.decel_max_mps2 if robot.decel_max_mps2 is not None else robot.a_max_mps2
+    adec = robot.alpha_decel_max_radps2 if robot.alpha_decel_max_radps2 is not None else robot.alpha_max_radps2
+    return dec, adec
+
 
 def dynamic_window(
-    v: float, w: float, robot: RobotSpec, dt: float, include_zero: bool = False
+    v: float, w: float, robot: RobotSpec, dt: float, include_zero: bool = False, braking: str = "robot"
 ) -> tuple[float, float, float, float]:
-    """(v_lo, v_hi, w_lo, w_hi) reachable within ``dt`` from (v, w) (m/s, rad/s)."""
-    dec = robot.decel_max_mps2 if robot.decel_max_mps2 is not None else robot.a_max_mps2
-    acc = robot.a_max_mps2
-    # speeding up in either direction is limited by a_max, slowing down by the deceleration
+    """(v_lo, v_hi, w_lo, w_hi) reachable within ``dt`` from (v, w) (m/s, rad/s); ``braking``
+    as :func:`window_decelerations`."""
+    dec, adec = window_decelerations(robot, braking)
+    acc, alpha = robot.a_max_mps2, robot.alpha_max_radps2
+    # speeding up in either direction is limited by the acceleration, slowing down by the deceleration
     up, down = (acc, dec) if v >= 0 else (dec, acc)
     v_lo = max(robot.v_min_mps, v - down * dt)
     v_hi = min(robot.v_max_mps, v + up * dt)
-    w_lo = max(-robot.w_max_radps, w - robot.alpha_max_radps2 * dt)
-    w_hi = min(robot.w_max_radps, w + robot.alpha_max_radps2 * dt)
+    w_up, w_down = (alpha, adec) if w >= 0 else (adec, alpha)
+    w_lo = max(-robot.w_max_radps, w - w_down * dt)
+    w_hi = min(robot.w_max_radps, w + w_up * dt)
     if include_zero:
         v_lo, v_hi, w_lo, w_hi = min(v_lo, 0.0), max(v_hi, 0.0), min(w_lo, 0.0), max(w_hi, 0.0)
     if v_lo > v_hi:  # executed speed outside the limits: nearest admissible value
@@ -219,15 +256,15 @@ def minmax(c: FloatArray) -> FloatArray:
     return (c - lo) / (hi - lo)
 
 
-def feasible(clear_future: FloatArray, clear_now: float) -> FloatArray:
+def feasible(clear_future: FloatArray, clear_now: float, escape: bool = True) -> BoolArray:
     """Which rollouts are collision-free: clearance > 0 at every future state (S, T).
 
     If the robot is already inside the inflated margin (``clear_now <= 0``, e.g. after a
     human stepped close), a rollout is admissible when it never gets closer than now;
-    otherwise every sample would be infeasible and the robot could only spin (the released
-    behaviour near walls with the 0.6 m inflation)."""
+    otherwise (``escape=False``, the released behaviour) every sample is infeasible and the
+    robot can only spin (near walls with the 0.6 m inflation)."""
     worst = clear_future.min(axis=1)
-    if clear_now > 0.0:
+    if clear_now > 0.0 or not escape:
         return worst > 0.0
     return worst >= clear_now - 1e-9
 
@@ -320,6 +357,7 @@ class DWAPlanner(FollowingPlanner):
             choices=("max", "arrival"),
             help="max: v_max - v (released); arrival: |v - min(v_max, sqrt(2 a_dec d_goal))|, slows to stop "
             "at the goal (ours; the one-step DWA otherwise overshoots and circles)",
+            released="max",
         ),
         ParamSpec(
             name="goal_motion",
@@ -329,7 +367,8 @@ class DWAPlanner(FollowingPlanner):
             help="pursue: the heading and arrival costs aim at the desired velocity u = v_goal + "
             "min(v_max, sqrt(2 a_dec d_goal)) unit(goal - state), v_goal = the target's velocity while it is "
             "followed, and the arrival speed is u projected on the heading (ours: a moving goal, no orbiting); "
-            "static: heading to the goal point, arrival speed along the distance alone (before this fix)",
+            "static: heading to the goal point, arrival speed along the distance alone (released heading cost)",
+            released="static",
         ),
         ParamSpec(
             name="pursuit_time_constant_s",
@@ -345,6 +384,7 @@ class DWAPlanner(FollowingPlanner):
             type="bool",
             default=False,
             help="clamp the window to contain v = w = 0, as the released dwa.py (admits impossible stops)",
+            released=True,
         ),
         ParamSpec(
             name="deadlock_recovery",
@@ -358,6 +398,7 @@ class DWAPlanner(FollowingPlanner):
             default=True,
             help="while giving way to the approaching target, score a reversing sample by its direction of travel "
             "(heading theta + pi, speed |v|), so that backing away can win (ours); false = always by the nose",
+            released=False,
         ),
         ParamSpec(
             name="target_braking_check",
@@ -366,7 +407,32 @@ class DWAPlanner(FollowingPlanner):
             help="with avoid_target, a sample is admissible only if the robot can still brake to a stop after it "
             "without touching the target's straight-line-predicted disk (Fox et al. 1997 admissible velocities; "
             "ours: the one-step horizon cannot see a target closing at 3 m/s); false = one-step check only",
+            released=False,
         ),
+        ParamSpec(
+            name="obstacle_braking_check",
+            type="bool",
+            default=True,
+            help="a sample is admissible only if after its step the robot can still brake to a stop (at a_dec) "
+            "0.1 m before contact with an obstacle point or a person (Fox et al. 1997 admissible velocities; ours: "
+            "the one-step horizon and the 0.6 m inflation do not stop a 2 m/s robot, whose stopping distance is "
+            "1 m); false = released one-step test",
+            released=False,
+        ),
+        ParamSpec(
+            name="no_feasible",
+            type="str",
+            default="escape",
+            choices=("escape", "rotate"),
+            help="when no sample keeps the inflated margin (a person stepped into it): escape = the samples that "
+            "could still brake to a stop 0.1 m before contact, scored by the clearance without the inflation "
+            "(ours: keeps moving); rotate = "
+            "stop and rotate in place toward the goal (released dwa.py, deterministic: with physical braking "
+            "the stop and restart leave the robot far behind the target)",
+            released="rotate",
+        ),
+        WINDOW_BRAKING,
+        ESCAPE_INSIDE_MARGIN,
     )
 
     def on_reset(self) -> None:
@@ -422,7 +488,7 @@ class DWAPlanner(FollowingPlanner):
         p = self.p
         r = obs.robot
         dt = obs.dt_s
-        win = dynamic_window(r.v, r.w, self.context.robot, dt, p["window_includes_zero"])
+        win = dynamic_window(r.v, r.w, self.context.robot, dt, p["window_includes_zero"], p["window_braking"])
         nw = window_counts(win, self._res_v, self._res_w)[1]
         V, W = sample_window(win, self._res_v, self._res_w)
         steps = max(1, round(p["horizon_s"] / dt))
@@ -438,8 +504,24 @@ class DWAPlanner(FollowingPlanner):
             c_fut = clearances(traj[:, 1:, :2], centres, radii)
         clear = c_fut - margin_r - margin_i  # (S, steps): future states only
         rs = self.context.robot
-        dec = rs.decel_max_mps2 if rs.decel_max_mps2 is not None else rs.a_max_mps2
-        ok = feasible(clear, clear_now)
+        dec = window_decelerations(rs, p["window_braking"])[0]
+        ok = feasible(clear, clear_now, p["escape_inside_margin"])
+        # admissible velocities (Fox et al. 1997): after the sample's step the robot must still be able to
+        # brake to a stop (at a_dec) ESCAPE_MARGIN_M before contact, the inflation aside
+        stop = V * V / (2.0 * dec) + ESCAPE_MARGIN_M
+        can_stop = None
+        if p["obstacle_braking_check"]:
+            # static points and people, without the target (it walks on: target_braking_check below)
+            tgt = per.avoid_target and per.target_position is not None and radii.shape[0] > 0
+            sc, sr = (centres[:-1], radii[:-1]) if tgt else (centres, radii)
+            if not tgt:
+                c_stat = c_fut
+            elif steps == 1:
+                c_stat = np.repeat(clearances(traj[::nw, 1:, :2], sc, sr), nw, axis=0)
+            else:
+                c_stat = clearances(traj[:, 1:, :2], sc, sr)
+            can_stop = (c_stat - margin_r > stop[:, None]).all(axis=1)
+            ok &= can_stop
         if p["target_braking_check"] and per.avoid_target and per.target_position is not None and ok.any():
             assert per.target_velocity is not None
             rho = per.target_radius + self._radius + p["target_margin_m"]
@@ -455,16 +537,23 @@ class DWAPlanner(FollowingPlanner):
                 okb = worst >= float(worst.max()) - 1e-9
             ok = np.zeros_like(ok)
             ok[sub[okb]] = True
+        escaped = False
+        if not ok.any() and p["no_feasible"] == "escape":
+            # nothing keeps the inflated margin (a person stepped into it): a sample stays admissible
+            # when, without the inflation, it could still brake to a stop before contact (its
+            # stopping distance v^2 / 2 a_dec plus ESCAPE_MARGIN_M), scored by that clearance
+            ok = (clear + margin_i > stop[:, None]).all(axis=1)
+            escaped = bool(ok.any())
         if not ok.any():
             v, w = rotate_in_place(per, win, r.theta)
-            return ControlOutput(v, w, np.array([[r.x, r.y]]), {"feasible": 0.0})
+            return ControlOutput(v, w, np.array([[r.x, r.y]]), {"feasible": 0.0, "escape": 0.0})
         idx = np.flatnonzero(ok)
         end = traj[idx, -1]
         wp = waypoint(per)
         rev = p["give_way_reverse"] and per.give_way
         pursue = p["goal_motion"] == "pursue" and not per.give_way
         # released: 1 / max(clearance at the last state, 1e-6)
-        c_obs = 1.0 / np.maximum(clear[idx, -1], 1e-6)
+        c_obs = 1.0 / np.maximum(clear[idx, -1] + (margin_i if escaped else 0.0), 1e-6)
         # distance still to go: via the detour point, if any
         via = math.hypot(per.goal.x - wp[0], per.goal.y - wp[1])
         dx, dy = wp[0] - end[:, 0], wp[1] - end[:, 1]
@@ -487,4 +576,5 @@ class DWAPlanner(FollowingPlanner):
         v, w = float(V[best]), float(W[best])
         if p["deadlock_recovery"] and abs(v) < 0.01 and abs(r.v) < 0.01:
             w = min(max(-self.context.robot.w_max_radps, win[2]), win[3])
-        return ControlOutput(v, w, traj[best, :, :2].copy(), {"feasible": float(idx.size)})
+        info = {"feasible": 0.0 if escaped else float(idx.size), "escape": float(escaped)}
+        return ControlOutput(v, w, traj[best, :, :2].copy(), info)
