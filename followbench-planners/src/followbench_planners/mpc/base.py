@@ -35,7 +35,7 @@ import numpy as np
 
 from followbench.params import ParamSpec
 from followbench.types import Command, FloatArray, Observation, PlannerContext
-from followbench_planners.common.base import COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception
+from followbench_planners.common.base import CLUSTER_PARAMS, COMMON_PARAMS, ControlOutput, FollowingPlanner, Perception
 from followbench_planners.common.perception import dbscan, min_area_rectangles, scan_points_world
 from followbench_planners.mpc.geometry import box_polygon_distance, point_polygon_distance, to_body
 from followbench_planners.mpc.rda import RDAConfig, RDAObstacles, RDAResult, RDASolver
@@ -244,7 +244,9 @@ def cluster_params(
 
         return NOT_RELEASED if default == released else released
 
+    split = next(spec for spec in CLUSTER_PARAMS if spec.name == "split_clusters")
     return (
+        split,
         ParamSpec(
             name="released_clusters",
             type="bool",
