@@ -1,151 +1,133 @@
-"""The paper's Table tab:ciStats for the MPC family, with our defaults or the released values.
+"""The paper's Table tab:ciStats for the MPC family, with our defaults and with ``--compat released``.
 
-    python benchmarks/cistats_mpc.py --store cistats-mpc.sqlite [--workers 2] [--limit N]
-    python benchmarks/cistats_mpc.py --released --store cistats-mpc-released.sqlite
-    python benchmarks/cistats_mpc.py --table cistats-mpc.sqlite cistats-mpc-released.sqlite
+The suite is the bundled ``benchmarks/suites/cistats.yaml`` (Perpendicular Crossing with 20 humans,
+Cluttered Space with 20 obstacles and 30 humans, back following at 1.5 m, 100 seeds). Run it
+(resumable: rerun the same command to continue; ``--seeds N`` runs the first N seeds only)::
 
-The suite is ``benchmarks/suites/cistats-mpc.yaml`` (Perpendicular Crossing with 20 humans,
-Cluttered Space with 20 obstacles and 30 humans, back following at 1.5 m, 100 seeds). Without
-``--released`` this is exactly ``fb bench benchmarks/suites/cistats-mpc.yaml`` (same job keys,
-same store). ``--released`` runs every planner with the values its parameters declare as
-``released=`` (:func:`followbench.params.compat_values`) plus the shared following options'
-released values (:data:`SHARED_RELEASED`), the scenario parameter ``robot=released`` and the
-metric profile ``followbench-v1``: what ``fb bench ... --compat released`` selects once that
-switch is installed. Rerunning a command resumes it. ``--table`` prints SR, TinTPerson and Jerk
-(mean +- std [95 % bootstrap CI of the mean], as ``fb report``) beside the paper's figures.
+    fb bench benchmarks/suites/cistats.yaml --planners mpc,mpc-traj,mpc-ds --workers 2 \\
+        --store cistats-mpc.sqlite
+    fb bench benchmarks/suites/cistats.yaml --planners mpc,mpc-traj,mpc-ds --workers 2 \\
+        --compat released --store cistats-mpc-released.sqlite
+
+then print the table (SR, TinTPerson and Jerk as mean +- std [95 % percentile-bootstrap CI of the
+mean, 2000 resamples], as ``fb report``; the failure breakdown; the paper's figures beside)::
+
+    python benchmarks/cistats_mpc.py cistats-mpc.sqlite cistats-mpc-released.sqlite [--seeds N]
+
+``--seeds N`` restricts every row to the seeds 0..N-1 that every planner and mode finished, so that
+the rows of a run still in progress compare the same episodes. The default rows use the ``paper``
+metric profile, the released rows the release's ``followbench-v1`` (what ``--compat released``
+selects).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import zlib
-from pathlib import Path
+from collections import defaultdict
 from typing import Any
 
-#: the shared following options whose default differs from the release (their ParamSpecs in
-#: followbench_planners.common.base): the released back pose along the robot->target line, the
-#: target track kept 60 s, the target not avoided, no giving way
-SHARED_RELEASED: dict[str, Any] = {
-    "goal_variant": "released",
-    "track_drop_s": 60.0,
-    "avoid_target": False,
-    "give_way_horizon_s": 0.0,
+import numpy as np
+
+from followbench.bench.store import ResultStore
+from followbench.metrics.aggregate import summarize
+
+PLANNERS = ("mpc", "mpc-traj", "mpc-ds")
+SCENES = (
+    ("perpendicular-v1", "Perpendicular Crossing, 20 humans"),
+    ("cluttered-v1", "Cluttered Space, 20 obst., 30 humans"),
+)
+#: paper Table tab:ciStats: SR (%), TinTPerson (% mean +- std), Jerk (m/s^3 mean +- std)
+PAPER: dict[tuple[str, str], tuple[str, str, str]] = {
+    ("perpendicular-v1", "mpc"): ("47", "41.2 ± 34.9", "23.96 ± 11.03"),
+    ("perpendicular-v1", "mpc-traj"): ("52", "45.7 ± 37.4", "28.96 ± 14.62"),
+    ("perpendicular-v1", "mpc-ds"): ("51", "44.1 ± 34.8", "23.66 ± 11.71"),
+    ("cluttered-v1", "mpc"): ("44", "36.0 ± 23.8", "19.63 ± 6.51"),
+    ("cluttered-v1", "mpc-traj"): ("52", "49.6 ± 31.1", "25.39 ± 10.49"),
+    ("cluttered-v1", "mpc-ds"): ("45", "36.0 ± 24.1", "19.94 ± 7.16"),
 }
-SUITE = Path(__file__).with_name("suites") / "cistats-mpc.yaml"
-#: paper Table tab:ciStats: SR (%), TinTPerson (%), Jerk (m/s^3), per scene
-PAPER = {
-    ("perpendicular-v1", "mpc"): (47.0, 41.2, 23.96),
-    ("perpendicular-v1", "mpc-traj"): (52.0, 45.7, 28.96),
-    ("perpendicular-v1", "mpc-ds"): (51.0, 44.1, 23.66),
-    ("cluttered-v1", "mpc"): (44.0, 36.0, 19.63),
-    ("cluttered-v1", "mpc-traj"): (52.0, 49.6, 25.39),
-    ("cluttered-v1", "mpc-ds"): (45.0, 36.0, 19.94),
-}
 
 
-def released_jobs(suite: Any, planners: list[str], seeds: int | None) -> list[Any]:
-    from followbench.bench.jobs import JobFactory
-    from followbench.bench.sweep import _first_seeds, select_planners
-    from followbench.params import compat_values
-    from followbench.runner import planner_params_spec
+def cell(values: list[Any], scale: float, digits: int, label: str, n_boot: int, std: bool = True) -> str:
+    """mean +- std [95 % CI of the mean] of the numeric ``values`` times ``scale``."""
+    s = summarize(values, np.random.default_rng(zlib.crc32(label.encode())), n_boot=n_boot)
+    if s.mean is None:
+        return "n/a"
+    out = f"{scale * s.mean:.{digits}f}"
+    if std and s.std is not None:
+        out += f" ± {scale * s.std:.{digits}f}"
+    if s.ci_low is not None and s.ci_high is not None:
+        out += f" [{scale * s.ci_low:.{digits}f}, {scale * s.ci_high:.{digits}f}]"
+    return out
 
-    factory = JobFactory()
-    names = select_planners(suite.planners, planners or None, factory.registry)
-    keep = None if seeds is None else _first_seeds(suite, seeds)
-    jobs: dict[str, Any] = {}
-    for ep in suite.episodes():
-        if keep is not None and ep.seed not in keep.get(ep.scenario, ()):
+
+def failures(rows: list[dict[str, Any]]) -> str:
+    """How the unsuccessful episodes ended: first contact by kind, else a failed search / other."""
+    c: dict[str, int] = defaultdict(int)
+    for r in rows:
+        m = r["metrics"]
+        if r.get("success"):
             continue
-        for name in names:
-            spec = planner_params_spec(factory.planner(name)[1])
-            declared = {s.name for s in spec}
-            params = {k: v for k, v in SHARED_RELEASED.items() if k in declared}
-            params.update(compat_values(spec, "released"))
-            job = factory.make(
-                name,
-                ep.scenario,
-                ep.seed,
-                planner_params=params,
-                scenario_params={**ep.scenario_params(), "robot": "released"},
-                profile="followbench-v1",
-            )
-            jobs.setdefault(job.key, job)
-    return list(jobs.values())
+        if r["termination"] == "collision":
+            hits = [k for k in ("obstacle", "human", "target") if (m.get(f"collisions_{k}") or 0) > 0]
+            c[f"coll. {hits[0] if hits else 'obstacle'}"] += 1
+        elif m.get("ssr") == 0.0:
+            c["search"] += 1
+        else:
+            c["not in view at the end" if r["termination"] == "completed" else str(r["termination"])] += 1
+    order = ("coll. obstacle", "coll. human", "coll. target", "search")
+    keys = [k for k in order if c.get(k)] + sorted(k for k in c if k not in order)
+    return ", ".join(f"{c[k]} {k}" for k in keys) or "none"
 
 
-def run(args: argparse.Namespace) -> None:
-    from followbench.bench.executors import make_executor
-    from followbench.bench.store import open_store
-    from followbench.bench.sweep import jobs_from_suite, run_sweep
-    from followbench.suite import load_suite
-
-    suite = load_suite(SUITE)
-    planners = [p for p in (args.planners or "").split(",") if p]
-    if args.released:
-        jobs = released_jobs(suite, planners, args.seeds)
-    else:
-        jobs = jobs_from_suite(suite, planners or None, seeds=args.seeds)
-    with open_store(args.store) as store:
-        summary = run_sweep(
-            jobs,
-            store,
-            make_executor("process", args.workers),
-            limit=args.limit,
-            on_progress=lambda p: print(f"{p.done}/{p.total} done, {p.failed} failed", flush=True),
-        )
-    print(summary)
-
-
-def table(stores: list[str], n_boot: int) -> None:
-    import numpy as np
-
-    from followbench.bench.report import load_rows
-    from followbench.metrics.aggregate import summarize
-
-    def cell(vals: list[Any], scale: float, seed: str) -> str:
-        s = summarize(vals, np.random.default_rng(zlib.crc32(seed.encode())), n_boot=n_boot)
-        return f"{scale * s.mean:.1f} ± {scale * s.std:.1f} [{scale * s.ci_low:.1f}, {scale * s.ci_high:.1f}]"
-
-    print("| scene | planner | column | n | SR % | TinTPerson % | Jerk m/s^3 | paper SR / TinTPerson / Jerk |")
-    print("|---|---|---|---|---|---|---|---|")
+def load(stores: list[str]) -> dict[tuple[str, str, str], list[dict[str, Any]]]:
+    """Rows by (scene, planner, compat) from every store (each row in its own profile)."""
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
     for path in stores:
-        rows, profile = load_rows(path)
-        by: dict[tuple[str, str], list[dict[str, Any]]] = {}
-        for r in rows:
-            by.setdefault((r["scenario"], r["planner"]), []).append(r)
-        for key in sorted(by, key=lambda k: (k[0] != "perpendicular-v1", ["mpc", "mpc-traj", "mpc-ds"].index(k[1]))):
-            rs = by[key]
-            robot = rs[0]["scenario_params"].get("robot")
-            col = "released" if robot == "released" else "followbench"
-            metrics = [[r["metrics"].get(m) for r in rs] for m in ("sr", "tin_tperson", "jerk")]
-            paper = PAPER.get(key)
-            cells = [
-                cell(metrics[0], 100.0, f"{key}|sr"),
-                cell(metrics[1], 100.0, f"{key}|tin"),
-                cell(metrics[2], 1.0, f"{key}|jerk"),
-            ]
-            ref = " / ".join(f"{x:g}" for x in paper) if paper else "-"
-            print(f"| {key[0]} | {key[1]} | {col} ({profile}) | {len(rs)} | " + " | ".join(cells) + f" | {ref} |")
+        with ResultStore(path, create=False, readonly=True) as st:
+            for r in st.rows():
+                if r["planner"] in PLANNERS:
+                    groups[(r["scenario"], r["planner"], r.get("compat") or "followbench")].append(r)
+    return groups
+
+
+def table(stores: list[str], seeds: int | None, n_boot: int) -> str:
+    groups = load(stores)
+    if seeds is None:  # the seeds every row has
+        common = None
+        for rs in groups.values():
+            got = {int(r["seed"]) for r in rs}
+            common = got if common is None else common & got
+        keep = common or set()
+    else:
+        keep = set(range(seeds))
+    head = ["scene", "planner", "mode (profile)", "n", "SR %", "TinTPerson %", "Jerk m/s³", "failures", "paper SR"]
+    head += ["paper TinTPerson", "paper Jerk"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    for scene, title in SCENES:
+        for planner in PLANNERS:
+            for compat in ("followbench", "released"):
+                rs = [r for r in groups.get((scene, planner, compat), []) if int(r["seed"]) in keep]
+                if not rs:
+                    continue
+                lab = f"{scene}|{planner}|{compat}"
+                sr = cell([r["metrics"].get("sr") for r in rs], 1.0, 0, lab + "|sr", n_boot, False)
+                tin = cell([r["metrics"].get("tin_tperson") for r in rs], 1.0, 1, lab + "|tin", n_boot)
+                jerk = cell([r["metrics"].get("jerk") for r in rs], 1.0, 2, lab + "|jerk", n_boot)
+                mode = "defaults" if compat == "followbench" else "--compat released"
+                paper = PAPER[(scene, planner)] if compat == "released" else ("", "", "")
+                row = [title, planner, f"{mode} ({rs[0]['profile']})", str(len(rs)), sr, tin, jerk, failures(rs)]
+                lines.append("| " + " | ".join([*row, *paper]) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--store", help="results store (SQLite); rerunning resumes")
-    ap.add_argument("--released", action="store_true", help="the released values (see the module docstring)")
-    ap.add_argument("--planners", help="comma-separated subset of the suite's planners")
-    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--seeds", type=int, help="only the first N seeds")
-    ap.add_argument("--limit", type=int, help="run at most N new episodes, then stop")
-    ap.add_argument("--table", nargs="+", metavar="STORE", help="print the table from these stores")
+    ap.add_argument("stores", nargs="+", help="results stores of fb bench (defaults and/or --compat released)")
+    ap.add_argument("--seeds", type=int, help="only seeds 0..N-1 (default: the seeds every row finished)")
     ap.add_argument("--boot", type=int, default=2000, help="bootstrap resamples for the CIs")
     args = ap.parse_args()
-    if args.table:
-        table(args.table, args.boot)
-    elif args.store:
-        run(args)
-    else:
-        ap.error("give --store (to run) or --table STORE...")
+    print(table(args.stores, args.seeds, args.boot), end="")
 
 
 if __name__ == "__main__":
