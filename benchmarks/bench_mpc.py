@@ -10,7 +10,7 @@ target hidden for steps 50-99 (the search path). Each planner then replays the o
 of the solver alone (``PlanDebug.info["solve_ms"]``), the ADMM iterations and how many calls
 stopped below the tolerance within the iteration cap.
 
-    python benchmarks/bench_mpc.py [--steps 150] [--ipopt-every 6] [--no-ipopt]
+    python benchmarks/bench_mpc.py [--steps 150] [--ipopt-every 6] [--no-ipopt] [--hand-built]
         [--rda-src PATH --rda-python PATH]
 
 * IPOPT reference check: every ``--ipopt-every``-th recorded ``mpc`` problem is solved again by
@@ -240,6 +240,82 @@ def ipopt_check(problems: list[dict[str, Any]], every: int, config: Any) -> dict
     return out
 
 
+def _box(cx: float, cy: float, ax: float, ay: float, ang: float = 0.0) -> np.ndarray:
+    c, s = math.cos(ang), math.sin(ang)
+    base = np.array([[-ax, -ay], [ax, -ay], [ax, ay], [-ax, ay]])
+    return np.array([cx, cy]) + base @ np.array([[c, s], [-s, c]])
+
+
+#: the hand-built problems (those of tests/planners/test_rda.py): name, state, executed velocity,
+#: goal, boxes (4, 2), people (x, y, vx, vy; radius 0.3 m)
+HAND_BUILT: tuple[tuple[str, Any, tuple[float, float], Any, list[Any], list[tuple[float, ...]]], ...] = (
+    ("box straight ahead", np.zeros(3), (0.0, 0.0), np.array([5.0, 0.0, 0.0]), [_box(2.3, -0.45, 0.3, 0.5)], []),
+    (
+        "wall alongside",
+        np.array([0.0, -0.6, 0.3]),
+        (1.0, 0.2),
+        np.array([6.0, 0.9, 0.0]),
+        [_box(3.0, 1.35, 6.0, 0.05)],
+        [],
+    ),
+    ("person crossing", np.zeros(3), (1.5, 0.0), np.array([6.0, 0.0, 0.0]), [], [(2.5, -1.2, 0.0, 1.0)]),
+    (
+        "rotated box + person",
+        np.array([1.0, 1.0, 1.0]),
+        (0.5, -0.5),
+        np.array([3.0, 4.0, 1.5]),
+        [_box(2.0, 2.5, 0.5, 0.2, 0.6)],
+        [(3.0, 3.0, -0.5, -0.5)],
+    ),
+)
+
+
+def hand_built_check() -> list[tuple[str, int, float, float, float, float]]:
+    """Per hand-built problem, solved to convergence (50 ADMM iterations, tolerance 1e-5, OSQP
+    1e-6) and by IPOPT (best of two starts): name, slots, our cost, IPOPT's, the relative
+    difference, our largest constraint violation (m)."""
+    from followbench.types import RobotSpec
+    from followbench_planners.mpc.rda import RDAConfig, RDAObstacles, RDASolver
+    from followbench_planners.mpc.reference import ReferenceSolver, best_of, evaluate_plan
+
+    cfg = RDAConfig.from_robot(
+        RobotSpec(v_min_mps=-2.0, v_max_mps=2.0), max_iterations=50, tolerance=1e-5, osqp_eps=1e-6
+    )
+    out = []
+    for name, state, vel, goal, polys, people in HAND_BUILT:
+        parts = [RDAObstacles.from_polygons(polys)] if polys else []
+        if people:
+            arr = np.array(people, float)
+            parts.append(RDAObstacles.from_disks(arr[:, :2], 0.3, arr[:, 2:]))
+        obs = RDAObstacles.concat(*parts)
+        res = RDASolver(cfg).solve(state, goal, obs, velocity=vel)
+        ref = ReferenceSolver(cfg, res.slots)
+        idx = res.obstacle_index
+        best = best_of(
+            [
+                ref.solve(state, vel, res.reference, cfg.ref_speed_mps, obs, idx, res.controls),
+                ref.solve(state, vel, res.reference, cfg.ref_speed_mps, obs, idx, None),
+            ]
+        )
+        sub = obs.subset(idx)
+        ours = evaluate_plan(cfg, state, vel, res.reference, cfg.ref_speed_mps, sub, res.controls, res.safety_distances)
+        theirs = evaluate_plan(
+            cfg, state, vel, res.reference, cfg.ref_speed_mps, sub, best.controls, best.safety_distances
+        )
+        rel = (ours.cost - theirs.cost) / max(abs(theirs.cost), 1e-9)
+        out.append((name, int(res.slots), float(ours.cost), float(theirs.cost), rel, float(ours.violation)))
+    return out
+
+
+def print_hand_built() -> None:
+    print("hand-built problems, converged, against IPOPT (OBCA): per problem")
+    print(
+        f"{'problem':22s} {'slots':>5s} {'our cost':>10s} {'IPOPT cost':>10s} {'ours vs IPOPT':>13s} {'violation':>10s}"
+    )
+    for name, slots, ours, theirs, rel, viol in hand_built_check():
+        print(f"{name:22s} {slots:5d} {ours:10.3f} {theirs:10.3f} {100 * rel:12.3f}% {1e3 * viol:7.3f} mm")
+
+
 def box_ablation(steps: int = 60) -> list[tuple[float, bool, float, float]]:
     """A 0.6 x 1.0 m box across the way to a goal 2.4 m beyond it, 0.1 m off the line (a
     centred box makes the side it is passed on a tie of rounding errors; robot at the origin,
@@ -321,10 +397,14 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=150)
     ap.add_argument("--ipopt-every", type=int, default=6)
     ap.add_argument("--no-ipopt", action="store_true")
+    ap.add_argument("--hand-built", action="store_true", help="only the per-problem IPOPT check of the hand-built set")
     ap.add_argument("--planners", default="mpc,mpc-traj,mpc-ds")
     ap.add_argument("--rda-src", default=os.environ.get("FB_RDA_SRC"))
     ap.add_argument("--rda-python", default=os.environ.get("FB_RDA_PYTHON"))
     args = ap.parse_args()
+    if args.hand_built:
+        print_hand_built()
+        return
 
     t0 = time.perf_counter()
     speed0 = machine_speed()
@@ -430,6 +510,8 @@ def main() -> None:
                     f"{100 * c['within_2pct']:7.1f}% {c['max_violation_mm']:11.2f} mm"
                 )
             print(f"IPOPT median solve time {chk['ipopt']['median_ms']:.0f} ms per start")
+            print()
+            print_hand_built()
     print()
     print("box straight ahead, goal 2.4 m beyond it (closed loop, 60 steps): least clearance reached / planned")
     for penalty, certificate, reached, planned in box_ablation():
