@@ -223,11 +223,15 @@ def ipopt_check(problems: list[dict[str, Any]], every: int, config: Any) -> dict
             theirs = evaluate_plan(
                 config, state, vel, r.reference, vref, src.subset(idx), best.controls, best.safety_distances
             )
-            rows[label].append(((ours.cost - theirs.cost) / max(abs(theirs.cost), 1e-9), ours.violation))
+            rows[label].append(
+                ((ours.cost - theirs.cost) / max(abs(theirs.cost), 1e-9), ours.violation, theirs.violation)
+            )
     out = {}
     for label, vals in rows.items():
         rel = np.array([v[0] for v in vals])
         viol = np.array([v[1] for v in vals])
+        ref_viol = np.array([v[2] for v in vals])
+        feasible = ref_viol <= 1e-3  # IPOPT found a plan within 1 mm of every constraint
         out[label] = {
             "n": float(rel.size),
             "median_pct": 100 * float(np.median(rel)),
@@ -235,6 +239,12 @@ def ipopt_check(problems: list[dict[str, Any]], every: int, config: Any) -> dict
             "max_pct": 100 * float(rel.max()),
             "within_2pct": float((rel <= 0.02).mean()),
             "max_violation_mm": 1e3 * float(viol.max()),
+            "n_feasible": float(feasible.sum()),
+            "within_2pct_feasible": float((rel[feasible] <= 0.02).mean()) if feasible.any() else math.nan,
+            "max_violation_feasible_mm": 1e3 * float(viol[feasible].max()) if feasible.any() else math.nan,
+            "over_1mm": float((viol > 1e-3).sum()),
+            "over_1mm_ipopt_too": float(((viol > 1e-3) & ~feasible).sum()),
+            "max_ipopt_violation_mm": 1e3 * float(ref_viol.max()),
         }
     out["ipopt"] = {"median_ms": 1e3 * float(np.median(t_ipopt)) / 2.0}
     return out
@@ -508,6 +518,13 @@ def main() -> None:
                 print(
                     f"{label:18s} {int(c['n']):8d} {c['median_pct']:7.2f}% {c['p90_pct']:7.2f}% {c['max_pct']:7.2f}% "
                     f"{100 * c['within_2pct']:7.1f}% {c['max_violation_mm']:11.2f} mm"
+                )
+                print(
+                    f"{'':18s} IPOPT itself violates a constraint by > 1 mm on {int(c['n'] - c['n_feasible'])} "
+                    f"(its largest: {c['max_ipopt_violation_mm']:.2f} mm); ours "
+                    f"> 1 mm on {int(c['over_1mm'])}, of which {int(c['over_1mm_ipopt_too'])} where IPOPT's is too. "
+                    f"On the {int(c['n_feasible'])} feasible ones: {100 * c['within_2pct_feasible']:.1f}% within "
+                    f"2 %, our largest violation {c['max_violation_feasible_mm']:.2f} mm"
                 )
             print(f"IPOPT median solve time {chk['ipopt']['median_ms']:.0f} ms per start")
             print()
