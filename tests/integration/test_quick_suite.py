@@ -1,12 +1,12 @@
 """The bundled ``quick`` suite, run to the end by every built-in planner (issue 7, "Done when").
 
-``fb bench quick --planners sfm,dwa,dwa-traj,bso-hfc --workers 2`` (and, under ``-m slow``, the
-slower planners): all 16 paper scenario types,
+``fb bench quick --planners sfm,dwa,dwa-traj,bso-hfc,mpc,mpc-traj,mpc-ds --workers 2`` (and, under
+``-m slow``, the slower planners): all 16 paper scenario types,
 small crowds, 2 seeds, back and side following at 1.5 m, 64 episodes per planner (about a
-minute on 2 cores for the reactive planners, bso-hfc at a few ms per plan adds the most; rl's
-64 episodes took 443 s of CPU on a busy machine). Every episode must run to its end or to a
-collision (no planner error, no crash, no timeout), and the per-planner outcome must match ``MEASURED``: how many
-episodes ended in a collision (by kind) and the mean ASR and TVR. The crowd and layout
+minute on 2 cores for the reactive planners, bso-hfc at a few ms per plan adds the most; the MPC
+family's 64 episodes took 163-223 s of CPU each on a busy machine, rl's 443 s). Every episode must run to its
+end or to a collision (no planner error, no crash, no timeout), and the per-planner outcome must match
+``MEASURED``: how many episodes ended in a collision (by kind) and the mean ASR and TVR. The crowd and layout
 scenes do make the planners collide sometimes (the benchmark's point); a change in those
 counts beyond the tolerance is a regression, or an improvement (then update the table).
 """
@@ -27,7 +27,7 @@ pytest.importorskip("followbench_scenarios")
 
 from followbench.bench.store import ResultStore  # noqa: E402
 
-PLANNERS = ("sfm", "dwa", "dwa-traj", "bso-hfc", "mpc")
+PLANNERS = ("sfm", "dwa", "dwa-traj", "bso-hfc", "mpc", "mpc-traj", "mpc-ds")
 #: Planners whose 64 episodes take minutes on 2 cores: checked by ``nox -s slow`` (``-m slow``) only.
 SLOW_PLANNERS = ("adap-rpf", "rl") if importlib.util.find_spec("torch") is not None else ()
 
@@ -39,6 +39,8 @@ MEASURED: dict[str, tuple[int, int, int, float, float]] = {
     "dwa-traj": (0, 0, 1, 98.4, 89.3),
     "bso-hfc": (0, 0, 0, 100.0, 97.8),
     "mpc": (0, 0, 0, 100.0, 96.5),
+    "mpc-traj": (0, 0, 0, 100.0, 97.6),
+    "mpc-ds": (0, 0, 0, 100.0, 98.6),
     "adap-rpf": (0, 0, 0, 100.0, 99.3),
     "rl": (0, 0, 14, 78.1, 66.4),
 }
