@@ -14,6 +14,11 @@ mean, 2000 resamples], as ``fb report``; the failure breakdown; the paper's figu
 
     python benchmarks/cistats_mpc.py cistats-mpc.sqlite cistats-mpc-released.sqlite [--seeds N]
 
+The A/B of docs/planners-mpc.md (the released ``mpc`` in Cluttered Space with mpc-ds's released
+DBSCAN, eps 0.5 / min_samples 3, every other value released; resumable)::
+
+    python benchmarks/cistats_mpc.py --ab-eps STORE [--ab-seeds 10]
+
 ``--seeds N`` restricts every row to the seeds 0..N-1 that every planner and mode finished, so that
 the rows of a run still in progress compare the same episodes. The default rows use the ``paper``
 metric profile, the released rows the release's ``followbench-v1`` (what ``--compat released``
@@ -121,13 +126,42 @@ def table(stores: list[str], seeds: int | None, n_boot: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+def ab_eps(store: str, seeds: int) -> None:
+    """The released mpc on Cluttered Space (20 obstacles, 30 humans, back 1.5 m) with DBSCAN eps
+    0.5 / min_samples 3; prints collisions and mean TinTPerson beside the same seeds' rows."""
+    from followbench.bench.executors import make_executor
+    from followbench.bench.jobs import JobFactory
+    from followbench.bench.store import open_store
+    from followbench.bench.sweep import run_sweep
+
+    f = JobFactory()
+    scene = {"obstacles": 20, "humans": 30, "follow": "back", "distance": 1.5}
+    pp = {"dbscan_eps_m": 0.5, "dbscan_min_samples": 3}
+    jobs = [
+        f.make("mpc", "cluttered", s, planner_params=pp, scenario_params=scene, compat="released") for s in range(seeds)
+    ]
+    with open_store(store) as st:
+        run_sweep(jobs, st, make_executor("process", 2))
+        rows = [r for r in st.rows() if r["planner"] == "mpc" and int(r["seed"]) < seeds]
+    hits = sum(1 for r in rows if r["termination"] == "collision")
+    tin = float(np.mean([r["metrics"]["tin_tperson"] for r in rows]))
+    print(f"released mpc, eps 0.5 / 3, Cluttered Space seeds 0-{seeds - 1}: {hits} collisions, TinTPerson {tin:.1f} %")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("stores", nargs="+", help="results stores of fb bench (defaults and/or --compat released)")
+    ap.add_argument("stores", nargs="*", help="results stores of fb bench (defaults and/or --compat released)")
+    ap.add_argument("--ab-eps", metavar="STORE", help="run the eps 0.5 A/B of the released mpc into STORE")
+    ap.add_argument("--ab-seeds", type=int, default=10)
     ap.add_argument("--seeds", type=int, help="only seeds 0..N-1 (default: the seeds every row finished)")
     ap.add_argument("--boot", type=int, default=2000, help="bootstrap resamples for the CIs")
     args = ap.parse_args()
-    print(table(args.stores, args.seeds, args.boot), end="")
+    if args.ab_eps:
+        ab_eps(args.ab_eps, args.ab_seeds)
+    elif args.stores:
+        print(table(args.stores, args.seeds, args.boot), end="")
+    else:
+        ap.error("give results stores (the table) or --ab-eps STORE")
 
 
 if __name__ == "__main__":
