@@ -24,6 +24,21 @@ def followbench_register_planners(registry: Any) -> None:
         summary="DWA w/ Traj.: 2 s rollouts tracking the CVKF-predicted target path",
     )
     registry.register(
+        "mpc",
+        "followbench_planners.mpc.mpc:MPCPlanner",
+        summary="MPC: RDA (ADMM, dual collision constraints) tracking the following pose (Han et al. 2023)",
+    )
+    registry.register(
+        "mpc-traj",
+        "followbench_planners.mpc.mpc_traj:MPCTrajPlanner",
+        summary="MPC w/ Traj.: RDA tracking the CVKF-predicted target trajectory, braking when NIS > 4",
+    )
+    registry.register(
+        "mpc-ds",
+        "followbench_planners.mpc.mpc_ds:MPCDSPlanner",
+        summary="MPC w/ DS: RDA MPC, RPF-Search's overtaking / fluid field on loss (Ye et al. 2025)",
+    )
+    registry.register(
         "bso-hfc",
         "followbench_planners.bso_hfc.planner:BSOHFCPlanner",
         summary="BSO-HFC: Hybrid A* + B-spline optimisation + OSQP MPC tracker (Lyu & Wu 2025)",
