@@ -1,7 +1,7 @@
 """The bundled ``quick`` suite, run to the end by every built-in planner (issue 7, "Done when").
 
-``fb bench quick --planners sfm,dwa,dwa-traj,bso-hfc,mpc,mpc-traj,mpc-ds --workers 2`` (and, under
-``-m slow``, the slower planners): all 16 paper scenario types,
+``fb bench quick --planners sfm,dwa,dwa-traj,bso-hfc,mpc --workers 2`` (and, under ``-m slow``,
+mpc-traj, mpc-ds, adap-rpf and rl): all 16 paper scenario types,
 small crowds, 2 seeds, back and side following at 1.5 m, 64 episodes per planner (about a
 minute on 2 cores for the reactive planners, bso-hfc at a few ms per plan adds the most; the MPC
 family's 64 episodes took 163-223 s of CPU each on a busy machine, rl's 489 s of CPU, 35 minutes
@@ -28,9 +28,11 @@ pytest.importorskip("followbench_scenarios")
 
 from followbench.bench.store import ResultStore  # noqa: E402
 
-PLANNERS = ("sfm", "dwa", "dwa-traj", "bso-hfc", "mpc", "mpc-traj", "mpc-ds")
+PLANNERS = ("sfm", "dwa", "dwa-traj", "bso-hfc", "mpc")
 #: Planners whose 64 episodes take minutes on 2 cores: checked by ``nox -s slow`` (``-m slow``) only.
-SLOW_PLANNERS = ("adap-rpf", "rl") if importlib.util.find_spec("torch") is not None else ()
+#: (mpc-traj and mpc-ds are here to keep CI's default run under its time budget: about 6 minutes of
+#: CPU between them.)
+SLOW_PLANNERS = ("mpc-traj", "mpc-ds") + (("adap-rpf", "rl") if importlib.util.find_spec("torch") is not None else ())
 
 #: planner -> (episodes ended by a collision with an obstacle, a human, the target;
 #: mean ASR %, mean TVR %), profile ``paper`` (TVR over N_max), this version
