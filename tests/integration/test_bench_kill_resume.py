@@ -82,7 +82,16 @@ def comparable(store: Path) -> dict[str, tuple[Any, ...]]:
 def run_until(args: list[str], store: Path, at_least: int, sig: int, timeout: float = 60.0) -> tuple[int, int, str]:
     """Start ``args`` in its own process group, send ``sig`` to the group once ``at_least``
     rows are stored; returns (exit code, rows stored at the signal, stdout + stderr)."""
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    # a background job of a non-interactive shell (CI, nohup ... &) inherits SIGINT ignored, and Python
+    # then keeps it ignored: give the sweep the default disposition, as a terminal's foreground job has
+    proc = subprocess.Popen(
+        args,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # noqa: PLW1509 - no threads here
+    )
     deadline = time.monotonic() + timeout
     n = 0
     try:
@@ -135,12 +144,9 @@ def test_sigkill_then_rerun_gives_the_same_store(reference: tuple[Path, Path], t
 
 def test_ctrl_c_stops_cleanly_and_resumes(reference: tuple[Path, Path], tmp_path: Path) -> None:
     suite, ref = reference
-    for attempt in range(3):  # on a starved machine the 48 short episodes can all end before the signal
-        store = tmp_path / f"interrupted-{attempt}.sqlite"
-        args = bench_args(suite, store, "--workers", "2", "--chunksize", "1")
-        code, n, output = run_until(args, store, at_least=3, sig=signal.SIGINT)
-        if not (code == 0 and n < 3):
-            break
+    store = tmp_path / "interrupted.sqlite"
+    args = bench_args(suite, store, "--workers", "2", "--chunksize", "1")
+    code, _, output = run_until(args, store, at_least=3, sig=signal.SIGINT)
     assert code == 130, output
     assert "interrupted:" in output and "rerun the same command to resume" in output
     kept = stored(store)
