@@ -244,9 +244,9 @@ def cluster_params(
 
         return NOT_RELEASED if default == released else released
 
-    split = next(spec for spec in CLUSTER_PARAMS if spec.name == "split_clusters")
+    shared = {spec.name: spec for spec in CLUSTER_PARAMS}
     return (
-        split,
+        shared["split_clusters"],
         ParamSpec(
             name="released_clusters",
             type="bool",
@@ -274,13 +274,7 @@ def cluster_params(
             help=f"DBSCAN min_samples, the point itself included (ours {min_default}; released {min_released}, "
             f"{script})",
         ),
-        ParamSpec(
-            name="dbscan_backend",
-            type="str",
-            default="kdtree",
-            choices=("kdtree", "sklearn"),
-            help="exact cKDTree DBSCAN (fast) or scikit-learn's (the released one); identical clusters",
-        ),
+        shared["dbscan_backend"],
         ParamSpec(
             name="people_motion",
             type="str",
