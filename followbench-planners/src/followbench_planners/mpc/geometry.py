@@ -108,56 +108,55 @@ def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[Float
     (padding) are no axes. About 60 numpy calls whatever N.
     """
     v = np.asarray(verts, float)
-    n = int(v.shape[0])
-    vx, vy = v[..., 0], v[..., 1]
+    n, e_ = int(v.shape[0]), int(v.shape[1])
+    # x and y together on (..., 2) arrays, each expression the same (and rounded the same) as its
+    # per-coordinate form: half the numpy calls, which are the whole cost at these sizes
+    h, ch, cand_box = _box_consts(hx, hy, e_)
     # (a) polygon vertices to the box: clamp
-    cx_ = np.clip(vx, -hx, hx)
-    cy_ = np.clip(vy, -hy, hy)
-    ax_ = cx_ - vx
-    ay_ = cy_ - vy
+    c = np.maximum(v, -h)
+    np.minimum(c, h, out=c)
     # (b) box corners to polygon edges
-    nxt = _next(int(v.shape[1]))
-    ex = vx[:, nxt] - vx
-    ey = vy[:, nxt] - vy
-    ee = ex * ex + ey * ey
+    nxt = _next(e_)
+    ed = v[:, nxt] - v  # (N, E, 2) edge vectors
+    sq = ed * ed
+    ee = sq[..., 0] + sq[..., 1]
     real = ee > _MIN_EDGE * _MIN_EDGE
     inv_ee = np.where(real, 1.0 / np.where(real, ee, 1.0), 0.0)  # padding: t = 0, the vertex itself
-    rx = _CORNERS[None, :, 0, None] * hx - vx[:, None, :]  # (N, 4, E)
-    ry = _CORNERS[None, :, 1, None] * hy - vy[:, None, :]
-    t = np.clip((rx * ex[:, None] + ry * ey[:, None]) * inv_ee[:, None], 0.0, 1.0)
-    bx = rx - t * ex[:, None]
-    by = ry - t * ey[:, None]
-    dx = np.concatenate([ax_, bx.reshape(n, -1)], axis=1)  # (N, 5E): box point - polygon point
-    dy = np.concatenate([ay_, by.reshape(n, -1)], axis=1)
-    d2 = dx * dx + dy * dy
+    r = ch[None, :, None, :] - v[:, None, :, :]  # (N, 4, E, 2) corner - vertex
+    pr = r * ed[:, None]
+    t = pr[..., 0] + pr[..., 1]
+    t *= inv_ee[:, None]
+    np.maximum(t, 0.0, out=t)
+    np.minimum(t, 1.0, out=t)
+    dd = np.empty((n, 5 * e_, 2))  # box point - polygon point of every candidate: (a) E, then (b) corner-major
+    np.subtract(c, v, out=dd[:, :e_])
+    np.subtract(r, t[..., None] * ed[:, None], out=dd[:, e_:].reshape(n, 4, e_, 2))
+    sq2 = dd * dd
+    d2 = sq2[..., 0] + sq2[..., 1]
     i = d2.argmin(axis=1)
-    rows = np.arange(n)
+    rows = _rows(n)
     dist = np.sqrt(d2[rows, i])
-    gx, gy = dx[rows, i], dy[rows, i]
-    e_ = int(v.shape[1])
-    corner = np.maximum(i - e_, 0) // e_  # (b) candidates are (corner, edge), corner-major
-    box = np.empty((n, 2))
-    box[:, 0] = np.where(i < e_, cx_[rows, np.minimum(i, e_ - 1)], _CORNERS[corner, 0] * hx)
-    box[:, 1] = np.where(i < e_, cy_[rows, np.minimum(i, e_ - 1)], _CORNERS[corner, 1] * hy)
+    g = dd[rows, i]  # (N, 2)
+    box = np.where((i < e_)[:, None], c[rows, np.minimum(i, e_ - 1)], cand_box[i])
     # separating axes: +-x, +-y (box) and the polygon's outward normals (unit)
     ln = np.sqrt(ee)
     inv_ln = np.where(real, 1.0 / np.where(real, ln, 1.0), 0.0)
-    nx = ey * inv_ln
-    ny = -ex * inv_ln
-    over = np.empty((n, 4 + int(v.shape[1])))
-    over[:, 0] = vx.max(axis=1) + hx  # moving the box along +x separates it by this much
-    over[:, 1] = hx - vx.min(axis=1)
-    over[:, 2] = vy.max(axis=1) + hy
-    over[:, 3] = hy - vy.min(axis=1)
-    over[:, 4:] = np.where(real, nx * vx + ny * vy + hx * np.abs(nx) + hy * np.abs(ny), np.inf)
+    nrm = ed[..., ::-1] * (_FLIP * inv_ln[..., None])  # (ey, -ex) / |e|
+    over = np.empty((n, 4 + e_))
+    np.add(v.max(axis=1), h, out=over[:, 0:3:2])  # moving the box along +x (+y) separates it by this much
+    np.subtract(h, v.min(axis=1), out=over[:, 1:4:2])
+    pv = nrm * v
+    sa = pv[..., 0] + pv[..., 1]
+    an = np.abs(nrm) * h
+    sa += an[..., 0]
+    sa += an[..., 1]
+    over[:, 4:] = np.where(real, sa, np.inf)
     j = over.argmin(axis=1)
     depth = over[rows, j]
-    normal = np.empty((n, 2))
     sep = (depth <= 0.0) & (dist > 0.0)
-    inv_d = 1.0 / np.where(sep, dist, 1.0)
-    normal[:, 0] = gx * inv_d
-    normal[:, 1] = gy * inv_d
+    normal = g * (1.0 / np.where(sep, dist, 1.0))[:, None]
     if not sep.all():
+        nx, ny = nrm[..., 0], nrm[..., 1]
         k = j - 4
         kk = np.maximum(k, 0)
         ux = np.where(j < 4, _AXES[np.minimum(j, 3), 0], nx[rows, kk])
@@ -175,7 +174,36 @@ def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[Float
 
 
 _CORNERS = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+_FLIP = np.array([1.0, -1.0])
 _NEXT: dict[int, IntArray] = {}
+_ROWS: dict[int, IntArray] = {}
+_BOX: dict[tuple[float, float, int], tuple[FloatArray, FloatArray, FloatArray]] = {}
+
+
+def _rows(n: int) -> IntArray:
+    r = _ROWS.get(n)
+    if r is None:
+        r = _ROWS[n] = np.arange(n)
+        r.flags.writeable = False
+    return r
+
+
+def _box_consts(hx: float, hy: float, e: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(hx, hy), the box's corners (4, 2), and the box point of each (corner, edge) candidate of
+    :func:`box_polygon_distance` indexed by candidate (the first ``e`` rows unused), cached."""
+    key = (hx, hy, e)
+    out = _BOX.get(key)
+    if out is None:
+        h = np.array([hx, hy])
+        ch = _CORNERS * h
+        cand = np.zeros((5 * e, 2))
+        cand[e:] = np.repeat(ch, e, axis=0)
+        for a in (h, ch, cand):
+            a.flags.writeable = False
+        out = _BOX[key] = (h, ch, cand)
+        if len(_BOX) > 64:  # many robot sizes in one process: keep the cache small
+            _BOX.pop(next(iter(_BOX)))
+    return out
 
 
 def _next(e: int) -> IntArray:

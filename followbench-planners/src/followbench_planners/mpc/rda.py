@@ -110,6 +110,8 @@ _CORNERS = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 
 #: axis normals of a point obstacle (a degenerate box): its multipliers live on them
 _POINT_A = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+#: OSQP's infinity (OSQP_INFTY): bounds beyond it are clamped to it, as ``OSQP.update`` does
+_OSQP_INFTY = 1e30
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -374,9 +376,10 @@ class RDAResult:
 # ----------------------------------------------------------------------------- models
 
 
-def _sinc(a: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """sin(a) / a and its derivative. |a| = |w| dt / 2 is at most 0.16 for the robot (pi rad/s,
-    0.1 s): up to 0.2 the Taylor series to a^8 is exact to 1e-15; beyond, the closed form."""
+def _sinc(a: FloatArray, derivative: bool = True) -> tuple[FloatArray, FloatArray | None]:
+    """sin(a) / a and its derivative (None unless ``derivative``). |a| = |w| dt / 2 is at most 0.16
+    for the robot (pi rad/s, 0.1 s): up to 0.2 the Taylor series to a^8 is exact to 1e-15; beyond,
+    the closed form."""
     if a.size and float(np.abs(a).max()) > 0.2:
         small = np.abs(a) < 1e-4
         a_safe = np.where(small, 1.0, a)
@@ -385,53 +388,81 @@ def _sinc(a: FloatArray) -> tuple[FloatArray, FloatArray]:
         return s, ds
     a2 = a * a
     s = 1.0 + a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0 + a2 * (1.0 / 362880.0))))
+    if not derivative:
+        return s, None
     ds = a * (-1.0 / 3.0 + a2 * (1.0 / 30.0 + a2 * (-1.0 / 840.0 + a2 * (1.0 / 45360.0))))
     return s, ds
+
+
+class _Arcs(NamedTuple):
+    """What a roll-out computed about its steps, for the linearisation at the same nominal:
+    sinc(w dt / 2) (T,), the mid-step heading phi (T,) and its cosine and sine."""
+
+    s: FloatArray
+    phi: FloatArray
+    c: FloatArray
+    sn: FloatArray
+
+
+def _rollout(state: FloatArray, u: FloatArray, dt_s: float, model: DynamicsModel) -> tuple[FloatArray, _Arcs]:
+    T = int(u.shape[0])
+    out = np.empty((T + 1, 3))
+    out[0] = state[:3]
+    th = out[:, 2]
+    th[0] = 0.0
+    np.cumsum(u[:, 1] * dt_s, out=th[1:])
+    th += state[2]
+    if model == "exact":
+        half = 0.5 * dt_s * u[:, 1]
+        s = _sinc(half, derivative=False)[0]
+        phi = th[:-1] + half
+    else:
+        s = np.ones(T)
+        phi = th[:-1].copy()
+    step = u[:, 0] * dt_s * s
+    c, sn = np.cos(phi), np.sin(phi)
+    np.cumsum(step * c, out=out[1:, 0])
+    out[1:, 0] += state[0]
+    np.cumsum(step * sn, out=out[1:, 1])
+    out[1:, 1] += state[1]
+    return out, _Arcs(s, phi, c, sn)
 
 
 def rollout(state: FloatArray, controls: FloatArray, dt_s: float, model: DynamicsModel = "exact") -> FloatArray:
     """States (T+1, 3) of controls (T, 2) from ``state`` (x, y, theta): the exact unicycle
     arcs (``exact``, what the simulator integrates) or forward Euler (``euler``, the released
     MPC's model). Headings are not wrapped."""
-    u = np.asarray(controls, float)
-    T = int(u.shape[0])
-    out = np.empty((T + 1, 3))
-    out[0] = state[:3]
-    th = state[2] + np.concatenate([[0.0], np.cumsum(u[:, 1] * dt_s)])
-    out[:, 2] = th
-    if model == "exact":
-        s, _ = _sinc(0.5 * dt_s * u[:, 1])
-        phi = th[:-1] + 0.5 * dt_s * u[:, 1]
-    else:
-        s = np.ones(T)
-        phi = th[:-1]
-    step = u[:, 0] * dt_s * s
-    out[0, 0:2] = state[:2]
-    out[1:, 0] = state[0] + np.cumsum(step * np.cos(phi))
-    out[1:, 1] = state[1] + np.cumsum(step * np.sin(phi))
-    return out
+    return _rollout(np.asarray(state, float), np.asarray(controls, float), dt_s, model)[0]
 
 
 def _linearise(
-    states: FloatArray, controls: FloatArray, dt_s: float, model: DynamicsModel
+    states: FloatArray, controls: FloatArray, dt_s: float, model: DynamicsModel, arcs: _Arcs | None = None
 ) -> tuple[FloatArray, FloatArray]:
     """Jacobians of x_{t+1}, y_{t+1} w.r.t. (theta_t, v_t, w_t) at the nominal (T, 2, 3), and
-    the constant part of x_{t+1}, y_{t+1} minus x_t, y_t: f - J (theta, v, w) (T, 2)."""
+    the constant part of x_{t+1}, y_{t+1} minus x_t, y_t: f - J (theta, v, w) (T, 2). ``arcs``:
+    those of the roll-out that made ``states`` from ``controls`` (the same numbers, not recomputed)."""
     th = states[:-1, 2]
     v = controls[:, 0]
     w = controls[:, 1]
     if model == "exact":
-        s, ds = _sinc(0.5 * dt_s * w)
+        if arcs is None:
+            s, ds = _sinc(0.5 * dt_s * w)
+            phi = th + 0.5 * dt_s * w
+            c, sn = np.cos(phi), np.sin(phi)
+        else:
+            s, phi, c, sn = arcs
+            ds = _sinc(0.5 * dt_s * w)[1]
+        assert ds is not None
         ds = 0.5 * dt_s * ds
-        phi = th + 0.5 * dt_s * w
     else:
         s, ds = np.ones_like(w), np.zeros_like(w)
-        phi = th
-    c, sn = np.cos(phi), np.sin(phi)
-    J = np.empty((th.shape[0], 2, 3))
+        c, sn = (np.cos(th), np.sin(th)) if arcs is None else (arcs.c, arcs.sn)
+    T = int(th.shape[0])
+    J = np.empty((T, 2, 3))
     vdt = v * dt_s
+    vs = vdt * s
     J[:, 0, 0] = -vdt * s * sn
-    J[:, 1, 0] = vdt * s * c
+    J[:, 1, 0] = vs * c
     J[:, 0, 1] = dt_s * s * c
     J[:, 1, 1] = dt_s * s * sn
     if model == "exact":
@@ -439,9 +470,15 @@ def _linearise(
         J[:, 1, 2] = vdt * (ds * sn + s * c * 0.5 * dt_s)
     else:
         J[:, :, 2] = 0.0
-    f = np.stack([vdt * s * c, vdt * s * sn], axis=1)
-    z = np.stack([th, v, w], axis=1)  # (T, 3)
-    const = f - np.einsum("tij,tj->ti", J, z)
+    # f - J (theta, v, w), the contraction written out; summed in the order numpy's einsum sums three
+    # terms (first + last, then the middle), so that the numbers are those of the einsum it replaces
+    const = np.empty((T, 2))
+    np.multiply(vs, c, out=const[:, 0])
+    np.multiply(vs, sn, out=const[:, 1])
+    jz = J[:, :, 0] * th[:, None]
+    jz += J[:, :, 2] * w[:, None]
+    jz += J[:, :, 1] * v[:, None]
+    const -= jz
     return J, const
 
 
@@ -612,6 +649,7 @@ class _StateControlQP:
         self.P_diag = np.zeros(self.n)
         self.P = sp.csc_matrix((np.ones(self.n), (np.arange(self.n), np.arange(self.n))), shape=(self.n, self.n))
         self.solver: osqp.OSQP | None = None
+        self._raw: Any = None
         self.x_last: FloatArray | None = None
         self.y_last: FloatArray | None = None
         self.cfg = cfg
@@ -642,15 +680,32 @@ class _StateControlQP:
                 polishing=True,
                 warm_starting=True,
             )
+            self._raw = getattr(self.solver, "_solver", None)
+        elif self._raw is not None:
+            # the extension object directly: what OSQP.update / OSQP.solve do, without their per-call
+            # bookkeeping (bounds clamped to +-OSQP_INFTY as they are there; an info namespace of ~30
+            # fields and the derivative cache per call are not built)
+            np.maximum(lo, -_OSQP_INFTY, out=lo)
+            np.minimum(hi, _OSQP_INFTY, out=hi)
+            self._raw.update_data_vec(q=q, l=lo, u=hi)
+            self._raw.update_data_mat(P_x=P_diag, P_i=None, A_x=self.data, A_i=None)
         else:
             self.solver.update(q=q, l=lo, u=hi, Px=P_diag, Ax=self.data)
-        res = self.solver.solve(raise_error=False)
-        it = int(res.info.iter)
+        if self._raw is not None:
+            self._raw.solve()
+            info = self._raw.info
+            sol = self._raw.solution
+            status, x = info.status_val, sol.x
+        else:
+            res = self.solver.solve(raise_error=False)
+            info, sol = res.info, res
+            status, x = res.info.status_val, res.x
+        it = int(info.iter)
         # solved, solved inaccurately, or stopped at the iteration cap (its last iterate: the controls are clipped
         # to their boxes by the caller; the cap is rarely reached, 0.2 % of the recorded set's QPs exceed 500)
-        if res.info.status_val in (1, 2, 7) and res.x is not None and np.all(np.isfinite(res.x)):
-            self.x_last = np.asarray(res.x)
-            self.y_last = np.asarray(res.y)
+        if status in (1, 2, 7) and x is not None and np.isfinite(x).all():
+            self.x_last = np.asarray(x)
+            self.y_last = np.asarray(sol.y)
             return self.x_last, it
         self.x_last = self.y_last = None
         return None, it
@@ -757,6 +812,14 @@ class RDASolver:
         self._hi0[qp.r_rate : qp.r_rate + 2 * (T - 1)] = rate
         self._lo0[qp.r_d : qp.r_d + T] = config.min_sd_m
         self._hi0[qp.r_d : qp.r_d + T] = config.max_sd_m
+        self._lo0[: 3 * T] = self._hi0[: 3 * T] = 0.0  # the dynamics rows: set every iteration
+        self._q0 = np.zeros(qp.n)
+        self._q0[qp.iD : qp.iW] = -config.slack_gain
+        self._wv = np.full((T, 3), -config.dt_s)  # the w entries of the dynamics rows (x, y: from the Jacobian)
+        self._box_lo = np.tile([config.v_min_mps, -config.w_max_radps], T)
+        self._box_hi = np.tile([config.v_max_mps, config.w_max_radps], T)
+        #: one step along the horizon, the last entry repeated
+        self._shift = np.concatenate([np.arange(1, T), [T - 1]])
         self._steps = np.arange(1, T + 1, dtype=float)
         #: an extra smooth cost of the planned positions, linearised each iteration: called with the
         #: nominal positions (T, 2) of steps 1..T, returns its gradient (T, 2) and a curvature (T,)
@@ -877,15 +940,15 @@ class RDASolver:
         # ---- nominal trajectory: the previous controls (shifted by one step) rolled out
         u_prev = self._u
         if matched and not self._first:
-            u_prev = np.concatenate([u_prev[1:], u_prev[-1:]], axis=0)
+            u_prev = u_prev[self._shift]
         lo_u, hi_u = self._control_bounds(v_now, w_now)
         lo_u2, hi_u2 = lo_u.reshape(T, 2), hi_u.reshape(T, 2)
         u_bar = self._project(u_prev, lo_u2, hi_u2)
-        s_bar = rollout(x0, u_bar, dt, cfg.dynamics)
+        s_bar, arcs = _rollout(x0, u_bar, dt, cfg.dynamics)
         ref = self._reference(reference, s_bar)
         d_bar = self._d
         if matched and not self._first:
-            d_bar = np.concatenate([d_bar[1:], d_bar[-1:]])
+            d_bar = d_bar[self._shift]
 
         # ---- obstacle slots
         idx = self._select(x0, obstacles)
@@ -893,8 +956,10 @@ class RDASolver:
         slot_obs = np.full(M, -1, np.int64)
         slot_obs[:n_obs] = idx
         src = np.full(M, -1, np.int64)
+        centres = np.zeros((0, 2))
         if n_obs:
-            src[:n_obs] = self._match(idx, _centres(obstacles.vertices[idx], obstacles.counts[idx]))
+            centres = _centres(obstacles.vertices[idx], obstacles.counts[idx])
+            src[:n_obs] = self._match(idx, centres)
         if cfg.slot_padding == "repeat" and 0 < n_obs < M:
             slot_obs[n_obs:] = idx[-1]
             if cfg.warm_start == "released" and not self._first:
@@ -917,31 +982,36 @@ class RDASolver:
                 A[point, :4] = _POINT_A
                 real[point] = 0.0
                 real[point, :4] = 1.0
-                b[point] = (A[point] * verts0[point][:, :1, :]).sum(-1)
+                av = A[point] * verts0[point][:, :1, :]
+                b[point] = av[..., 0] + av[..., 1]
             rect = _is_rectangle(A, real)
-            bt = b[:, None, :] + np.einsum("mek,mtk->mte", A, shift)  # b at each step
+            # b at each step: b + A shift
+            bt = A[:, None, :, 0] * shift[:, :, None, 0]
+            bt += A[:, None, :, 1] * shift[:, :, None, 1]
+            bt += b[:, None, :]
             # the current pose (t = 0) and, for fresh slots, the nominal (t = 1..T): one distance call
             if certificate:  # every certificate recomputed at the new nominal before the first QP
                 fresh = np.arange(n_act)
             else:
                 fresh = np.flatnonzero(src[active] < 0) if matched else np.zeros(0, np.int64)
             nf = int(fresh.size)
-            pts = np.concatenate([verts0, verts[fresh].reshape(nf * T, E, 2)], axis=0)
-            poses = np.concatenate(
-                [np.broadcast_to(x0, (n_act, 3)), np.broadcast_to(s_bar[1:], (nf, T, 3)).reshape(-1, 3)]
-            )
+            pts = np.empty((n_act + nf * T, E, 2))
+            pts[:n_act] = verts0
+            pts[n_act:] = verts[fresh].reshape(nf * T, E, 2)
+            poses = np.empty((n_act + nf * T, 3))
+            poses[:n_act] = x0
+            poses[n_act:].reshape(nf, T, 3)[:] = s_bar[1:]
             dist0, nrm0, bp0 = box_polygon_distance(to_body(pts, poses), self.hx, self.hy)
             if bool((dist0[:n_act] - radii <= 0.0).any()):
                 return self._fail("infeasible_start", x0, t_start, ob, n_act)
             if nf:
                 yb = nrm0[n_act:]
                 th = poses[n_act:, 2]
-                c, s = np.cos(th), np.sin(th)
-                yw = np.stack([c * yb[:, 0] - s * yb[:, 1], s * yb[:, 0] + c * yb[:, 1]], axis=1)
+                yw = _rotate(yb, np.cos(th), np.sin(th))
                 lam[fresh] = lambda_from_direction(
                     yw, np.repeat(A[fresh], T, axis=0), np.repeat(real[fresh], T, axis=0), np.repeat(rect[fresh], T)
                 ).reshape(nf, T, E)
-                mu[fresh] = np.concatenate([np.maximum(-yb, 0.0), np.maximum(yb, 0.0)], axis=1).reshape(nf, T, 4)
+                mu[fresh] = _split_signs(-yb).reshape(nf, T, 4)
                 bpt[fresh] = bp0[n_act:].reshape(nf, T, 2)
                 # the slack of the distance constraint of the certificate (not 0: a fresh slot would
                 # otherwise report its whole clearance as a change of z)
@@ -968,7 +1038,6 @@ class RDASolver:
             A_rep = np.repeat(A, T, axis=0)
             real_rep = np.repeat(real, T, axis=0)
             rect_rep = np.repeat(rect, T)
-            verts_flat = verts.reshape(n_act * T, E, 2)
         if not self._first:
             qsrc = np.full(M, -1, np.int64)
             qsrc[:n_act] = src[active]
@@ -978,7 +1047,7 @@ class RDASolver:
         best: _Iterate | None = None
         for k in range(cfg.max_iterations):
             P_diag, q, lo, hi = self._qp_values(
-                x0, s_bar, u_bar, ref, vref, lo_u, hi_u, lam, mu, z, zeta, xi, bpt, A, bt, radii
+                x0, s_bar, u_bar, ref, vref, lo_u, hi_u, lam, mu, z, zeta, xi, bpt, A, bt, radii, arcs
             )
             if prox > 0.0:  # proximal (Levenberg-Marquardt) term on the controls: prox/2 |u - u_bar|^2
                 P_diag[self._qp.iU : self._qp.iD] += prox
@@ -991,17 +1060,19 @@ class RDASolver:
                 break
             iters = k + 1
             u_bar = self._project(x_qp[self._qp.iU : self._qp.iD].reshape(T, 2), lo_u2, hi_u2)
-            d_bar = np.clip(x_qp[self._qp.iD : self._qp.iW], cfg.min_sd_m, cfg.max_sd_m)
-            s_bar = rollout(x0, u_bar, dt, cfg.dynamics)
+            d_bar = np.maximum(x_qp[self._qp.iD : self._qp.iW], cfg.min_sd_m)
+            np.minimum(d_bar, cfg.max_sd_m, out=d_bar)
+            s_bar, arcs = _rollout(x0, u_bar, dt, cfg.dynamics)
             if n_act == 0:
                 prim = dual = 0.0
                 status = "solved"
                 break
             # ---- (b): the dual sub-problems at the new nominal, then the multiplier updates
-            poses = np.broadcast_to(s_bar[1:], (n_act, T, 3)).reshape(-1, 3)
+            th_n = s_bar[1:, 2]
+            c, s = np.cos(th_n), np.sin(th_n)
             kappa = (zeta - d_bar[None, :] - radii[:, None]).reshape(-1)
             sol = solve_dual(
-                to_body(verts_flat, poses),
+                _to_body_steps(verts, s_bar[1:], c, s).reshape(n_act * T, E, 2),
                 self.hx,
                 self.hy,
                 kappa,
@@ -1013,12 +1084,9 @@ class RDASolver:
             )
             n_ipm += int(sol.closed_form.size - np.count_nonzero(sol.closed_form))
             dist = (sol.distance.reshape(n_act, T) - radii[:, None]).min(axis=0)
-            c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-            yb = sol.y_body
-            y_world = np.stack([c * yb[:, 0] - s * yb[:, 1], s * yb[:, 0] + c * yb[:, 1]], axis=1)
+            y_world = _rotate(sol.y_body.reshape(n_act, T, 2), c, s).reshape(n_act * T, 2)
             lam_new = lambda_from_direction(y_world, A_rep, real_rep, rect_rep).reshape(n_act, T, E)
-            qv = sol.q
-            mu_new = np.concatenate([np.maximum(qv, 0.0), np.maximum(-qv, 0.0)], axis=1).reshape(n_act, T, 4)
+            mu_new = _split_signs(sol.q).reshape(n_act, T, 4)
             value = sol.value.reshape(n_act, T)
             bpt_new = sol.box_point.reshape(n_act, T, 2)
             # the dual residual of the undamped update (so that damping cannot fake convergence)
@@ -1092,9 +1160,8 @@ class RDASolver:
     def _control_bounds(self, v_now: float, w_now: float) -> tuple[FloatArray, FloatArray]:
         """Box bounds of u_0..u_{T-1} (2T,), the first control tied to the executed velocity."""
         cfg = self.config
-        T = cfg.horizon
-        lo = np.tile([cfg.v_min_mps, -cfg.w_max_radps], T)
-        hi = np.tile([cfg.v_max_mps, cfg.w_max_radps], T)
+        lo = self._box_lo.copy()
+        hi = self._box_hi.copy()
         if cfg.tie_first_control:
             vlo, vhi = _reachable(v_now, cfg.a_max_mps2, cfg.decel_max_mps2, cfg.dt_s)
             wlo, whi = _reachable(w_now, cfg.alpha_max_radps2, cfg.alpha_max_radps2, cfg.dt_s)
@@ -1203,19 +1270,20 @@ class RDASolver:
         A: FloatArray,
         bt: FloatArray,
         radii: FloatArray,
+        arcs: _Arcs | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """P (diagonal), q, l, u of the state/control QP at the nominal (s_bar, u_bar); the
-        constraint matrix values are written into the QP's data array."""
+        """P (diagonal), q, l, u of the state/control QP at the nominal (s_bar, u_bar) (``arcs``:
+        those of the roll-out that made s_bar); the constraint matrix values are written into the
+        QP's data array."""
         cfg = self.config
         qp = self._qp
         T, M = cfg.horizon, cfg.max_obstacles
         dt = cfg.dt_s
         n_act = int(lam.shape[0])
         P = self._P0.copy()
-        q = np.zeros(qp.n)
-        q[: 3 * T] = (-2.0 * cfg.ws) * ref[1:].reshape(-1)
+        q = self._q0.copy()
+        np.multiply(-2.0 * cfg.ws, ref[1:].reshape(-1), out=q[: 3 * T])
         q[qp.iU : qp.iD : 2] = -2.0 * cfg.wu * vref
-        q[qp.iD : qp.iW] = -cfg.slack_gain
         if self.extra_cost is not None:
             grad, curv = self.extra_cost(s_bar[1:, 0:2])
             curv = np.maximum(np.asarray(curv, float), 0.0)
@@ -1224,20 +1292,20 @@ class RDASolver:
             q[0 : 3 * T : 3] += grad[:, 0] - curv * s_bar[1:, 0]
             q[1 : 3 * T : 3] += grad[:, 1] - curv * s_bar[1:, 1]
         # dynamics, linearised at the nominal
-        J, const = _linearise(s_bar, u_bar, dt, cfg.dynamics)
+        J, const = _linearise(s_bar, u_bar, dt, cfg.dynamics, arcs)
         data = qp.data
         data[qp.e_th] = -J[1:, :, 0].reshape(-1)
         data[qp.e_v] = -J[:, :, 1].reshape(-1)
-        wv = np.full((T, 3), -dt)
-        wv[:, 0:2] = -J[:, :, 2]
+        wv = self._wv
+        np.negative(J[:, :, 2], out=wv[:, 0:2])
         data[qp.e_w] = wv.reshape(-1)
-        rhs = np.zeros((T, 3))
+        lo = self._lo0.copy()
+        hi = self._hi0.copy()
+        rhs = lo[: 3 * T].reshape(T, 3)  # the dynamics rows' right-hand side (zeros where nothing is added)
         rhs[:, 0:2] = const
         rhs[0, 0:2] += x0[0:2] + J[0, :, 0] * x0[2]
         rhs[0, 2] = x0[2]
-        lo = self._lo0.copy()
-        hi = self._hi0.copy()
-        lo[: 3 * T] = hi[: 3 * T] = rhs.reshape(-1)
+        hi[: 3 * T] = lo[: 3 * T]
         lo[qp.r_box_u : qp.r_box_u + 2 * T] = lo_u
         hi[qp.r_box_u : qp.r_box_u + 2 * T] = hi_u
         # the slack rows (w >= 0) and the coupling rows (w >= -(I - r - d + zeta))
@@ -1360,6 +1428,41 @@ def _reachable(prev: float, accel: float, decel: float, dt: float) -> tuple[floa
         t_stop = -prev / decel
         hi = prev + decel * dt if t_stop >= dt else accel * (dt - t_stop)
     return lo, hi
+
+
+def _rotate(y: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
+    """Body-frame vectors y (..., 2) rotated into the world by the headings of cosine ``c`` and sine
+    ``s`` (broadcast against y's leading shape)."""
+    out = np.empty(y.shape)
+    y0, y1 = y[..., 0], y[..., 1]
+    np.multiply(c, y0, out=out[..., 0])
+    out[..., 0] -= s * y1
+    np.multiply(s, y0, out=out[..., 1])
+    out[..., 1] += c * y1
+    return out
+
+
+def _to_body_steps(verts: FloatArray, poses: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
+    """:func:`~followbench_planners.mpc.geometry.to_body` of every slot's vertices at each step
+    (M, T, E, 2) in the frame of that step's pose (T, 3) with the pose's heading cosine and sine
+    ``c``, ``s`` (T,): the same numbers, the trigonometry done once per step instead of per slot."""
+    dx = verts[..., 0] - poses[None, :, None, 0]
+    dy = verts[..., 1] - poses[None, :, None, 1]
+    cc, ss = c[None, :, None], s[None, :, None]
+    out = np.empty(verts.shape)
+    np.multiply(cc, dx, out=out[..., 0])
+    out[..., 0] += ss * dy
+    np.multiply(-ss, dx, out=out[..., 1])
+    out[..., 1] += cc * dy
+    return out
+
+
+def _split_signs(q: FloatArray) -> FloatArray:
+    """(max(q, 0), max(-q, 0)) side by side (N, 4) of q (N, 2): the robot multipliers of G^T mu = q."""
+    out = np.empty((q.shape[0], 4))
+    np.maximum(q, 0.0, out=out[:, 0:2])
+    np.maximum(-q, 0.0, out=out[:, 2:4])
+    return out
 
 
 def _centres(verts: FloatArray, counts: IntArray) -> FloatArray:
