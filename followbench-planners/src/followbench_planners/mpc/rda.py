@@ -396,12 +396,15 @@ def _sinc(a: FloatArray, derivative: bool = True) -> tuple[FloatArray, FloatArra
 
 class _Arcs(NamedTuple):
     """What a roll-out computed about its steps, for the linearisation at the same nominal:
-    sinc(w dt / 2) (T,), the mid-step heading phi (T,) and its cosine and sine."""
+    sinc(w dt / 2) (T,), the mid-step heading phi (T,) and its cosine and sine; the cosine and
+    sine of the headings theta_1..theta_T (T,)."""
 
     s: FloatArray
     phi: FloatArray
     c: FloatArray
     sn: FloatArray
+    ct: FloatArray
+    st: FloatArray
 
 
 def _rollout(state: FloatArray, u: FloatArray, dt_s: float, model: DynamicsModel) -> tuple[FloatArray, _Arcs]:
@@ -425,7 +428,7 @@ def _rollout(state: FloatArray, u: FloatArray, dt_s: float, model: DynamicsModel
     out[1:, 0] += state[0]
     np.cumsum(step * sn, out=out[1:, 1])
     out[1:, 1] += state[1]
-    return out, _Arcs(s, phi, c, sn)
+    return out, _Arcs(s, phi, c, sn, np.cos(th[1:]), np.sin(th[1:]))
 
 
 def rollout(state: FloatArray, controls: FloatArray, dt_s: float, model: DynamicsModel = "exact") -> FloatArray:
@@ -450,7 +453,7 @@ def _linearise(
             phi = th + 0.5 * dt_s * w
             c, sn = np.cos(phi), np.sin(phi)
         else:
-            s, phi, c, sn = arcs
+            s, phi, c, sn = arcs.s, arcs.phi, arcs.c, arcs.sn
             ds = _sinc(0.5 * dt_s * w)[1]
         assert ds is not None
         ds = 0.5 * dt_s * ds
@@ -797,6 +800,8 @@ class RDASolver:
         self.hx = 0.5 * config.length_m
         self.hy = 0.5 * config.width_m
         self._h4 = np.array([self.hx, self.hy, self.hx, self.hy])
+        self._cb = _CORNERS * np.array([self.hx, self.hy])
+        self._four = 4 * np.arange(config.max_obstacles * config.horizon)
         self._qp = _StateControlQP(config)
         T = config.horizon
         qp = self._qp
@@ -1006,8 +1011,7 @@ class RDASolver:
                 return self._fail("infeasible_start", x0, t_start, ob, n_act)
             if nf:
                 yb = nrm0[n_act:]
-                th = poses[n_act:, 2]
-                yw = _rotate(yb, np.cos(th), np.sin(th))
+                yw = _rotate(yb.reshape(nf, T, 2), arcs.ct, arcs.st).reshape(nf * T, 2)
                 lam[fresh] = lambda_from_direction(
                     yw, np.repeat(A[fresh], T, axis=0), np.repeat(real[fresh], T, axis=0), np.repeat(rect[fresh], T)
                 ).reshape(nf, T, E)
@@ -1068,8 +1072,7 @@ class RDASolver:
                 status = "solved"
                 break
             # ---- (b): the dual sub-problems at the new nominal, then the multiplier updates
-            th_n = s_bar[1:, 2]
-            c, s = np.cos(th_n), np.sin(th_n)
+            c, s = arcs.ct, arcs.st
             kappa = (zeta - d_bar[None, :] - radii[:, None]).reshape(-1)
             sol = solve_dual(
                 _to_body_steps(verts, s_bar[1:], c, s).reshape(n_act * T, E, 2),
@@ -1320,7 +1323,7 @@ class RDASolver:
             y = np.einsum("mte,mek->mtk", lam, A)  # (Ma, T, 2) world: the separating direction
             lb = (lam * bt).sum(-1)  # lambda^T b_t: the obstacle's support along it
             th = s_bar[1:, 2]
-            c, s = np.cos(th), np.sin(th)
+            c, s = (np.cos(th), np.sin(th)) if arcs is None else (arcs.ct, arcs.st)
             yx, yy = y[..., 0], y[..., 1]
             lo_c = np.full((_ROWS, M * T), -np.inf)
             if cfg.dual_step == "certificate" and cfg.accelerated:
@@ -1338,20 +1341,22 @@ class RDASolver:
                 cd[0, :na] = -1.0
                 cth[0, :na] = db.reshape(-1)
                 lo_c[0, :na] = (base - pb + db * th[None, :]).reshape(-1)
-                cb = _CORNERS * np.array([self.hx, self.hy])  # (4, 2)
+                cb = self._cb  # (4, 2) the robot's corners
                 ox = c[:, None] * cb[None, :, 0] - s[:, None] * cb[None, :, 1]  # (T, 4) world offsets R c
                 oy = s[:, None] * cb[None, :, 0] + c[:, None] * cb[None, :, 1]
                 proj = yx[..., None] * ox[None] + yy[..., None] * oy[None]  # (Ma, T, 4)
                 der = -yx[..., None] * oy[None] + yy[..., None] * ox[None]  # y . R'(theta) c
-                order = np.argsort(proj, axis=-1)[..., :2]
-                pj = np.take_along_axis(proj, order, axis=-1)
-                dj = np.take_along_axis(der, order, axis=-1)
-                tie = (pj[..., 1] - pj[..., 0] < _TIE_M).reshape(-1)  # two corners of one face
+                # the two nearest corners (argsort's order, ties included), read by flat index
+                order = np.argsort(proj, axis=-1)[..., :2].reshape(na, 2) + self._four[:na, None]
+                pflat = proj.reshape(-1)
+                p0, p1 = pflat[order[:, 0]], pflat[order[:, 1]]
+                d1 = der.reshape(-1)[order[:, 1]]
+                tie = p1 - p0 < _TIE_M  # two corners of one face
                 cx[1, :na] = np.where(tie, yx.reshape(-1), 0.0)
                 cy[1, :na] = np.where(tie, yy.reshape(-1), 0.0)
                 cd[1, :na] = np.where(tie, -1.0, 0.0)
-                cth[1, :na] = np.where(tie, dj[..., 1].reshape(-1), 0.0)
-                lo_c[1, :na] = np.where(tie, (base - pj[..., 1] + dj[..., 1] * th[None, :]).reshape(-1), -np.inf)
+                cth[1, :na] = np.where(tie, d1, 0.0)
+                lo_c[1, :na] = np.where(tie, base.reshape(-1) - p1 + d1 * np.tile(th, n_act), -np.inf)
                 q[qp.iW : qp.iW + na] = cfg.exact_penalty
                 lo[qp.r_w : qp.r_w + na] = 0.0
             else:
