@@ -1138,7 +1138,13 @@ class RDASolver:
         # ---- keep the warm start
         self._u = u_bar
         self._d = d_bar
-        self._store(active, slot_obs, obstacles, lam, mu, z, zeta, xi, bpt)
+        if n_act:
+            # the slots' centres (those of the selected obstacles unless slots were padded) and their
+            # velocity over the first step (shift's first column is displacement at step 1)
+            c_act = centres if n_act == n_obs else _centres(obstacles.vertices[ob], obstacles.counts[ob])
+            self._store(n_act, c_act, shift[:, 0] / dt, lam, mu, z, zeta, xi, bpt)
+        else:
+            self._store(0, centres, centres, lam, mu, z, zeta, xi, bpt)
         self._first = False
         return RDAResult(
             status=status,
@@ -1229,9 +1235,9 @@ class RDASolver:
 
     def _store(
         self,
-        active: npt.NDArray[np.bool_],
-        slot_obs: IntArray,
-        obstacles: RDAObstacles,
+        n_act: int,
+        centres: FloatArray,
+        velocities: FloatArray,
         lam: FloatArray,
         mu: FloatArray,
         z: FloatArray,
@@ -1239,21 +1245,17 @@ class RDASolver:
         xi: FloatArray,
         bpt: FloatArray,
     ) -> None:
+        """Keep the multipliers of the active slots (the first ``n_act``: slots are filled in order)
+        with their obstacles' centres and velocities (n_act, 2) for the next call's matching."""
         sl = self._slots
-        a = np.flatnonzero(active)
-        sl.lam[:] = 0.0
-        sl.mu[:] = 0.0
-        sl.z[:] = 0.0
-        sl.zeta[:] = 0.0
-        sl.xi[:] = 0.0
-        sl.bpt[:] = 0.0
-        sl.used[:] = False
-        if a.size:
-            ob = slot_obs[a]
-            sl.lam[a], sl.mu[a], sl.z[a], sl.zeta[a], sl.xi[a], sl.bpt[a] = lam, mu, z, zeta, xi, bpt
-            sl.centre[a] = _centres(obstacles.vertices[ob], obstacles.counts[ob])
-            sl.velocity[a] = obstacles.displacement(np.ones(1), self.config.dt_s)[ob, 0] / self.config.dt_s
-            sl.used[a] = True
+        for arr, new in ((sl.lam, lam), (sl.mu, mu), (sl.z, z), (sl.zeta, zeta), (sl.xi, xi), (sl.bpt, bpt)):
+            arr[:n_act] = new
+            arr[n_act:] = 0.0
+        sl.used[:n_act] = True
+        sl.used[n_act:] = False
+        if n_act:
+            sl.centre[:n_act] = centres
+            sl.velocity[:n_act] = velocities
 
     def _qp_values(
         self,
