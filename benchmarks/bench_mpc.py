@@ -106,6 +106,14 @@ def machine_speed() -> tuple[float, float]:
     return 10.0 * (c1 - c0), 1e3 * (c2 - c1)
 
 
+def _load() -> str:
+    """The 1, 5 and 15 minute load averages (what ``uptime`` shows), or "n/a"."""
+    try:
+        return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "n/a"
+
+
 def record(steps: int) -> list[tuple[str, Any, list[Any]]]:
     out = []
     for scen, params, seed in SCENES:
@@ -418,7 +426,10 @@ def main() -> None:
 
     t0 = time.perf_counter()
     speed0 = machine_speed()
-    print(f"machine: numpy call on 40 numbers {speed0[0]:.2f} us, empty Python loop {speed0[1]:.0f} ns (CPU time)")
+    print(
+        f"machine: numpy call on 40 numbers {speed0[0]:.2f} us, empty Python loop {speed0[1]:.0f} ns (CPU time); "
+        f"load average {_load()}"
+    )
     episodes = record(args.steps)
     n_obs = sum(len(o) for _, _, o in episodes)
     print(
@@ -536,7 +547,7 @@ def main() -> None:
         print(f"  exact_penalty {penalty:6.0f}  penetration_certificate {certificate!s:5s}  {got:>10s}", end="")
         print(f"  {planned:7.3f} m")
     speed1 = machine_speed()
-    print(f"machine at the end: numpy call {speed1[0]:.2f} us, Python loop {speed1[1]:.0f} ns")
+    print(f"machine at the end: numpy call {speed1[0]:.2f} us, Python loop {speed1[1]:.0f} ns; load average {_load()}")
     print(f"\ntotal {time.perf_counter() - t0:.0f} s")
 
 
