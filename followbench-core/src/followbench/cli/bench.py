@@ -296,7 +296,7 @@ class _NoStore:
 
 
 @click.command("report")
-@click.argument("store_path", type=click.Path(dir_okay=False))
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option(
     "--out",
     "out_dir",
@@ -315,17 +315,89 @@ class _NoStore:
     show_default=True,
     help="Bootstrap resamples for the 95% CIs.",
 )
-@click.option("--json", "json_mode", is_flag=True, help="Print what was written as JSON.")
+@click.option(
+    "--results",
+    "results_md",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Write the results page (e.g. docs/results.md, figures beside it in results/) from INPUTS "
+    "(stores and/or .csv.gz exports) instead of a report folder.",
+)
+@click.option("--claims", type=click.Path(dir_okay=False), default=None, help="--results: the claims file.")
+@click.option(
+    "--paper", type=click.Path(dir_okay=False), default=None, help="--results: the paper's numbers (paper.yaml)."
+)
+@click.option("--no-figures", is_flag=True, help="--results: write the page only (figure links as if drawn).")
+@click.option(
+    "--leaderboard",
+    "board",
+    is_flag=True,
+    help="Rank the planners of INPUTS (stores and/or exports) with paired tests (same episodes).",
+)
+@click.option("--suite", default=None, help="--leaderboard: only the episodes of this suite (name or YAML file).")
+@click.option(
+    "--metric", default="sr", show_default=True, help="--leaderboard: the metric to rank on (any metric of the rows)."
+)
+@click.option(
+    "--compat",
+    type=click.Choice(["followbench", "released"]),
+    default="followbench",
+    show_default=True,
+    help="--leaderboard: which compat mode's rows to rank.",
+)
+@click.option(
+    "--markdown",
+    "markdown_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="--leaderboard: also write the table as Markdown to this file.",
+)
+@click.option("--json", "json_mode", is_flag=True, help="Print what was written (or the leaderboard) as JSON.")
 def report_cmd(
-    store_path: str, out_dir: str, profile: str | None, no_replays: bool, n_boot: int, json_mode: bool
+    inputs: tuple[str, ...],
+    out_dir: str,
+    profile: str | None,
+    no_replays: bool,
+    n_boot: int,
+    results_md: str | None,
+    claims: str | None,
+    paper: str | None,
+    no_figures: bool,
+    board: bool,
+    suite: str | None,
+    metric: str,
+    compat: str,
+    markdown_path: str | None,
+    json_mode: bool,
 ) -> None:
-    """Tables (Markdown, CSV), figures (PNG, SVG) and an index.html from a results store."""
-    from followbench.bench.report import build_report
+    """Reports from results stores.
 
+    \b
+    fb report STORE [--out DIR]          tables, figures, replays and index.html of one store
+    fb report --results docs/results.md --claims results/claims.yaml --paper results/paper.yaml results/*.csv.gz
+                                         the results page: the paper's suites, claims and figures
+    fb report --leaderboard STORE... [--suite paper-cistats] [--metric sr]
+                                         planners ranked with paired tests (McNemar / Wilcoxon, Holm)
+    """
     if profile is not None:
         profile = _check_profile(profile)
+    if results_md is not None and board:
+        raise ParamError("--results and --leaderboard: choose one")
+    if results_md is not None:
+        _results(inputs, results_md, claims, paper, no_figures, n_boot, json_mode)
+        return
+    if board:
+        _leaderboard(inputs, suite, metric, compat, profile, n_boot, markdown_path, json_mode)
+        return
+    for flag, given in (("--claims", claims), ("--paper", paper), ("--suite", suite), ("--markdown", markdown_path)):
+        if given is not None:
+            raise ParamError(f"{flag} needs --results or --leaderboard")
+    if len(inputs) != 1:
+        raise ParamError(f"fb report STORE takes one store, got {len(inputs)} (several: --results or --leaderboard)")
+    from followbench.bench.report import build_report
+
     ensure_dir(out_dir, "--out")
-    result = build_report(store_path, out_dir, profile=profile, replays=not no_replays, n_boot=n_boot)
+    result = build_report(inputs[0], out_dir, profile=profile, replays=not no_replays, n_boot=n_boot)
     if json_mode:
         print_json(result.as_dict())
         return
@@ -336,6 +408,113 @@ def report_cmd(
         f"{len(result.replays)} replays"
     )
     click.echo(f"wrote {Path(result.index).absolute()}")
+
+
+def _results(
+    inputs: tuple[str, ...],
+    out: str,
+    claims: str | None,
+    paper: str | None,
+    no_figures: bool,
+    n_boot: int,
+    json_mode: bool,
+) -> None:
+    from followbench.bench.results_doc import build_results_doc
+
+    for flag, path in (("--claims", claims), ("--paper", paper)):
+        if path is not None and not Path(path).is_file():
+            raise ParamError(f"{flag}: {path}: no such file")
+    ensure_parent(out, "--results")
+    cmd = "fb report --results " + " ".join(
+        [out, *(f"{f} {v}" for f, v in (("--claims", claims), ("--paper", paper)) if v), *inputs]
+    )
+    doc = build_results_doc(
+        list(inputs), out, claims=claims, paper=paper, figures=not no_figures, n_boot=n_boot, command=cmd
+    )
+    if json_mode:
+        print_json(doc.as_dict())
+        return
+    verdicts: dict[str, int] = {}
+    for _, _, v in doc.claims:
+        verdicts[v] = verdicts.get(v, 0) + 1
+    click.echo(
+        f"{doc.n_rows} episodes, {len(doc.figures)} figures, claims: "
+        + (", ".join(f"{n} {v}" for v, n in sorted(verdicts.items())) or "none")
+    )
+    if doc.missing:
+        click.echo("still to run:", err=True)
+        for c in doc.missing:
+            click.echo(f"  {c}", err=True)
+    click.echo(f"wrote {Path(out).absolute()}")
+
+
+def _leaderboard(
+    inputs: tuple[str, ...],
+    suite: str | None,
+    metric: str,
+    compat: str,
+    profile: str | None,
+    n_boot: int,
+    markdown_path: str | None,
+    json_mode: bool,
+) -> None:
+    from followbench.bench.inputs import load_inputs, members
+    from followbench.bench.leaderboard import leaderboard
+    from followbench.bench.results_doc import board_markdown
+    from followbench.errors import FollowbenchError
+
+    rows = [r for r in load_inputs(list(inputs)) if r["compat"] == compat]
+    profiles = sorted({str(r.get("profile")) for r in rows})
+    if profile is None and len(profiles) > 1:
+        raise ParamError(f"the {compat} rows have several metric profiles ({', '.join(profiles)}): pass --profile")
+    if profile is not None:
+        rows = [r for r in rows if r.get("profile") == profile]
+    where = f"{', '.join(inputs)} (compat {compat}{f', profile {profile}' if profile else ''})"
+    if suite is not None:
+        from followbench.suite import load_suite
+
+        s = load_suite(suite)
+        rows = [m.row for m in members(s, rows)]
+        where += f", suite {s.name}"
+    if not rows:
+        raise FollowbenchError(f"{where}: no episodes to rank")
+    if not any(metric in (r.get("metrics") or {}) for r in rows):
+        known = sorted({k for r in rows for k in (r.get("metrics") or {})})
+        raise ParamError(f"--metric: no row has metric {metric!r} (the rows have: {', '.join(known)})")
+    board = leaderboard(rows, metric, n_boot=n_boot, label=f"cli|{suite}|{compat}")
+    if markdown_path is not None:
+        ensure_parent(markdown_path, "--markdown")
+        Path(markdown_path).write_text("\n".join(board_markdown(board)) + "\n", encoding="utf-8")
+    if json_mode:
+        print_json(board.as_dict())
+        return
+    from followbench.bench.results_doc import _ci
+
+    table = []
+    for st in board.standings:
+        row: dict[str, Any] = {"rank": st.rank, "planner": st.planner, "episodes": st.n}
+        for m, lab, _ in board.shown:
+            row[lab] = _ci(st.summaries.get(m))
+        if metric not in {m for m, _, _ in board.shown}:
+            row[metric] = _ci(st.summaries.get(metric))
+        t = st.vs_leader
+        row["vs leader"] = (
+            "–"
+            if t is None
+            else f"{t.mean_diff:+.1f} ({t.n_pairs} pairs) p_Holm {st.p_vs_leader:.3g}"
+            if t.n_pairs
+            else "no common episodes"
+        )
+        row["beats"] = ", ".join(st.beats) or "–"
+        table.append(row)
+    columns = list(table[0])
+    print_table(
+        table,
+        columns,
+        title=f"{where}: ranked on {metric}; rank = 1 + planners significantly better (paired "
+        f"{'McNemar' if metric in ('sr',) else 'tests'}, Holm, alpha {board.alpha}); cells mean [95% CI]",
+        wrap=("beats",),
+    )
 
 
 # ---------------------------------------------------------------------- fb export
