@@ -203,10 +203,16 @@ def bench_cmd(
     executor = make_executor(executor_name, workers, address=address, chunksize=chunksize)
     limits = TimeLimits.merge(dict(getattr(s, "timeouts", ())), {"call_s": call_timeout, "episode_s": episode_timeout})
     if dry_run:
+        from followbench.bench.estimate import estimate_sweep, fmt_duration
+
         with ResultStore(store_path, readonly=True) if Path(store_path).exists() else _NoStore() as st:
             done = st.done_keys()
-        todo = sum(1 for j in jobs if j.key not in done)
+            stored_rows = st.rows() if done else []
+        pending = [j for j in jobs if j.key not in done]
+        todo = len(pending)
         names = sorted({j.planner for j in jobs})
+        n_workers = int(getattr(executor, "workers", 1) or 1)
+        est = estimate_sweep(pending, stored_rows, n_workers)
         info = {
             "suite": s.name,
             "episodes": len(jobs),
@@ -215,6 +221,7 @@ def bench_cmd(
             "planners": names,
             "executor": executor.describe(),
             "limits": {"call_s": limits.call_s, "episode_s": limits.episode_s},
+            "estimate": est.as_dict(),
         }
         if json_mode:
             print_json(info)
@@ -223,6 +230,19 @@ def bench_cmd(
                 f"suite {s.name}: {len(jobs)} episodes ({', '.join(names)}), "
                 f"{len(jobs) - todo} already in {store_path}, {todo} to run on {executor.describe()}"
             )
+            for pe in est.planners:
+                src = ", ".join(f"{n} from {k}" for k, n in sorted(pe.sources.items()))
+                if pe.estimated:
+                    part = "" if pe.estimated == pe.to_run else f" (for {pe.estimated} of them)"
+                    click.echo(f"  {pe.planner}: {pe.to_run} episodes, CPU {fmt_duration(pe.cpu_s)}{part}; {src}")
+                else:
+                    click.echo(f"  {pe.planner}: {pe.to_run} episodes, no estimate (no measured cost of this planner)")
+            if any(pe.estimated for pe in est.planners):
+                lower = "" if est.complete else "at least "
+                click.echo(
+                    f"estimate: {lower}{fmt_duration(est.cpu_s)} CPU, {lower}{fmt_duration(est.wall_s)} wall on "
+                    f"{n_workers} worker(s) (mean cpu_s of measured episodes; followbench.bench.estimate)"
+                )
         return
     if log_dir is not None:
         ensure_dir(log_dir, "--logs")
@@ -290,6 +310,9 @@ class _NoStore:
 
     def done_keys(self) -> set[str]:
         return set()
+
+    def rows(self) -> list[dict[str, Any]]:
+        return []
 
 
 # ---------------------------------------------------------------------- fb report

@@ -1,3 +1,9 @@
+# Table V at 20 seeds per cell (seeds 0-19 of paper-table5; trajectories: its one seed): what a
+# 2-core machine runs in hours per planner. 3,536 episodes per planner as the paper counts them,
+# 3,056 distinct ones.
+# Measured estimate (fb bench paper-table5-s20 --workers 2 --dry-run, 2-core development machine;
+# CPU time per planner, wall = CPU / 2; 2026-12-17): sfm 61 min, dwa 57 min, dwa-traj 1.5 h,
+# adap-rpf 2.4 h, bso-hfc 2.1 h, rl 4.4 h, mpc 5.0 h, mpc-traj 5.7 h, mpc-ds 4.7 h.
 name: paper-table5-s20
 description: "Table V at 20 seeds per cell (seeds 0-19 of paper-table5): a 2-core machine in hours per planner"
 seeds: 20

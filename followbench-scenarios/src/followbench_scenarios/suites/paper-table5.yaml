@@ -1,3 +1,12 @@
+# Table V, the full protocol of the paper (tab:benchScenarios), for a Ray cluster: the union of
+# the bundled trajectories, dynamic-h, layout-h, layout-o, dynamic-f and layout-f suites, 100 seeds
+# (trajectories: 1, deterministic scenes). 17,616 episodes per planner as the paper counts them;
+# 15,216 distinct ones (the fixed conditions at back/side 1.5 m appear in two or three dimensions,
+# and a store runs each once).
+# Measured estimate (fb bench paper-table5 --dry-run, 2-core development machine, CPU time per
+# planner; 2026-12-17): sfm 5.0 h, dwa 4.7 h, dwa-traj 7.6 h, adap-rpf 12.2 h, bso-hfc 10.6 h, rl 22 h,
+# mpc 25 h, mpc-traj 28.7 h, mpc-ds 23.3 h (MPC: the 16 trajectory episodes unmeasured). On a Ray
+# cluster: fb bench paper-table5 --executor ray --address ray://HEAD:10001 --planners ... --store S
 name: paper-table5
 description: "Table V, the full protocol: trajectories + Dynamic (H) + Layout (H) + Layout (O) + Dynamic (F) + Layout (F), 100 seeds"
 seeds: 100
