@@ -489,6 +489,14 @@ def _load_paper(path: str | Path | None) -> dict[str, Any]:
     return data
 
 
+def results_command(
+    out: str | Path, inputs: Sequence[str | Path], claims: str | Path | None = None, paper: str | Path | None = None
+) -> str:
+    """The ``fb report --results`` command line that writes ``out`` from these files (shown on the page)."""
+    opts = [f"{flag} {v}" for flag, v in (("--claims", claims), ("--paper", paper)) if v is not None]
+    return " ".join(["fb report --results", str(out), *opts, *(str(p) for p in inputs)])
+
+
 def build_results_doc(
     inputs: Sequence[str | Path],
     out_path: str | Path,
@@ -524,7 +532,7 @@ def build_results_doc(
     except ValueError:
         rel = fig_dir.resolve().as_posix()
     sources = sorted({str(r.get("source")) for r in rows})
-    cmd = command or "fb report --results " + str(out_path) + " " + " ".join(str(p) for p in inputs)
+    cmd = command or results_command(out_path, inputs, claims, paper)
     lines = [
         "# Results: the Follow-Bench protocol, reproduced",
         "",

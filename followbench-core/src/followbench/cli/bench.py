@@ -442,15 +442,13 @@ def _results(
     n_boot: int,
     json_mode: bool,
 ) -> None:
-    from followbench.bench.results_doc import build_results_doc
+    from followbench.bench.results_doc import build_results_doc, results_command
 
     for flag, path in (("--claims", claims), ("--paper", paper)):
         if path is not None and not Path(path).is_file():
             raise ParamError(f"{flag}: {path}: no such file")
     ensure_parent(out, "--results")
-    cmd = "fb report --results " + " ".join(
-        [out, *(f"{f} {v}" for f, v in (("--claims", claims), ("--paper", paper)) if v), *inputs]
-    )
+    cmd = results_command(out, inputs, claims, paper)
     doc = build_results_doc(
         list(inputs), out, claims=claims, paper=paper, figures=not no_figures, n_boot=n_boot, command=cmd
     )

@@ -1,0 +1,277 @@
+"""The results machinery (issue 19): paired statistics against hand-worked and scipy values, suite
+membership, the claims' verdicts and the leaderboard on real episodes, ``fb report --results`` /
+``--leaderboard`` and ``fb bench --dry-run``'s estimate end to end, and docs/results.md regenerated
+from the committed inputs."""
+
+from __future__ import annotations
+
+import glob
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from scipy.stats import binomtest, wilcoxon
+
+from followbench.bench.claims import claim_cells, evaluate_claim, load_claims, suite_views
+from followbench.bench.estimate import CostTable, estimate_sweep, measure_costs
+from followbench.bench.inputs import export_compact, load_inputs, members, suite_cells
+from followbench.bench.jobs import JobFactory, run_job
+from followbench.bench.leaderboard import leaderboard
+from followbench.bench.stats import holm, mcnemar_exact, paired_test, wilcoxon_signed_rank
+from followbench.bench.store import ResultStore
+from followbench.cli.main import cli
+from followbench.errors import FollowbenchError
+from followbench.suite import load_suite
+
+pytest.importorskip("followbench_scenarios")
+pytest.importorskip("followbench_planners")
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+# ---------------------------------------------------------------------- statistics
+
+
+@pytest.mark.parametrize(("b", "c"), [(0, 5), (3, 9), (10, 10), (1, 0), (17, 40), (0, 0)])
+def test_mcnemar_is_the_binomial_test_of_the_discordant_pairs(b: int, c: int) -> None:
+    ref = 1.0 if b + c == 0 else binomtest(min(b, c), b + c, 0.5).pvalue
+    assert mcnemar_exact(b, c) == pytest.approx(ref, rel=1e-12)
+
+
+def test_mcnemar_hand_worked() -> None:
+    assert mcnemar_exact(0, 5) == pytest.approx(2 / 32)  # 2 * P[X = 0], X ~ Bin(5, 1/2)
+    assert mcnemar_exact(1, 5) == pytest.approx(2 * 7 / 64)  # 2 * (1 + 6) / 2^6
+    assert mcnemar_exact(4, 4) == 1.0
+
+
+def test_wilcoxon_hand_worked_and_scipy() -> None:
+    assert wilcoxon_signed_rank([1, 2, 3, 4, 5]) == pytest.approx(2 / 32)  # all 5 ranks positive: exact
+    assert wilcoxon_signed_rank([0.0, 0.0]) == 1.0
+    d = np.random.default_rng(3).normal(0.4, 1.0, 60)
+    assert wilcoxon_signed_rank(d) == pytest.approx(wilcoxon(d).pvalue)
+
+
+def test_holm_hand_worked() -> None:
+    # sorted 0.01 x 3 = 0.03, 0.03 x 2 = 0.06, 0.04 x 1 = 0.04 -> monotone 0.06
+    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert holm([0.5, 0.9]) == pytest.approx([1.0, 1.0])  # 0.5 x 2 = 1, then max(1, 0.9 x 1)
+    assert holm([0.04, 0.001]) == pytest.approx([0.04, 0.002])
+    assert holm([]) == []
+
+
+def test_paired_test_picks_mcnemar_for_sr_and_wilcoxon_otherwise() -> None:
+    rng = np.random.default_rng(0)
+    a = [100.0] * 8 + [0.0] * 2
+    b = [0.0] * 8 + [0.0, 100.0]
+    t = paired_test(a, b, rng)
+    assert (t.test, t.a_only, t.b_only) == ("mcnemar", 8, 1)
+    assert t.p == pytest.approx(binomtest(1, 9, 0.5).pvalue)
+    assert t.mean_diff == pytest.approx(70.0)
+    t2 = paired_test([1.0, 2.5, 3.0], [0.5, 2.0, 4.0], rng)
+    assert t2.test == "wilcoxon" and t2.n_pairs == 3
+
+
+# ---------------------------------------------------------------------- suites
+
+
+def _cells(name: str) -> set[tuple]:
+    s = load_suite(name)
+    return {(e.scenario, tuple(sorted(e.params)), e.follow, e.seed) for e in s.episodes()}
+
+
+def test_paper_table5_is_the_union_of_the_dimensions_and_s20_its_first_20_seeds() -> None:
+    dims = ("trajectories", "dynamic-h", "layout-h", "layout-o", "dynamic-f", "layout-f")
+    union = set().union(*(_cells(d) for d in dims))
+    full = _cells("paper-table5")
+    assert full == union
+    assert _cells("paper-table5-s20") == {c for c in full if c[3] < 20}
+    assert load_suite("paper-table5").n_episodes() == 17616  # as the paper counts them
+    assert _cells("paper-cistats") == _cells("cistats")
+
+
+# ---------------------------------------------------------------------- real episodes
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """sfm and dwa on Perpendicular Crossing with 20 humans (a tab:ciStats cell), back 1.5 m, 4 seeds,
+    5 steps each, in both compat modes."""
+    path = tmp_path_factory.mktemp("results") / "s.sqlite"
+    f = JobFactory()
+    jobs = [
+        f.make(p, "perpendicular", seed, scenario_params={"humans": 20}, max_steps=5, compat=c)
+        for p in ("sfm", "dwa")
+        for seed in range(4)
+        for c in ("followbench", "released")
+    ]
+    with ResultStore(path) as st:
+        st.insert(run_job(j) for j in jobs)
+    return path
+
+
+def test_export_round_trips_and_members_find_the_cell(store: Path, tmp_path: Path) -> None:
+    n = export_compact(store, tmp_path / "x.csv.gz")
+    assert n == 16
+    a = {r["key"]: r for r in load_inputs([store])}
+    b = {r["key"]: r for r in load_inputs([tmp_path / "x.csv.gz"])}
+    assert a.keys() == b.keys()
+    for k in a:
+        for m in ("sr", "tvr", "jerk", "path_length"):
+            assert a[k]["metrics"].get(m) == b[k]["metrics"].get(m)  # repr floats: exact
+    suite = load_suite("paper-cistats")
+    mem = members(suite, list(b.values()))
+    assert len(mem) == 16 and {m.cell for m in mem} <= set(suite_cells(suite))
+    assert members(load_suite("layout-f"), list(b.values())) == []
+
+
+def test_claims_on_real_rows(store: Path, tmp_path: Path) -> None:
+    # compat released: its profile gives 5-step episodes an SR (the paper profile has no verdict so early)
+    rows = [r for r in load_inputs([store]) if r["compat"] == "released"]
+    suites = {"paper-cistats": load_suite("paper-cistats")}
+    views = suite_views({"paper-cistats": members(suites["paper-cistats"], rows)}, ["paper-cistats"])
+    (tmp_path / "c.yaml").write_text(
+        """
+- {id: sfm-vs-dwa, claim: c, quote: q, where: w, suite: paper-cistats, test: better, metric: [sr, tvr],
+   a: {planner: sfm}, b: {planner: dwa}}
+- {id: under-101, claim: c, quote: q, where: w, suite: paper-cistats, test: below, threshold: 101, metric: sr,
+   per: [planner]}
+- {id: under-0, claim: c, quote: q, where: w, suite: paper-cistats, test: below, threshold: -1, metric: sr}
+- {id: close, claim: c, quote: q, where: w, suite: paper-cistats, test: close, margin: 1000, metric: tvr,
+   a: {planner: sfm}, b: {planner: dwa}}
+""",
+        encoding="utf-8",
+    )
+    c = {x.id: x for x in load_claims(tmp_path / "c.yaml")}
+    res = evaluate_claim(c["sfm-vs-dwa"], views)
+    assert res.verdict == "inconclusive" and len(res.details) == 2  # 4 pairs cannot be significant
+    assert evaluate_claim(c["under-101"], views).verdict == "holds"
+    assert evaluate_claim(c["under-0"], views).verdict == "does not hold"
+    assert evaluate_claim(c["close"], views).verdict == "holds"
+    # the cluttered cell has no episodes: with the suite's cells, nothing is decided
+    gated = evaluate_claim(c["under-101"], views, cells=claim_cells(suites, ["paper-cistats"]))
+    assert gated.verdict == "not testable: incomplete data"
+    assert evaluate_claim(c["sfm-vs-dwa"], []).verdict == "not testable: no data"
+
+
+def test_claims_file_errors(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("- {id: a, claim: c, quote: q, where: w, suite: s, test: better, metric: sr, colour: red}\n")
+    with pytest.raises(FollowbenchError, match=r"claims\[0\]: unknown key"):
+        load_claims(bad)
+    bad.write_text("- {id: a, claim: c, quote: q, where: w, suite: s, test: better, metric: sr}\n")
+    with pytest.raises(FollowbenchError, match="needs 'a'"):
+        load_claims(bad)
+
+
+def test_leaderboard_ranks_by_significance(store: Path) -> None:
+    rows = [r for r in load_inputs([store]) if r["compat"] == "released"]
+    board = leaderboard(rows, "sr", n_boot=200)
+    assert {s.planner for s in board.standings} == {"sfm", "dwa"}
+    assert all(s.rank == 1 for s in board.standings)  # 4 pairs: no significant difference
+    (a, b, t, p) = board.pairs[0]
+    assert t.n_pairs == 4 and p == pytest.approx(t.p)  # one pair: Holm leaves it as is
+
+
+def test_the_committed_claims_file_parses() -> None:
+    claims = load_claims(ROOT / "results" / "claims.yaml")
+    assert len(claims) >= 12
+    for c in claims:
+        for s in c.suites:
+            load_suite(s)
+
+
+# ---------------------------------------------------------------------- CLI
+
+
+def test_fb_report_leaderboard_and_results(store: Path, tmp_path: Path) -> None:
+    r = CliRunner().invoke(
+        cli, ["report", "--leaderboard", str(store), "--suite", "paper-cistats", "--markdown", str(tmp_path / "b.md")]
+    )
+    assert r.exit_code == 0, r.output
+    assert "sfm" in r.output and "dwa" in r.output
+    assert (tmp_path / "b.md").read_text().startswith("| rank | planner |")
+    r = CliRunner().invoke(cli, ["report", "--leaderboard", str(store), "--compat", "released", "--json"])
+    assert r.exit_code == 0 and json.loads(r.output)["standings"][0]["episodes"] == 4
+    out = tmp_path / "doc" / "results.md"
+    r = CliRunner().invoke(
+        cli,
+        ["report", "--results", str(out), "--claims", str(ROOT / "results" / "claims.yaml"), str(store), "--json"],
+    )
+    assert r.exit_code == 0, r.output
+    info = json.loads(r.output)
+    assert info["n_rows"] == 16 and info["figures"] == []  # one cell of two: no planner complete
+    text = out.read_text()
+    assert "## The paper's claims, checked" in text and "not testable" in text
+    assert "fb bench paper-table5-s20 --planners" in text  # says what to run
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["report", "--leaderboard", "missing.sqlite"], "missing.sqlite: no such file"),
+        (["report", "--leaderboard", "{store}", "--suite", "layout-f"], "no episodes to rank"),
+        (["report", "--leaderboard", "{store}", "--metric", "nope"], "no row has metric 'nope'"),
+        (["report", "{store}", "{store}"], "takes one store"),
+        (["report", "--results", "x.md", "--claims", "none.yaml", "{store}"], "none.yaml: no such file"),
+    ],
+)
+def test_fb_report_errors_are_one_line_exit_2(store: Path, tmp_path: Path, args: list[str], message: str) -> None:
+    r = CliRunner().invoke(cli, [a.replace("{store}", str(store)) for a in args])
+    assert r.exit_code == 2, r.output
+    assert message in r.output and len(r.output.strip().splitlines()) == 1
+
+
+def test_dry_run_estimates_from_the_store_the_table_or_not_at_all(store: Path) -> None:
+    r = CliRunner().invoke(
+        cli,
+        ["bench", "paper-cistats", "--planners", "sfm,myplanner", "--workers", "2", "--dry-run", "--json",
+         "--store", str(store)],
+    )  # fmt: skip
+    assert r.exit_code == 0, r.output
+    est = {p["planner"]: p for p in json.loads(r.output)["estimate"]["planners"]}
+    # perpendicular: the store's own (5-step) rows; cluttered: the committed table
+    assert est["sfm"]["sources"] == {"store: scene and humans": 100, "table (episode_costs.csv): scene and humans": 100}
+    assert est["myplanner"]["estimated"] == 0 and est["myplanner"]["cpu_s"] is None
+    assert json.loads(r.output)["estimate"]["complete"] is False
+
+
+def test_estimate_lookup_order(store: Path) -> None:
+    rows = ResultStore(store, create=False, readonly=True).rows()
+    costs = measure_costs(rows)
+    table = CostTable(costs, "t")
+    mean_sfm = np.mean([r["cpu_s"] for r in rows if r["planner"] == "sfm" and r["compat"] == "followbench"])
+    hit = table.lookup("sfm", "followbench", "perpendicular", "crowd", 20)
+    assert hit is not None and hit[1] == "scene and humans" and hit[0] == pytest.approx(mean_sfm)
+    assert table.lookup("sfm", "followbench", "perpendicular", "crowd", 5)[1] == "scene"  # type: ignore[index]
+    assert table.lookup("sfm", "followbench", "random", "crowd", 5)[1] == "family"  # type: ignore[index]
+    assert table.lookup("sfm", "followbench", "corridor", "layout", 5) is None
+    job = JobFactory().make("sfm", "perpendicular", 7, scenario_params={"humans": 20})
+    e = estimate_sweep([job], [], workers=2, table=table)
+    assert e.cpu_s == pytest.approx(mean_sfm) and e.wall_s == pytest.approx(mean_sfm / 2)
+
+
+# ---------------------------------------------------------------------- the committed page
+
+
+def test_docs_results_md_regenerates_from_the_committed_inputs(tmp_path: Path) -> None:
+    from followbench.bench.results_doc import build_results_doc, results_command
+
+    inputs = sorted(glob.glob(str(ROOT / "results" / "*.csv.gz")))
+    assert inputs, "results/*.csv.gz missing"
+    rel = [str(Path(p).relative_to(ROOT)) for p in inputs]
+    cmd = results_command("docs/results.md", rel, "results/claims.yaml", "results/paper.yaml")
+    out = tmp_path / "results.md"
+    doc = build_results_doc(
+        inputs,
+        out,
+        claims=ROOT / "results" / "claims.yaml",
+        paper=ROOT / "results" / "paper.yaml",
+        figures=False,
+        command=cmd,
+    )
+    committed = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
+    assert out.read_text(encoding="utf-8") == committed, "docs/results.md is stale: regenerate it with " + cmd
+    for fig in doc.figures:  # every linked figure is committed
+        assert (ROOT / "docs" / "results" / fig.name).is_file()
