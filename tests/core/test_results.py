@@ -170,7 +170,7 @@ def test_leaderboard_ranks_by_significance(store: Path) -> None:
     board = leaderboard(rows, "sr", n_boot=200)
     assert {s.planner for s in board.standings} == {"sfm", "dwa"}
     assert all(s.rank == 1 for s in board.standings)  # 4 pairs: no significant difference
-    (a, b, t, p) = board.pairs[0]
+    (_, _, t, p) = board.pairs[0]
     assert t.n_pairs == 4 and p == pytest.approx(t.p)  # one pair: Holm leaves it as is
 
 

@@ -549,12 +549,27 @@ def _leaderboard(
     "out_path",
     type=click.Path(dir_okay=False),
     default=None,
-    help="Output file (default: the store's name with .csv / .parquet).",
+    help="Output file (default: the store's name with .csv / .parquet; --compact: .csv.gz).",
 )
-def export_cmd(store_path: str, fmt: str, out_path: str | None) -> None:
+@click.option(
+    "--compact",
+    is_flag=True,
+    help="Only the columns fb report --results needs, floats exact, gzip when --out ends in .gz "
+    "(the committed inputs of docs/results.md: results/README.md).",
+)
+def export_cmd(store_path: str, fmt: str, out_path: str | None, compact: bool) -> None:
     """Export a results store to CSV or Parquet: one row per episode, one column per metric."""
     from followbench.bench.report import export_store
 
+    if compact:
+        from followbench.bench.inputs import export_compact
+
+        if fmt != "csv":
+            raise ParamError("--compact writes CSV (.csv or .csv.gz), not --format parquet")
+        out = ensure_parent(Path(out_path) if out_path else Path(store_path).with_suffix(".csv.gz"), "--out")
+        n = export_compact(store_path, out)
+        click.echo(f"wrote {n} rows to {out}")
+        return
     out = ensure_parent(Path(out_path) if out_path else Path(store_path).with_suffix(f".{fmt}"), "--out")
     n = export_store(store_path, out, fmt)
     click.echo(f"wrote {n} rows to {out}")
