@@ -449,7 +449,7 @@ def _claims_section(
     detail = ["## The claims' comparisons", ""]
     for c in claims:
         cells = []
-        detail += [f"### {c.id}", "", f"> {c.quote}", "", f"{c.where}. {c.claim}.", ""]
+        detail += [f"### {c.id}", "", f"> {c.quote}", "", f"{c.where}. {c.claim.rstrip('.')}.", ""]
         if c.note:
             detail += [c.note, ""]
         for mode in ctx.modes:
