@@ -194,9 +194,19 @@ def test_the_array_search_equals_the_reference_search() -> None:
     net = models.load_value("human_frame", "left_side", 1.5)
     from followbench_planners.rl.planner import _TaskValue
 
+    class Float64Value:
+        # the network in float64 for both searches: the float32 network's last bits depend on the
+        # batch a row is evaluated in, and the two searches batch differently
+        def __init__(self, right: bool) -> None:
+            self.tv = _TaskValue(net, "left_side", 1.5, "human_frame", right)
+
+        def __call__(self, s: np.ndarray) -> np.ndarray:
+            s = mirror_right(s) if self.tv.right else s
+            return net.float64(value_features(s, "left_side", 1.5, "human_frame"))
+
     for trial in range(12):
         mode = ("back", "left_side", "right_side")[trial % 3]
-        tv = _TaskValue(net, "left_side", 1.5, "human_frame", mode == "right_side")
+        tv = Float64Value(mode == "right_side")
         root = np.array([0.0, 0.0, rng.uniform(-3, 3), rng.uniform(0, 1.5), *rng.uniform(-2.5, 2.5, 2), 0.3])
         kw = dict(
             simulations=int(rng.integers(20, 90)),
@@ -293,7 +303,33 @@ def test_numpy_forward_equals_torch() -> None:
     f = np.random.default_rng(1).normal(0.0, 1.0, (9, 3))
     with torch.no_grad():
         want_v = crit(torch.tensor(f, dtype=torch.float32)).numpy()[:, 0]
-    assert models.load_value("human_frame", "back", 1.5)(f) == pytest.approx(want_v, rel=1e-5, abs=1e-4)
+    value = models.load_value("human_frame", "back", 1.5)
+    assert value(f) == pytest.approx(want_v, rel=1e-5, abs=1e-4)  # the search's float32 numpy network
+    assert value.float64(f) == pytest.approx(want_v, rel=1e-5, abs=1e-4)
+    assert value(f) == pytest.approx(value.float64(f), abs=1e-5)
+    assert value.float32(f).dtype == np.float32 and value(f).dtype == np.float64
+
+
+def test_the_search_evaluation_equals_the_task_functions() -> None:
+    # the search's fused evaluation of child states (errors, reward less the reaction penalty,
+    # clearance) against task.py's local_errors / follow_reward / zone_margin, on random states
+    from followbench_planners.rl import mcts
+
+    rng = np.random.default_rng(3)
+    # [rx, ry, rθ, rv, hx, hy, hψ]
+    x = np.column_stack((rng.uniform(-4, 4, (4000, 3)), rng.uniform(0, 1.5, 4000), rng.uniform(-4, 4, (4000, 3))))
+    six = x[:, [0, 1, 2, 4, 5, 6]]
+    for mode, d in (("back", 1.5), ("left_side", 1.0), ("right_side", 2.5), ("back", 0.6)):
+        cfg = TreeConfig(collision_radius_m=0.9, safety_r_m=0.8, safety_a_m=0.35, reaction_r_m=1.05, reaction_a_m=0.4)
+        ctx = mcts._Context(cfg, mode, d, lambda s: 0.0 * s[:, 0], np.array([0.2, 0.6, 0.2]), None)
+        errors, reward, clear = ctx.evaluate(x)
+        want = local_errors(six, mode, d)
+        for got_e, want_e in zip(errors, want, strict=True):
+            assert np.array_equal(got_e, want_e)
+        inside = zone_margin(six, 1.05, 0.4) <= 0.0
+        assert reward == pytest.approx(follow_reward(six, mode, d) - 0.5 * inside, abs=1e-12)
+        want_clear = np.minimum(zone_margin(six, 0.8, 0.35), want[0] - 0.9)
+        assert clear == pytest.approx(want_clear, abs=1e-12)
 
 
 def test_the_search_shortcut_equals_the_value_of_the_states() -> None:
@@ -305,7 +341,10 @@ def test_the_search_shortcut_equals_the_value_of_the_states() -> None:
     for right, mode in ((False, "left_side"), (True, "right_side")):
         tv = _TaskValue(net, "left_side", 1.5, "human_frame", right)
         assert tv.from_errors is not None
-        assert tv.from_errors(local_errors(s, mode, 1.5)) == pytest.approx(tv(s), abs=1e-9)
+        assert tv.from_errors(local_errors(s, mode, 1.5)) == pytest.approx(tv(s), abs=1e-5)
+        assert tv.from_features is not None
+        feats = np.stack(local_errors(s, mode, 1.5)[2:], axis=-1).astype(np.float32)
+        assert tv.from_features(feats) == pytest.approx(tv(s), abs=1e-5)
 
 
 def test_every_shipped_value_network_loads_and_gives_finite_values() -> None:

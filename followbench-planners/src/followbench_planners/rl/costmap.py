@@ -67,10 +67,18 @@ def disc_offsets(radius_cells: int, inflation_cells: int) -> IntArray:
     return out
 
 
+@functools.lru_cache(maxsize=16)
+def _ratios(samples: int, lookahead: float) -> FloatArray:
+    """The probe's sample positions ``(samples, 1)`` as multiples of the move."""
+    out = (np.arange(1, samples + 1, dtype=float) * (lookahead / samples))[:, None]
+    out.setflags(write=False)
+    return out
+
+
 class Costmap:
     """A boolean occupancy grid ``occ[iy, ix]`` with ``origin`` (m) and ``resolution_m``."""
 
-    __slots__ = ("_flat", "_nx", "occ", "origin", "resolution_m")
+    __slots__ = ("_flat", "_lim", "_nx", "_origin", "occ", "origin", "resolution_m")
 
     def __init__(self, occ: BoolArray, origin: tuple[float, float], resolution_m: float) -> None:
         self.occ = occ
@@ -81,6 +89,8 @@ class Costmap:
         pad[1:-1, 1:-1] = occ
         self._flat = pad.ravel()
         self._nx = occ.shape[1] + 2
+        self._origin = np.array(origin, float)
+        self._lim = np.array([occ.shape[1] + 1.0, occ.shape[0] + 1.0])  # (x, y) index of the far border
 
     @classmethod
     def build(
@@ -124,10 +134,16 @@ class Costmap:
 
     def occupied(self, xy: FloatArray) -> BoolArray:
         """Whether the cells of points ``(..., 2)`` are occupied (outside the grid: free)."""
-        ny, nx = self.occ.shape
-        ix = np.clip(np.rint((xy[..., 0] - self.origin[0]) / self.resolution_m) + 1.0, 0.0, nx + 1.0).astype(np.int64)
-        iy = np.clip(np.rint((xy[..., 1] - self.origin[1]) / self.resolution_m) + 1.0, 0.0, ny + 1.0).astype(np.int64)
-        out: BoolArray = self._flat[iy * self._nx + ix]
+        q = xy - self._origin
+        q /= self.resolution_m
+        np.rint(q, out=q)
+        q += 1.0
+        np.maximum(q, 0.0, out=q)
+        np.minimum(q, self._lim, out=q)
+        qi = q.astype(np.int64)
+        flat = qi[..., 1] * self._nx
+        flat += qi[..., 0]
+        out: BoolArray = self._flat[flat]
         return out
 
     def blocked(
@@ -136,13 +152,16 @@ class Costmap:
         """Whether the moves ``start -> end`` ((M, 2) each) are blocked (see the module
         docstring): samples at ``k / samples`` (k = 1..samples) of ``lookahead * (end -
         start)`` from ``start``."""
-        ratios = np.arange(1, samples + 1, dtype=float) * (lookahead / samples)
-        probe = start[:, None, :] + ratios[None, :, None] * (end - start)[:, None, :]
+        ratios = _ratios(samples, lookahead)
+        probe = (end - start)[:, None, :] * ratios
+        probe += start[:, None, :]
         occ = self.occupied(probe)  # (M, samples)
-        hit: BoolArray = np.asarray(occ.any(axis=1))
+        hit: BoolArray = np.logical_or.reduce(occ, axis=1)
         if not escape:
             return hit
         inside = self.occupied(start)
+        if not inside.any():
+            return hit
         free = ~occ
         has_free = free.any(axis=1)
         first_free = np.argmax(free, axis=1)

@@ -45,6 +45,7 @@ reverse right).
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable
@@ -52,9 +53,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from followbench.types import FloatArray
+from followbench.types import BoolArray, FloatArray, IntArray
 from followbench_planners.rl.costmap import Costmap
-from followbench_planners.rl.task import MODE_OFFSET, reward_of_errors, wrap
+from followbench_planners.rl.task import MODE_OFFSET
 
 __all__ = ["HUMAN_ACTIONS", "ROBOT_ACTIONS", "SearchResult", "TreeConfig", "action_command", "search"]
 
@@ -179,23 +180,27 @@ class SearchResult:
 
 class _Tree:
     """Flat node storage in preallocated arrays; the children of a node are contiguous, from
-    ``first[node]`` (``-1``: not expanded), ``count[node]`` of them, ``slot`` = child position."""
+    ``first[node]`` (``-1``: not expanded), ``count[node]`` of them; ``firstl``/``countl``
+    mirror ``first``/``count`` as Python lists for the selection walk. Robot and target moves
+    alternate from the root (the robot's move), so a node at an odd depth is a target node."""
 
     __slots__ = (
         "clear",
         "count",
+        "countl",
         "dead",
-        "depth",
         "first",
-        "mover",
+        "firstl",
+        "hpar",
+        "maxdepth",
         "n",
         "ok",
         "parent",
         "prior",
         "reward",
         "score",
-        "slot",
-        "term",
+        "sel",
+        "terminal",
         "value",
         "visits",
         "weight",
@@ -209,17 +214,20 @@ class _Tree:
         self.parent = np.full(capacity, -1, np.int64)
         self.first = np.full(capacity, -1, np.int64)
         self.count = np.zeros(capacity, np.int64)
-        self.slot = np.zeros(capacity, np.int64)
-        self.depth = np.zeros(capacity, np.int64)
-        self.mover = np.zeros(capacity, np.int8)  # 0: the robot moves next, 1: the target moves next
+        self.firstl = [-1] * capacity
+        self.countl = [0] * capacity
+        self.maxdepth = 0
+        self.hpar = np.zeros(capacity, bool)  # the node is a target move (its parent is a target node)
         self.visits = np.zeros(capacity)
         self.visits[0] = 1.0
         self.value = np.zeros(capacity)
         self.weight = np.ones(capacity)  # discount weights of the evaluations counted (backup="weighted")
         self.ok = np.zeros(capacity, bool)
         self.ok[0] = True
+        self.sel = np.zeros(capacity, bool)  # selectable: admissible and not a dead end
+        self.sel[0] = True
         self.dead = np.zeros(capacity, bool)
-        self.term = np.zeros(capacity, bool)  # a target move into the robot (terminal)
+        self.terminal: set[int] = set()  # target moves into the robot
         self.prior = np.ones(capacity)
         self.reward = np.zeros(capacity)  # the node's immediate reward (score without the value term)
         self.score = np.zeros(capacity)  # the node's own score R
@@ -240,52 +248,60 @@ def search(
 
     ``mode``/``distance_m``: the task (:mod:`~followbench_planners.rl.task`); ``value_fn``:
     states ``(B, 6)`` ``[rx, ry, rθ, hx, hy, hψ]`` -> values ``(B,)`` (if it has a method
-    ``from_errors``, that is called with :func:`~followbench_planners.rl.task.local_errors` of
-    the states instead, which the search computes anyway); ``prior``: the target's
-    move probabilities (left, straight, right); ``costmap``: obstacles (``None``: none)."""
+    ``from_features``, that is called with the target-frame errors ``[lon_err, lat_err,
+    yaw_err]`` ``(B, 3)`` of the states instead, which the search computes anyway, else
+    ``from_errors`` with :func:`~followbench_planners.rl.task.local_errors`); ``prior``: the
+    target's move probabilities (left, straight, right); ``costmap``: obstacles (``None``: none)."""
     na = cfg.n_actions
     cap = 1 + cfg.simulations * max(na, 3)
     t = _Tree(np.asarray(root_state, float), cap)
     ctx = _Context(cfg, mode, distance_m, value_fn, prior, costmap)
-    t.clear[0] = ctx.terms(t.x[:1])[2][0]
+    t.clear[0] = ctx.evaluate(t.x[:1])[2][0]
     sims = dead_ends = collisions = 0
-    while sims < cfg.simulations:
-        scores = _child_scores(t, ctx)
-        pending: set[int] = set()
-        leaves: list[int] = []
-        paths: list[list[int]] = []
-        while len(leaves) < cfg.wave and sims + len(leaves) < cfg.simulations:
-            path = _select(t, scores, pending)
-            if path is None:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        while sims < cfg.simulations:
+            scores = _child_scores(t, ctx)
+            pending: set[int] = set()
+            leaves: list[int] = []
+            paths: list[list[int]] = []
+            while len(leaves) < cfg.wave and sims + len(leaves) < cfg.simulations:
+                path = _select(t, scores, pending)
+                if path is None:
+                    break
+                leaves.append(path[-1])
+                paths.append(path)
+                pending.add(path[-1])
+            if not leaves:
                 break
-            leaves.append(path[-1])
-            paths.append(path)
-            pending.add(path[-1])
-        if not leaves:
-            break
-        d, c = _expand(t, leaves, paths, ctx)
-        dead_ends += d
-        collisions += c
-        sims += len(leaves)
+            d, c = _expand(t, leaves, paths, ctx)
+            dead_ends += d
+            collisions += c
+            sims += len(leaves)
     return _result(t, cfg, sims, dead_ends, collisions)
 
 
 class _Context:
-    """Per-search constants: the task, the move tables, the evaluation of child states."""
+    """Per-search constants: the task, the move tables, the evaluation of child states, and
+    index tables reused by every wave."""
 
     __slots__ = (
         "acts",
         "cfg",
         "costmap",
         "distance_m",
+        "dlat",
+        "dlon",
         "dth",
         "from_errors",
+        "from_features",
         "gpow",
         "gpow_arr",
         "hprior",
         "mode",
         "offset",
+        "reward_consts",
         "speeds",
+        "tables",
         "turns",
         "value_fn",
     )
@@ -302,7 +318,9 @@ class _Context:
         self.cfg = cfg
         self.mode, self.distance_m = mode, float(distance_m)
         self.offset = MODE_OFFSET[mode]
+        self.dlon, self.dlat = _desired(mode, self.distance_m)
         self.value_fn = value_fn
+        self.from_features = getattr(value_fn, "from_features", None)
         self.from_errors = getattr(value_fn, "from_errors", None)
         self.costmap = costmap
         p = np.asarray(prior, float)
@@ -316,33 +334,125 @@ class _Context:
             g.append(g[-1] * cfg.gamma)
         self.gpow = g  # gpow[k] = gamma^k by repeated products
         self.gpow_arr = np.array(g)
+        d = self.distance_m
+        self.reward_consts = (
+            max(0.25, d - 1.25),  # min_safe
+            max(0.25, d - 0.5),  # near_low
+            d + 0.5,  # near_high
+            d + 3.5,  # far
+            max(d, 1.0),  # scale
+            max(0.5, d - 0.7),  # near
+        )
+        self.tables: dict[tuple[int, int], tuple[IntArray, FloatArray]] = {}
 
-    def terms(self, x: FloatArray) -> tuple[tuple[FloatArray, ...], FloatArray, FloatArray]:
-        """Target-frame errors (:func:`~followbench_planners.rl.task.local_errors`), the reaction-zone
-        flag (as float) and the clearance of states ``(M, 7)``, sharing their subexpressions."""
+    def table(self, nr: int, nh: int) -> tuple[IntArray, FloatArray]:
+        """For a wave expanding ``nr`` robot and ``nh`` target nodes: each child's parent position
+        in the wave's list of expanded nodes, and the children's priors."""
+        tab = self.tables.get((nr, nh))
+        if tab is None:
+            which, slot, human, _ = _wave_table(len(self.acts), nr, nh)
+            prior = np.ones(len(which))
+            prior[human] = self.hprior[slot[human]]
+            tab = self.tables[(nr, nh)] = (which, prior)
+        return tab
+
+    def bounds(self, nr: int, nh: int) -> IntArray:
+        """The first child of each expanded node in the wave's children (``reduceat`` bounds)."""
+        return _wave_table(len(self.acts), nr, nh)[3]
+
+    def evaluate(self, x: FloatArray) -> tuple[tuple[FloatArray, ...], FloatArray, FloatArray]:
+        """Target-frame errors ``(dist, bearing error deg, lon_err, lat_err, yaw_err)``
+        (:func:`~followbench_planners.rl.task.local_errors`), the immediate reward
+        (:func:`~followbench_planners.rl.task.reward_of_errors` less the reaction-zone penalty)
+        and the clearance of states ``(M, 7)``, sharing their subexpressions."""
         cfg = self.cfg
-        rx, ry = x[:, 0] - x[:, 4], x[:, 1] - x[:, 5]
+        rx = x[:, 0] - x[:, 4]
+        ry = x[:, 1] - x[:, 5]
         psi = x[:, 6]
         c, s = np.cos(psi), np.sin(psi)
-        lon = rx * c + ry * s
-        lat = -rx * s + ry * c
-        dlon, dlat = _desired(self.mode, self.distance_m)
+        lon_err = rx * c
+        lon_err += ry * s
+        lon_err -= self.dlon
+        lat_err = ry * c
+        lat_err -= rx * s
+        lat_err -= self.dlat
         dist = np.hypot(rx, ry)
         beta = np.arctan2(ry, rx)
-        diff = np.abs(wrap(psi + self.offset - beta)) * (180.0 / math.pi)
-        yaw_err = wrap(x[:, 2] - psi)
+        diff = psi + self.offset
+        diff -= beta
+        _wrap_(diff)
+        np.abs(diff, out=diff)
+        diff *= 180.0 / math.pi
+        yaw_err = x[:, 2] - psi
+        _wrap_(yaw_err)
         alpha = beta - psi
         ca, sa = np.cos(alpha), np.sin(alpha)
         a, r = cfg.safety_a_m, cfg.safety_r_m
         clear = dist - (a * ca + np.sqrt(r * r - (a * sa) ** 2))
         if cfg.collision_radius_m > 0.0:
-            clear = np.minimum(clear, dist - cfg.collision_radius_m)
+            np.minimum(clear, dist - cfg.collision_radius_m, out=clear)
+        errors = (dist, diff, lon_err, lat_err, yaw_err)
+        reward = self._reward(errors)
         if cfg.reaction_penalty > 0.0:
             a, r = cfg.reaction_a_m, cfg.reaction_r_m
-            inside = (dist - (a * ca + np.sqrt(r * r - (a * sa) ** 2)) <= 0.0).astype(float)
-        else:
-            inside = np.zeros(len(x))
-        return (dist, diff, lon - dlon, lat - dlat, yaw_err), inside, clear
+            inside = dist - (a * ca + np.sqrt(r * r - (a * sa) ** 2)) <= 0.0
+            reward -= cfg.reaction_penalty * inside
+        return errors, reward, clear
+
+    def _reward(self, errors: tuple[FloatArray, ...]) -> FloatArray:
+        """:func:`~followbench_planners.rl.task.reward_of_errors` with fewer array operations
+        (the same values; ``tests/planners/test_rl.py`` compares them)."""
+        min_safe, near_low, near_high, far, scale, near = self.reward_consts
+        d = self.distance_m
+        dist, diff, lon_err, lat_err, yaw_err = errors
+        # the distance term: 0.5 (0.5 - |dist - d|) in the band, linear outside it, -1 beyond
+        r_d = np.abs(dist - d)
+        np.subtract(0.5, r_d, out=r_d)
+        r_d *= 0.5
+        r_d = np.where(dist < near_low, dist - near_low, r_d)
+        r_d = np.where(dist > near_high, -0.25 * (dist - near_low), r_d)
+        if min_safe < near_low:
+            r_d[dist == min_safe] = 0.0  # the release's value at the boundary itself
+        r_d[(dist > far) | (dist < min_safe)] = -1.0
+        r_d /= 2.0
+        r_d += 0.500000001
+        r_o = 25.0 - diff
+        r_o /= 25.0
+        alon = np.abs(lon_err)
+        alat = np.abs(lat_err)
+        shaping = np.minimum(alon / scale, 2.0)
+        shaping *= -0.20
+        shaping -= 0.20 * np.minimum(alat / scale, 2.0)
+        shaping += 0.08 * (1.0 - np.minimum(np.abs(yaw_err) / (0.5 * math.pi), 2.0))
+        # 0.55 min((near - dist) / near, 1.5) closer than near (0 otherwise: max(near - dist, 0) is 0)
+        shaping -= 0.55 * np.minimum(np.maximum(near - dist, 0.0) / near, 1.5)
+        box = 0.35 * scale
+        ok = (alon < box) & (alat < box) & (np.abs(dist - d) < 0.5) & (diff < 25.0)
+        shaping += 0.25 * ok
+        r_d += r_o
+        r_d += shaping
+        return r_d
+
+
+@functools.lru_cache(maxsize=1024)
+def _wave_table(na: int, nr: int, nh: int) -> tuple[IntArray, IntArray, BoolArray, IntArray]:
+    """Per child of a wave of ``nr`` robot and ``nh`` target expansions: the position of its
+    parent among them, its slot among its siblings, whether it is a target move; and the first
+    child of each expansion."""
+    which = np.concatenate((np.repeat(np.arange(nr), na), nr + np.repeat(np.arange(nh), 3))).astype(np.int64)
+    slot = np.concatenate((np.tile(np.arange(na), nr), np.tile(np.arange(3), nh))).astype(np.int64)
+    human = np.arange(len(which)) >= nr * na
+    bounds = np.concatenate((na * np.arange(nr), nr * na + 3 * np.arange(nh))).astype(np.int64)
+    for a in (which, slot, human, bounds):
+        a.setflags(write=False)
+    return which, slot, human, bounds
+
+
+def _wrap_(a: FloatArray) -> None:
+    """:func:`~followbench_planners.rl.task.wrap` in place."""
+    a += np.pi
+    np.remainder(a, 2.0 * np.pi, out=a)
+    a -= np.pi
 
 
 def _desired(mode: str, d: float) -> tuple[float, float]:
@@ -359,20 +469,27 @@ def _child_scores(t: _Tree, ctx: _Context) -> list[float]:
     """Selection score of every node as a child of its parent (``-inf``: not selectable)."""
     cfg = ctx.cfg
     n = t.n
+    if n == 1:
+        return [-math.inf]
     par = t.parent[1:n]
     vis = t.visits[1:n]
-    human_parent = t.mover[par] == 1
-    sel = t.ok[1:n] & ~t.dead[1:n]
     norm = t.weight[1:n] if cfg.backup == "weighted" else vis
-    with np.errstate(divide="ignore", invalid="ignore"):
-        q = t.value[1:n] / norm
-        score = q + cfg.ucb_c * np.sqrt(np.log(t.visits[par]) / vis)
+    score = t.value[1:n] / norm
+    lnp = np.log(t.visits[:n])[par]
+    lnp /= vis
+    np.sqrt(lnp, out=lnp)
+    lnp *= cfg.ucb_c
+    score += lnp
+    hpar = t.hpar[1:n]
     if cfg.human_selection == "ucb_prior":
-        score = np.where(human_parent, score * t.prior[1:n], score)
+        score = np.where(hpar, score * t.prior[1:n], score)
     else:
-        total = np.bincount(par, weights=vis, minlength=n)
-        score = np.where(human_parent, t.prior[1:n] * (total[par] + 1.0) - vis, score)
-    score = np.where(sel, score, -np.inf)
+        total = np.bincount(par, weights=vis, minlength=n)[par].astype(float, copy=False)
+        total += 1.0
+        total *= t.prior[1:n]
+        total -= vis
+        score = np.where(hpar, total, score)
+    score[~t.sel[1:n]] = -np.inf
     out: list[float] = [-math.inf]
     out.extend(score.tolist())
     return out
@@ -383,17 +500,17 @@ def _select(t: _Tree, scores: list[float], pending: set[int]) -> list[int] | Non
     A leaf picked in this wave (in ``pending``), or a node all of whose selectable children
     were (blocked), is skipped: their ``scores`` are set to ``-inf`` in place for the rest of
     the wave."""
-    first, count = t.first, t.count
+    first, count = t.firstl, t.countl
     if first[0] < 0:
         return None if 0 in pending else [0]
     path = [0]
     node = 0
     while True:
-        f = int(first[node])
+        f = first[node]
         if f < 0:
             return path
         best, best_score = -1, -math.inf
-        for ch in range(f, f + int(count[node])):
+        for ch in range(f, f + count[node]):
             sc = scores[ch]
             if sc > best_score:
                 best, best_score = ch, sc
@@ -415,56 +532,56 @@ def _expand(t: _Tree, leaves: list[int], paths: list[list[int]], ctx: _Context) 
     """Expand ``leaves`` (all children, one vectorised evaluation; terminal leaves back their
     own score up again); returns the dead ends and the target collisions created."""
     cfg = ctx.cfg
-    mover = t.mover
-    term = [leaf for leaf in leaves if t.term[leaf]]
-    robot = [leaf for leaf in leaves if mover[leaf] == 0 and not t.term[leaf]]
-    human = [leaf for leaf in leaves if mover[leaf] == 1 and not t.term[leaf]]
+    terminal = t.terminal
+    term = [leaf for leaf in leaves if leaf in terminal]
+    robot = [leaf for leaf, p in zip(leaves, paths, strict=True) if len(p) % 2 == 1 and leaf not in terminal]
+    human = [leaf for leaf, p in zip(leaves, paths, strict=True) if len(p) % 2 == 0 and leaf not in terminal]
     leaf_path = dict(zip(leaves, paths, strict=True))
     dt = cfg.dt_s
     na = len(ctx.acts)
     nr, nh = len(robot), len(human)
-    m = nr * na + nh * 3
+    k = nr * na
+    m = k + nh * 3
     n0 = t.n
+    expanded = robot + human
     new = t.x[n0 : n0 + m]
-    ok = np.ones(m, bool)
+    if m:
+        which, prior = ctx.table(nr, nh)
+        new[...] = t.x[expanded][which]
     if nr:
-        s = t.x[robot]  # (R, 7)
-        blk = new[: nr * na].reshape(nr, na, 7)
-        blk[...] = s[:, None, :]
+        blk = new[:k].reshape(nr, na, 7)
+        s = blk[:, 0, :]  # each robot leaf's state (copied into all its children)
         th = s[:, 2:3]
         if cfg.motion == "released":
             # the release's tree turns by the full action angle every step and moves along it
             th1 = th + ctx.turns[None, :] * cfg.released_turn_rad
             step = ctx.speeds[None, :] * dt
-            blk[..., 0] = s[:, 0:1] + step * np.cos(th1)
-            blk[..., 1] = s[:, 1:2] + step * np.sin(th1)
+            blk[..., 0] += step * np.cos(th1)
+            blk[..., 1] += step * np.sin(th1)
             blk[..., 2] = th1
             blk[..., 3] = ctx.speeds[None, :]
         else:
-            v0 = s[:, 3:4]
+            v0 = s[:, 3:4].copy()
             dv = cfg.a_max_mps2 * dt
-            v1 = v0 + np.clip(ctx.speeds[None, :] - v0, -dv, dv)
+            dvs = ctx.speeds[None, :] - v0
+            np.maximum(dvs, -dv, out=dvs)
+            np.minimum(dvs, dv, out=dvs)
+            v1 = v0 + dvs
             ds = 0.5 * (v0 + v1) * dt
             mid = th + 0.5 * ctx.dth[None, :]
-            blk[..., 0] = s[:, 0:1] + ds * np.cos(mid)
-            blk[..., 1] = s[:, 1:2] + ds * np.sin(mid)
-            blk[..., 2] = th + ctx.dth[None, :]
+            blk[..., 0] += ds * np.cos(mid)
+            blk[..., 1] += ds * np.sin(mid)
+            blk[..., 2] += ctx.dth[None, :]
             blk[..., 3] = v1
     if nh:
-        s = t.x[human]
-        blk = new[nr * na :].reshape(nh, 3, 7)
-        blk[...] = s[:, None, :]
-        psi = s[:, 6:7] + _HUMAN_TURN[None, :] * cfg.human_turn_rad
+        blk = new[k:].reshape(nh, 3, 7)
+        psi = blk[:, 0, 6:7] + _HUMAN_TURN[None, :] * cfg.human_turn_rad
         hstep = cfg.human_speed_mps * dt
-        blk[..., 4] = s[:, 4:5] + hstep * np.cos(psi)
-        blk[..., 5] = s[:, 5:6] + hstep * np.sin(psi)
+        blk[..., 4] += hstep * np.cos(psi)
+        blk[..., 5] += hstep * np.sin(psi)
         blk[..., 6] = psi
-    errors, inside, clear = ctx.terms(new)
-    reward = reward_of_errors(errors, ctx.distance_m)
-    if cfg.reaction_penalty > 0.0:
-        reward = reward - cfg.reaction_penalty * inside
-    collided = np.zeros(m, bool)
-    k = nr * na
+    errors, reward, clear = ctx.evaluate(new)
+    ok = np.ones(m, bool)
     if nr:
         rok = clear[:k] > 0.0
         if cfg.escape:
@@ -476,62 +593,80 @@ def _expand(t: _Tree, leaves: list[int], paths: list[list[int]], ctx: _Context) 
                 start, new[:k, :2], lookahead=cfg.probe_lookahead, samples=cfg.probe_samples, escape=cfg.escape
             )
         ok[:k] = rok
+    ncoll = 0
     if nh and cfg.collision_radius_m > 0.0:
         # the target walks into the robot: its disk reaches the robot (errors[0]: their distance)
+        collided = np.zeros(m, bool)
         collided[k:] = errors[0][k:] <= cfg.collision_radius_m
+        ncoll = int(np.count_nonzero(collided))
+        need = ok & ~collided if ncoll else ok
+    else:
+        collided = None
+        need = ok
     # the value network only where a score is used: admissible robot moves, target moves not ending in a collision
-    need = ok & ~collided
-    value = np.zeros(m)
-    if need.any():
-        if ctx.from_errors is not None:
-            value[need] = ctx.from_errors(tuple(e[need] for e in errors))
+    nneed = int(np.count_nonzero(need))
+    score = reward.copy()
+    if nneed:
+        allof = nneed == m
+        if ctx.from_features is not None:
+            feats = np.empty((m, 3), np.float32)
+            feats[:, 0] = errors[2]
+            feats[:, 1] = errors[3]
+            feats[:, 2] = errors[4]
+            v = ctx.from_features(feats if allof else feats[need])
+        elif ctx.from_errors is not None:
+            v = ctx.from_errors(errors if allof else tuple(e[need] for e in errors))
         else:
-            value[need] = ctx.value_fn(new[need][:, [0, 1, 2, 4, 5, 6]])
-    score = reward + (cfg.gamma * cfg.value_scale) * value
-    if nh and cfg.collision_radius_m > 0.0:
-        score[k:] = np.where(collided[k:], cfg.collision_value, score[k:])
+            six = new[:, [0, 1, 2, 4, 5, 6]]
+            v = ctx.value_fn(six if allof else six[need])
+        scaled = np.float64(cfg.gamma * cfg.value_scale) * v
+        if allof:
+            score += scaled
+        else:
+            score[need] += scaled
+    if ncoll:
+        assert collided is not None
+        score[collided] = cfg.collision_value
     # write the children
     idx = slice(n0, n0 + m)
     t.n = n0 + m
-    par = np.empty(m, np.int64)
-    slot = np.empty(m, np.int64)
-    if nr:
-        ra = np.asarray(robot)
-        par[: nr * na] = np.repeat(ra, na)
-        slot[: nr * na] = np.tile(np.arange(na), nr)
-        t.first[ra] = n0 + na * np.arange(nr)
-        t.count[ra] = na
-        t.mover[n0 : n0 + nr * na] = 1
-    if nh:
-        ha = np.asarray(human)
-        par[nr * na :] = np.repeat(ha, 3)
-        slot[nr * na :] = np.tile(np.arange(3), nh)
-        t.first[ha] = n0 + nr * na + 3 * np.arange(nh)
-        t.count[ha] = 3
-        t.mover[n0 + nr * na : n0 + m] = 0
-        t.prior[n0 + nr * na : n0 + m] = np.tile(ctx.hprior, nh)
-    t.parent[idx] = par
-    t.slot[idx] = slot
-    t.depth[idx] = t.depth[par] + 1
-    t.ok[idx] = ok
-    t.term[idx] = collided
-    t.visits[idx] = ok
-    t.value[idx] = np.where(ok, score, 0.0)
-    t.reward[idx] = reward
-    t.score[idx] = score
-    t.clear[idx] = clear
+    okm = np.where(ok, score, 0.0)
+    if m:
+        ex = np.asarray(expanded)
+        par = ex[which]
+        t.parent[idx] = par
+        t.prior[idx] = prior
+        t.ok[idx] = ok
+        t.sel[idx] = ok
+        t.visits[idx] = ok
+        t.value[idx] = okm
+        t.reward[idx] = reward
+        t.score[idx] = score
+        t.clear[idx] = clear
+        if ncoll:
+            assert collided is not None
+            terminal.update((n0 + np.flatnonzero(collided)).tolist())
+        t.maxdepth = max(t.maxdepth, max(len(leaf_path[leaf]) for leaf in expanded))
+        t.hpar[n0 + k : n0 + m] = True
+        firstl, countl = t.firstl, t.countl
+        starts = list(range(n0, n0 + k, na)) + list(range(n0 + k, n0 + m, 3))
+        for leaf, f in zip(expanded, starts, strict=True):
+            firstl[leaf] = f
+        for leaf in robot:
+            countl[leaf] = na
+        for leaf in human:
+            countl[leaf] = 3
+        t.first[ex] = starts
+        t.count[ex] = [na] * nr + [3] * nh
     # the evaluations to back up, leaf by leaf: (n, total) from the leaf's parent upward (the
     # leaf's own children are at distance 1 from the leaf), or a dead end / terminal
-    okm = np.where(ok, score, 0.0)
-    n_ok: list[float] = []
-    totals: list[float] = []
-    if nr:
-        n_ok.extend(ok[: nr * na].reshape(nr, na).sum(axis=1).astype(float).tolist())
-        totals.extend(okm[: nr * na].reshape(nr, na).sum(axis=1).tolist())
-    if nh:
-        n_ok.extend([3.0] * nh)
-        totals.extend(okm[nr * na :].reshape(nh, 3).sum(axis=1).tolist())
-    return _backup_all(t, ctx, robot + human, n_ok, totals, term, leaf_path), int(collided.sum())
+    if m:
+        bounds = ctx.bounds(nr, nh)
+        n_ok = np.add.reduceat(ok, bounds, dtype=float).tolist()
+        totals = np.add.reduceat(okm, bounds).tolist()
+    else:
+        n_ok, totals = [], []
+    return _backup_all(t, ctx, expanded, n_ok, totals, term, leaf_path), ncoll
 
 
 def _backup_all(
@@ -558,6 +693,7 @@ def _backup_all(
         else:
             dead_ends += 1
             t.dead[leaf] = True
+            t.sel[leaf] = False
             n, total = 1.0, cfg.dead_end_value
             start = 0  # the leaf itself counts its dead end undiscounted, its ancestors from distance 1
         if cfg.backup == "return":
@@ -578,14 +714,18 @@ def _backup_all(
         ns.append(1.0)
         tots.append(sc)
     if ups:
-        lens = np.array([len(u) for u in ups])
-        idx = np.fromiter(itertools.chain.from_iterable(ups), np.int64, count=int(lens.sum()))
-        first = np.cumsum(lens) - lens
-        k = np.arange(len(idx)) - np.repeat(first - np.asarray(starts), lens)  # discount power per entry
+        lens = [len(u) for u in ups]
+        idx = np.fromiter(itertools.chain.from_iterable(ups), np.int64, count=sum(lens))
+        # discount power per entry: position along its path plus its start
+        k = np.fromiter(
+            itertools.chain.from_iterable(range(s, ln + s) for ln, s in zip(lens, starts, strict=True)),
+            np.int64,
+            count=len(idx),
+        )
         g = ctx.gpow_arr[k]
-        nrep = np.repeat(np.asarray(ns), lens)
+        nrep = np.repeat(ns, lens)
         np.add.at(t.visits, idx, nrep)
-        np.add.at(t.value, idx, np.repeat(np.asarray(tots), lens) * g)
+        np.add.at(t.value, idx, np.repeat(tots, lens) * g)
         if cfg.backup == "weighted":
             np.add.at(t.weight, idx, nrep * g)
     for item, n, total in ret_items:
@@ -634,14 +774,16 @@ def _result(t: _Tree, cfg: TreeConfig, sims: int, dead_ends: int, collisions: in
     # the most visited line: robot positions after each robot move
     pts = [t.x[0, :2].copy()]
     node = 0
+    robot_to_move = True
     while t.first[node] >= 0:
         fc = int(t.first[node])
         kids = [c for c in range(fc, fc + int(t.count[node])) if t.ok[c]]
         if not kids:
             break
         node = max(kids, key=lambda c: (t.visits[c], -c))
-        if t.mover[node] == 1:
+        if robot_to_move:
             pts.append(t.x[node, :2].copy())
+        robot_to_move = not robot_to_move
     return SearchResult(
         action=action,
         visits=visits,
@@ -650,6 +792,6 @@ def _result(t: _Tree, cfg: TreeConfig, sims: int, dead_ends: int, collisions: in
         simulations=sims,
         nodes=t.n,
         dead_ends=dead_ends,
-        depth=int(t.depth[: t.n].max()),
+        depth=t.maxdepth,
         collisions=collisions,
     )

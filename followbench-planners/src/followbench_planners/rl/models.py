@@ -154,18 +154,41 @@ def _load_state(path: Path) -> dict[str, FloatArray]:
 
 
 class ValueNet:
-    """A value network in float64 numpy: ``__call__(features (B, 3)) -> (B,)``."""
+    """A value network in numpy: ``__call__(features (B, 3)) -> (B,)`` in float32 (the search's
+    evaluation: a float64 ``tanh`` costs six times a float32 one, and torch's per-call overhead
+    exceeds the whole product at the search's batch sizes), :meth:`float64` the same network
+    in float64 (the reference)."""
 
-    __slots__ = ("_b", "_w", "name")
+    __slots__ = ("_b", "_b32", "_w", "_w32", "name")
 
     def __init__(self, state: dict[str, FloatArray], name: str = "") -> None:
         self._w = [np.ascontiguousarray(state[f"net.{i}.weight"].T) for i in (0, 2, 4)]
         self._b = [state[f"net.{i}.bias"] for i in (0, 2, 4)]
+        self._w32 = [w.astype(np.float32) for w in self._w]
+        self._b32 = [b.astype(np.float32) for b in self._b]
         self.name = name
 
     def __call__(self, x: FloatArray) -> FloatArray:
+        out: FloatArray = self.float32(x).astype(np.float64)
+        return out
+
+    def float32(self, x: FloatArray) -> FloatArray:
+        """The values ``(B,)`` as float32 (the search multiplies them by a float64 scale)."""
+        w, b = self._w32, self._b32
+        h = np.asarray(x, np.float32) @ w[0]
+        h += b[0]
+        np.tanh(h, out=h)
+        h = h @ w[1]
+        h += b[1]
+        np.tanh(h, out=h)
+        out: FloatArray = (h @ w[2])[..., 0]
+        out += b[2]
+        return out
+
+    def float64(self, x: FloatArray) -> FloatArray:
+        """The network in float64 (weights loaded as float32, evaluated in float64)."""
         w, b = self._w, self._b
-        h = x @ w[0]
+        h = np.asarray(x, float) @ w[0]
         h += b[0]
         np.tanh(h, out=h)
         h = h @ w[1]

@@ -384,11 +384,12 @@ class _TaskValue:
     ``from_errors`` (the search's :func:`~followbench_planners.rl.task.local_errors`; the right
     side's errors mirrored: lateral and yaw errors change sign)."""
 
-    __slots__ = ("distance_m", "from_errors", "kind", "mode", "net", "right")
+    __slots__ = ("distance_m", "from_errors", "from_features", "kind", "mode", "net", "right")
 
     def __init__(self, net: ValueNet, mode: str, distance_m: float, kind: str, right: bool) -> None:
         self.net, self.mode, self.distance_m, self.kind, self.right = net, mode, distance_m, kind, right
         self.from_errors = self._from_errors if kind == "human_frame" else None
+        self.from_features = self._from_features if kind == "human_frame" else None
 
     def __call__(self, six: FloatArray) -> FloatArray:
         s = mirror_right(six) if self.right else six
@@ -400,6 +401,14 @@ class _TaskValue:
         if self.right:
             lat_err, yaw_err = -lat_err, -yaw_err
         out: FloatArray = self.net(np.stack((lon_err, lat_err, yaw_err), axis=-1))
+        return out
+
+    def _from_features(self, feats: FloatArray) -> FloatArray:
+        """Values (float32) of the errors ``[lon_err, lat_err, yaw_err]`` ``(B, 3)`` (the array
+        is the caller's scratch: the right side's signs are flipped in place)."""
+        if self.right:
+            feats[:, 1:] *= -1.0
+        out: FloatArray = self.net.float32(feats)
         return out
 
 
