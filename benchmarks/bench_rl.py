@@ -85,14 +85,12 @@ def budgets(steps: int) -> None:
         planner_mod.search = original  # type: ignore[assignment]
     calls = captured[::3]
 
-    class Float32Value:
-        """The task's value network in float32 (the search's shortcut from its own errors)."""
+    class Float64Value:
+        """The task's value network in float64 (the reference of the search's float32 network)."""
 
         def __init__(self, task_value: object) -> None:
-            net = task_value.net  # type: ignore[attr-defined]
+            self.net = task_value.net  # type: ignore[attr-defined]
             self.right = task_value.right  # type: ignore[attr-defined]
-            self.w = [w.astype(np.float32) for w in net._w]
-            self.b = [b.astype(np.float32) for b in net._b]
 
         def __call__(self, states: np.ndarray) -> np.ndarray:  # pragma: no cover - the search uses from_errors
             raise NotImplementedError
@@ -101,16 +99,13 @@ def budgets(steps: int) -> None:
             _, _, lon, lat, yaw = errors
             if self.right:
                 lat, yaw = -lat, -yaw
-            h = np.stack((lon, lat, yaw), axis=-1).astype(np.float32)
-            h = np.tanh(h @ self.w[0] + self.b[0])
-            h = np.tanh(h @ self.w[1] + self.b[1])
-            return (h @ self.w[2] + self.b[2])[:, 0].astype(np.float64)
+            return self.net.float64(np.stack((lon, lat, yaw), axis=-1))
 
-    def run(float32: bool = False, **change: object) -> tuple[float, list[int | None]]:
+    def run(float64: bool = False, **change: object) -> tuple[float, list[int | None]]:
         times, actions = [], []
         for root, cfg, kw in calls:
-            if float32:
-                kw = {**kw, "value_fn": Float32Value(kw["value_fn"])}
+            if float64:
+                kw = {**kw, "value_fn": Float64Value(kw["value_fn"])}
             c0 = time.thread_time()
             res = mcts.search(root, dataclasses.replace(cfg, **change), **kw)  # type: ignore[arg-type]
             times.append(1e3 * (time.thread_time() - c0))
@@ -129,8 +124,8 @@ def budgets(steps: int) -> None:
     for sims, wave in ((200, 1), (200, 4), (200, 16), (200, 32), (100, 8), (100, 4), (100, 1)):
         ms, acts = run(simulations=sims, wave=wave)
         print(f"  {sims}, waves of {wave:<3d} {ms:6.1f}   {same(acts, base):3d}      {same(acts, deep):3d}")
-    ms, acts = run(float32=True)
-    print(f"  200, waves of 8   {ms:6.1f}   {same(acts, base):3d}      {same(acts, deep):3d}   (float32 value network)")
+    ms, acts = run(float64=True)
+    print(f"  200, waves of 8   {ms:6.1f}   {same(acts, base):3d}      {same(acts, deep):3d}   (float64 value network)")
     print(f"  load average at the end: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
 
 
@@ -225,7 +220,10 @@ def main() -> None:
     print(f"                       mean +- std {mean:.1f} +- {std:.1f} ms   paper {PAPER[0]} +- {PAPER[1]} ms")
     print(f"  replanning calls:    median {rmed:.2f} ms, p95 {p95:.2f} ms, {statistics.fmean(n_sims):.0f} simulations")
     cpu = statistics.median(replan_cpu_ms)
-    print(f"                       median thread CPU time {cpu:.2f} ms (less sensitive to a busy machine)")
+    cpu95 = float(np.percentile(replan_cpu_ms, 95))
+    print(f"                       thread CPU time median {cpu:.2f} ms, p95 {cpu95:.2f} ms (less load-sensitive)")
+    verdict = "met" if cpu <= TARGET_MS else "NOT met"
+    print(f"  target: replanning call <= {TARGET_MS} ms thread CPU (median) -> {verdict}")
     all_cpu = statistics.median(all_cpu_ms)
     print(f"  plan(), all calls:   median thread CPU time {all_cpu:.2f} ms")
     print(f"  load average at the end: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")

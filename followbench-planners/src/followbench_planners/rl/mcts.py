@@ -294,7 +294,6 @@ class _Context:
         "dth",
         "from_errors",
         "from_features",
-        "gpow",
         "gpow_arr",
         "hprior",
         "mode",
@@ -329,11 +328,7 @@ class _Context:
         self.speeds = _speeds(cfg)
         self.turns = _TURN[self.acts]
         self.dth = self.turns * (cfg.w_radps * cfg.dt_s)
-        g = [1.0, cfg.gamma]
-        for _ in range(2 + 2 * cfg.simulations):
-            g.append(g[-1] * cfg.gamma)
-        self.gpow = g  # gpow[k] = gamma^k by repeated products
-        self.gpow_arr = np.array(g)
+        self.gpow_arr = _powers(cfg.gamma, 3 + 2 * cfg.simulations)  # gamma^k by repeated products
         d = self.distance_m
         self.reward_consts = (
             max(0.25, d - 1.25),  # min_safe
@@ -432,6 +427,17 @@ class _Context:
         r_d += r_o
         r_d += shaping
         return r_d
+
+
+@functools.lru_cache(maxsize=16)
+def _powers(gamma: float, n: int) -> FloatArray:
+    """``gamma^k`` for k = 0 .. n by repeated products (read-only)."""
+    g = [1.0]
+    for _ in range(n):
+        g.append(g[-1] * gamma)
+    out = np.array(g)
+    out.setflags(write=False)
+    return out
 
 
 @functools.lru_cache(maxsize=1024)
@@ -585,10 +591,10 @@ def _expand(t: _Tree, leaves: list[int], paths: list[list[int]], ctx: _Context) 
     if nr:
         rok = clear[:k] > 0.0
         if cfg.escape:
-            before = np.repeat(t.clear[robot], na)
+            before = t.clear[robot].repeat(na)
             rok |= (before <= 0.0) & (clear[:k] > before)
         if ctx.costmap is not None:
-            start = np.repeat(t.x[robot, :2], na, axis=0)
+            start = t.x[robot, :2].repeat(na, axis=0)
             rok &= ~ctx.costmap.blocked(
                 start, new[:k, :2], lookahead=cfg.probe_lookahead, samples=cfg.probe_samples, escape=cfg.escape
             )
@@ -714,18 +720,16 @@ def _backup_all(
         ns.append(1.0)
         tots.append(sc)
     if ups:
-        lens = [len(u) for u in ups]
-        idx = np.fromiter(itertools.chain.from_iterable(ups), np.int64, count=sum(lens))
+        lens = np.array([len(u) for u in ups])
+        idx = np.fromiter(itertools.chain.from_iterable(ups), np.int64, count=int(lens.sum()))
         # discount power per entry: position along its path plus its start
-        k = np.fromiter(
-            itertools.chain.from_iterable(range(s, ln + s) for ln, s in zip(lens, starts, strict=True)),
-            np.int64,
-            count=len(idx),
-        )
+        first = lens.cumsum() - lens
+        first -= starts
+        k = np.arange(len(idx)) - first.repeat(lens)
         g = ctx.gpow_arr[k]
-        nrep = np.repeat(ns, lens)
+        nrep = np.array(ns).repeat(lens)
         np.add.at(t.visits, idx, nrep)
-        np.add.at(t.value, idx, np.repeat(tots, lens) * g)
+        np.add.at(t.value, idx, np.array(tots).repeat(lens) * g)
         if cfg.backup == "weighted":
             np.add.at(t.weight, idx, nrep * g)
     for item, n, total in ret_items:

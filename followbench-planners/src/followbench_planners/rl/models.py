@@ -14,11 +14,12 @@
 
 The trained weights ship in ``followbench_planners/rl/weights/`` as torch state dicts, loaded
 with ``torch.load(..., weights_only=True)`` (no pickled code), beside ``manifest.json``
-(the training command, seed, library versions and final losses). The planner evaluates both
-networks in float64 numpy (:class:`ValueNet`, :class:`ActionPrior`): the same numbers on
-every machine to ~1e-15 (a float32 torch kernel differs between CPUs in the last bits, which
-can flip a tie in the search), and no torch call overhead for the search's small batches.
-``tests/planners/test_rl.py`` checks the numpy forward against torch's.
+(the training command, seed, library versions and final losses). The planner evaluates the
+networks in numpy, without torch's per-call overhead for the search's small batches: the value
+network in float32 (:class:`ValueNet`; a float64 ``tanh`` cost six times as much, and the
+float32 network made the same 100 decisions in ``benchmarks/bench_rl.py --budgets``;
+:meth:`ValueNet.float64` is the float64 reference), the prior in float64 (:class:`ActionPrior`,
+once per replanning). ``tests/planners/test_rl.py`` checks the numpy forwards against torch's.
 """
 
 from __future__ import annotations
