@@ -275,3 +275,200 @@ def test_docs_results_md_regenerates_from_the_committed_inputs(tmp_path: Path) -
     assert out.read_text(encoding="utf-8") == committed, "docs/results.md is stale: regenerate it with " + cmd
     for fig in doc.figures:  # every linked figure is committed
         assert (ROOT / "docs" / "results" / fig.name).is_file()
+
+
+# ---------------------------------------------------------------------- review fixes (regressions)
+
+
+def test_mcnemar_exact_for_more_than_1023_discordant_pairs() -> None:
+    # 2.0 * tail overflowed a float from n = 1024 on (a pooled Table V comparison has thousands)
+    for b, c in [(1000, 1100), (600, 424), (3000, 3000), (0, 1074)]:
+        ref = binomtest(min(b, c), b + c, 0.5).pvalue
+        assert mcnemar_exact(b, c) == pytest.approx(ref, rel=1e-9, abs=1e-300)
+    assert mcnemar_exact(3000, 3000) == 1.0
+
+
+def test_wilcoxon_direction_is_the_rank_sums_and_must_agree_with_the_mean() -> None:
+    from followbench.bench.stats import agrees
+
+    # nine differences of +1 (ranks 1-9, mean rank 5: R+ = 45) and one of -10 (rank 10: R- = 10):
+    # the signed-rank statistic points up, the mean difference (-0.1) down: no direction
+    t = paired_test([1.0] * 9 + [0.0], [0.0] * 9 + [10.0], np.random.default_rng(0), n_boot=100)
+    assert t.test == "wilcoxon" and t.sign == 1 and t.mean_diff == pytest.approx(-0.1)
+    assert agrees(t) == 0
+    t2 = paired_test([100.0] * 8 + [0.0, 0.0], [0.0] * 9 + [100.0], np.random.default_rng(0), n_boot=100)
+    assert (t2.sign, agrees(t2)) == (1, 1)  # McNemar: 8 A-only against 1 B-only
+
+
+def _committed(compat: str = "followbench") -> list[dict]:
+    paths = sorted(glob.glob(str(ROOT / "results" / "*.csv.gz")))
+    return [r for r in load_inputs(paths) if r["compat"] == compat]
+
+
+def test_leaderboard_does_not_rank_a_planner_without_common_episodes() -> None:
+    rows = _committed()
+    sel = [
+        r
+        for r in rows
+        if (r["planner"] in ("sfm", "dwa") and r["scenario"].startswith("cluttered"))
+        or (r["planner"] == "adap-rpf" and r["scenario"].startswith("perpendicular"))
+    ]
+    board = leaderboard(sel, "sr", n_boot=200)
+    st = {s.planner: s for s in board.standings}
+    # adap-rpf ran other episodes: its 100 % SR there says nothing against sfm or dwa
+    assert st["adap-rpf"].rank is None and board.standings[-1].planner == "adap-rpf"
+    assert board.standings[0].planner == "sfm" and st["sfm"].rank == 1 and st["dwa"].rank == 2
+    by_pair = {(a, b): (t, p) for a, b, t, p in board.pairs}
+    t, p = by_pair[("dwa", "sfm")]
+    assert t.n_pairs == 100 and p == pytest.approx(t.p)  # the one real test: Holm over a family of one
+    assert by_pair[("adap-rpf", "sfm")][1] is None
+    from followbench.bench.results_doc import board_markdown
+
+    assert "not ranked" in "\n".join(board_markdown(board))
+
+
+def test_leaderboard_takes_the_better_direction_from_the_metric() -> None:
+    from followbench.bench.leaderboard import higher_is_better
+
+    assert higher_is_better("losses") is False and higher_is_better("plan_time_p95_ms") is False
+    assert higher_is_better("tvr") is True and higher_is_better("avg_acceleration") is None
+    rows = [r for r in _committed() if r["planner"] in ("sfm", "dwa", "dwa-traj")]
+    board = leaderboard(rows, "plan_time_mean_ms", n_boot=200)
+    means = {s.planner: s.summaries["plan_time_mean_ms"].mean for s in board.standings}
+    for a, b, t, p in board.pairs:  # every significant pair: the faster planner beats the slower one
+        if p is not None and p < 0.05:
+            win, lose = (a, b) if t.mean_diff < 0 else (b, a)
+            assert lose in next(s.beats for s in board.standings if s.planner == win)
+            assert means[win] < means[lose]
+    with pytest.raises(FollowbenchError, match="no better direction"):
+        leaderboard(rows, "avg_velocity", n_boot=200)
+
+
+CLAIMS_BOTH_WAYS = """
+- {id: better-holds, claim: c, quote: q, where: w, suite: paper-cistats, test: better, metric: sr,
+   where_rows: {scenario: cluttered}, a: {planner: sfm}, b: {planner: dwa}}
+- {id: better-fails, claim: c, quote: q, where: w, suite: paper-cistats, test: better, metric: sr,
+   where_rows: {scenario: cluttered}, a: {planner: dwa}, b: {planner: sfm}}
+- {id: trend-holds, claim: c, quote: q, where: w, suite: paper-cistats, test: trend, var: humans, metric: sr,
+   where_rows: {planner: sfm}, direction: decreasing}
+- {id: trend-fails, claim: c, quote: q, where: w, suite: paper-cistats, test: trend, var: humans, metric: sr,
+   where_rows: {planner: sfm}, direction: increasing}
+- {id: close-holds, claim: c, quote: q, where: w, suite: paper-cistats, test: close, margin: 5, metric: sr,
+   where_rows: {scenario: perpendicular}, a: {planner: mpc-ds}, b: {planner: mpc}}
+- {id: close-fails, claim: c, quote: q, where: w, suite: paper-cistats, test: close, margin: 5, metric: sr,
+   where_rows: {scenario: cluttered}, a: {planner: sfm}, b: {planner: dwa}}
+- {id: below-holds, claim: c, quote: q, where: w, suite: paper-cistats, test: below, threshold: 30, metric: sr,
+   where_rows: {planner: dwa, scenario: cluttered}}
+- {id: below-fails, claim: c, quote: q, where: w, suite: paper-cistats, test: below, threshold: 30, metric: sr,
+   where_rows: {planner: sfm, scenario: perpendicular}}
+- {id: paper-scoped, claim: c, quote: q, where: w, suite: paper-cistats, test: paper, metric: [sr, tin_tperson],
+   where_rows: {planner: mpc, scenario: cluttered}}
+"""
+
+
+def test_every_test_gives_either_verdict_on_the_committed_exports(tmp_path: Path) -> None:
+    """Each test kind on the committed tab:ciStats episodes, once where the data support the claim
+    and once where they refute it (the numbers: docs/results.md, tab:ciStats)."""
+    (tmp_path / "c.yaml").write_text(CLAIMS_BOTH_WAYS, encoding="utf-8")
+    claims = {c.id: c for c in load_claims(tmp_path / "c.yaml")}
+    suites = {"paper-cistats": load_suite("paper-cistats")}
+    views = suite_views({"paper-cistats": members(suites["paper-cistats"], _committed())}, ["paper-cistats"])
+    paper = __import__("yaml").safe_load((ROOT / "results" / "paper.yaml").read_text())
+    got = {i: evaluate_claim(c, views, paper=paper, n_boot=500).verdict for i, c in claims.items()}
+    # cluttered SR sfm 48 % against dwa 16 % (100 pairs); SR of sfm 95 % at 20 humans, 48 % at 30;
+    # perpendicular SR of mpc-ds and mpc 100 % and 98.7 %; dwa's cluttered SR 16 % [9, 23]
+    assert got["better-holds"] == got["trend-holds"] == got["close-holds"] == got["below-holds"] == "holds"
+    assert got["better-fails"] == got["trend-fails"] == got["close-fails"] == got["below-fails"] == "does not hold"
+    # our defaults: mpc's cluttered SR 90 % (18/20) against the paper's 44 %: refuted; only the
+    # paper's entries in the claim's scope count (the others are not "missing")
+    assert got["paper-scoped"] == "does not hold"
+    res = evaluate_claim(claims["paper-scoped"], views, paper=paper, n_boot=500)
+    assert len(res.details) == 2 and all("mpc cluttered" in d for d in res.details)
+    # compat released: mpc's cluttered SR 60 % (12/20) and TinTPerson 40.9 ± 23.5 against 44 % and 36.0 ± 23.8
+    rel = suite_views({"paper-cistats": members(suites["paper-cistats"], _committed("released"))}, ["paper-cistats"])
+    assert evaluate_claim(claims["paper-scoped"], rel, paper=paper, n_boot=500).verdict == "holds"
+
+
+@pytest.mark.parametrize(
+    ("entry", "message"),
+    [
+        ("metric: srr", "unknown metric 'srr'"),
+        ("metric: sr, direction: decreasing", "direction: 'decreasing' is not one of higher, lower"),
+        ("metric: sr, var: seed", "var: 'seed' is not one of"),
+    ],
+)
+def test_claims_file_rejects_typos_that_would_give_no_data(tmp_path: Path, entry: str, message: str) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(
+        f"- {{id: a, claim: c, quote: q, where: w, suite: s, test: better, a: {{planner: x}}, b: {{planner: y}}, "
+        f"{entry}}}\n"
+    )
+    with pytest.raises(FollowbenchError, match=message):
+        load_claims(bad)
+
+
+def test_still_to_run_counts_episodes_not_only_cells(tmp_path: Path) -> None:
+    """The committed cistats-mpc export holds episodes in both tab:ciStats cells but only 95 / 94 / 94 of the
+    200 episodes: the page must still ask for them."""
+    from followbench.bench.results_doc import build_results_doc
+
+    doc = build_results_doc([ROOT / "results" / "cistats-mpc.csv.gz"], tmp_path / "r.md", figures=False, n_boot=200)
+    cistats = [c for c in doc.missing if c.startswith("fb bench paper-cistats") and "--compat" not in c]
+    assert len(cistats) == 1 and "--planners sfm,dwa,dwa-traj,mpc,mpc-traj,mpc-ds," in cistats[0]
+    assert "so far mpc 95, mpc-traj 94, mpc-ds 94" in cistats[0]
+    text = (tmp_path / "r.md").read_text()
+    assert "| paper: MPC | 100 | 47.0 |  |  | 41.2 ± 34.9 | 23.96 ± 11.03 |" not in text  # no --paper: no rows
+
+
+def test_paper_yaml_is_the_papers_tables() -> None:
+    """results/paper.yaml against tab:ciStats and tab:planTime of the Follow-Bench paper, transcribed here
+    a second time by hand: (SR %, TinTPerson mean, std, Jerk mean, std) and (mean, "variance") ms."""
+    import yaml
+
+    data = yaml.safe_load((ROOT / "results" / "paper.yaml").read_text())
+    cistats = {
+        ("mpc", "perpendicular"): (47.0, 41.2, 34.9, 23.96, 11.03),
+        ("mpc-traj", "perpendicular"): (52.0, 45.7, 37.4, 28.96, 14.62),
+        ("mpc-ds", "perpendicular"): (51.0, 44.1, 34.8, 23.66, 11.71),
+        ("mpc", "cluttered"): (44.0, 36.0, 23.8, 19.63, 6.51),
+        ("mpc-traj", "cluttered"): (52.0, 49.6, 31.1, 25.39, 10.49),
+        ("mpc-ds", "cluttered"): (45.0, 36.0, 24.1, 19.94, 7.16),
+    }
+    got = {(e["planner"], e["scene"]): (e["sr"], *e["tin_tperson"], *e["jerk"]) for e in data["cistats"]}
+    assert got == cistats and all(e["n"] == 100 for e in data["cistats"])
+    assert {k: tuple(v) for k, v in data["plan_time_ms"].items()} == {
+        "mpc": (48.4, 37.1),
+        "mpc-traj": (94.0, 74.8),
+        "mpc-ds": (48.1, 37.1),
+        "sfm": (0.1, 0.0),
+        "dwa": (3.3, 2.1),
+        "dwa-traj": (11.5, 7.1),
+        "bso-hfc": (19.76, 32.3),
+        "rl": (73.3, 75.4),
+    }
+    page = (ROOT / "docs" / "results.md").read_text()
+    assert "| cluttered | paper: MPC w/ Traj. | 100 | 52.0 |  |  | 49.6 ± 31.1 | 25.39 ± 10.49 |" in page
+    assert "| bso-hfc | BSO-HFC | – | – | 19.76 ± 32.3 |" in page
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        ("empty", "no episodes"),
+        ("paper-no-jerk", "cistats[0]: expected a mapping with planner, scene, sr, tin_tperson, jerk"),
+        ("paper-bad-std", "cistats[0].jerk: expected [mean, std]"),
+    ],
+)
+def test_fb_report_results_bad_inputs_are_one_line_exit_2(store: Path, tmp_path: Path, make: str, message: str) -> None:
+    args = ["report", "--results", str(tmp_path / "r.md"), "--no-figures"]
+    if make == "empty":
+        ResultStore(tmp_path / "empty.sqlite").close()
+        args.append(str(tmp_path / "empty.sqlite"))
+    else:
+        entry = "{planner: mpc, scene: cluttered, sr: 44.0, tin_tperson: [36.0, 23.8]"
+        entry += "}" if make == "paper-no-jerk" else ", jerk: [19.63]}"
+        (tmp_path / "p.yaml").write_text(f"cistats:\n  - {entry}\n")
+        args += ["--paper", str(tmp_path / "p.yaml"), str(store)]
+    r = CliRunner().invoke(cli, args)
+    assert r.exit_code == 2, r.output
+    assert message in r.output and len(r.output.strip().splitlines()) == 1

@@ -59,7 +59,7 @@ import numpy as np
 
 from followbench.bench.inputs import Member, base_scenario, identity, iter_values
 from followbench.bench.leaderboard import rng_for, summary
-from followbench.bench.stats import holm, paired_test
+from followbench.bench.stats import agrees, holm, paired_test
 from followbench.errors import FollowbenchError
 
 __all__ = ["Claim", "ClaimResult", "evaluate_claim", "load_claims", "view"]
@@ -68,6 +68,24 @@ HOLDS, FAILS, INCONCLUSIVE, NO_DATA = "holds", "does not hold", "inconclusive", 
 INCOMPLETE = "not testable: incomplete data"
 TESTS = ("better", "close", "trend", "below", "paper")
 FIELDS = ("planner", "family", "scenario", "follow", "distance", "humans", "level", "x")
+#: The directions each test takes (``close`` and ``paper`` take none).
+DIRECTIONS = {"better": ("higher", "lower"), "trend": ("decreasing", "increasing")}
+
+
+def _metric_names() -> set[str]:
+    """Names a claim's ``metric`` may take: the built-in metrics and any metric plugin's."""
+    from followbench.metrics.compute import metric_names
+
+    names = set(metric_names())
+    try:
+        from followbench.plugins.registry import get_registry
+
+        names |= set(get_registry().names("metric"))
+    except Exception:  # noqa: BLE001 - plugins that fail to load add no names
+        pass
+    return names
+
+
 _KEYS = (
     "id",
     "claim",
@@ -186,6 +204,17 @@ def load_claims(path: str | Path) -> list[Claim]:
             alpha=float(e.get("alpha", 0.05)),
             note=str(e.get("note", "")),
         )
+        known = _metric_names()
+        for m in c.metrics:
+            if m not in known:
+                raise FollowbenchError(f"{where}.metric: unknown metric {m!r} (known: {', '.join(sorted(known))})")
+        ways = DIRECTIONS.get(c.test)
+        if ways is not None and c.direction not in ways:
+            raise FollowbenchError(
+                f"{where}.direction: {c.direction!r} is not one of {', '.join(ways)} (test {c.test})"
+            )
+        if c.var is not None and c.var not in FIELDS[-4:]:
+            raise FollowbenchError(f"{where}.var: {c.var!r} is not one of {', '.join(FIELDS[-4:])}")
         need = {"better": ("a", "b"), "close": ("a", "b", "margin"), "trend": ("var",), "below": ("threshold",)}
         for k in need.get(c.test, ()):
             if not getattr(c, k):
@@ -304,7 +333,7 @@ def _coverage_gap(
     need = [k for k, f in cells.items() if _matches(f, cond)]
     named = [p for arm in (claim.a, claim.b, claim.where_rows) for p in _as_tuple(arm.get("planner"))]
     if claim.test == "paper":
-        named = [e["planner"] for e in paper.get("cistats", [])]
+        named = [e["planner"] for e in _paper_entries(claim, paper)]
     planners = list(dict.fromkeys(named)) or sorted({v["planner"] for v in views})
     have: dict[str, set[tuple[Any, ...]]] = defaultdict(set)
     for v in views:
@@ -379,9 +408,10 @@ def _compare(claim: Claim, views: list[dict[str, Any]], n_boot: int, label: str)
     for (g, n, t), p in zip(tests, adj, strict=True):
         d = t.mean_diff or 0.0
         if claim.test == "better":
-            sig = p < claim.alpha and d != 0.0
-            good = sig and sign * d > 0
-            worse = sig and sign * d < 0
+            way = agrees(t)  # the test's direction, when the mean difference's sign agrees
+            sig = p < claim.alpha and way != 0
+            good = sig and sign * way > 0
+            worse = sig and sign * way < 0
             mark = "✓" if good else ("✗" if worse else "~")
             text = (
                 f"{mark} {g}: {n}: {t.mean_a:.2f} vs {t.mean_b:.2f}, Δ {d:+.2f} [{_fmt(t.ci_low, 2)}, "
@@ -489,10 +519,17 @@ def _below(claim: Claim, views: list[dict[str, Any]], n_boot: int, label: str) -
     return ClaimResult(claim, _verdict(ok, bad, [], total), _tail(ok, bad, [], total, "groups"), details)
 
 
+def _paper_entries(claim: Claim, paper: dict[str, Any]) -> list[dict[str, Any]]:
+    """The paper's tab:ciStats entries in the claim's scope (its ``where_rows`` on planner and
+    scenario): an entry outside it is not a number the claim is about."""
+    cond = {k: v for k, v in claim.where_rows.items() if k in ("planner", "scenario")}
+    return [e for e in paper.get("cistats") or [] if _matches({"planner": e["planner"], "scenario": e["scene"]}, cond)]
+
+
 def _paper(claim: Claim, views: list[dict[str, Any]], paper: dict[str, Any]) -> ClaimResult:
     from scipy.stats import fisher_exact, ttest_ind_from_stats
 
-    table = paper.get("cistats") or []
+    table = _paper_entries(claim, paper)
     by: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for v in views:
         by[(v["planner"], v["scenario"])].append(v["row"])

@@ -6,8 +6,13 @@ test, a continuous metric with the Wilcoxon signed-rank test
 (:func:`followbench.bench.stats.paired_test`), and the p-values of all pairs are adjusted
 together with Holm's method. A planner's **rank** is 1 + the number of planners that are
 significantly better than it (Holm-adjusted p < ``alpha``): planners the data cannot separate
-share a rank. The table lists, per planner, its mean and 95 % bootstrap CI of each shown metric
-(over all its episodes), whom it significantly beats, and its paired difference to the leader.
+share a rank. A pair without a common episode is no test (it stays out of the Holm family), and
+a planner with no common episode with any other is not ranked (rank ``None``, listed last). Which
+way is better comes from the metric (``higher_is_better`` of its class, docs/metrics.md); a
+metric with no better direction (e.g. ``avg_velocity``) cannot be ranked on. The table lists, per
+planner, its mean and 95 % bootstrap CI of each shown metric (over all its episodes: planners that
+ran different episodes have means that are not comparable, their paired differences are), whom it
+significantly beats, and its paired difference to the leader.
 """
 
 from __future__ import annotations
@@ -22,15 +27,30 @@ from typing import Any
 import numpy as np
 
 from followbench.bench.inputs import identity, iter_values
-from followbench.bench.stats import PairedTest, holm, paired_test
+from followbench.bench.stats import PairedTest, agrees, holm, paired_test
 from followbench.errors import FollowbenchError
+from followbench.metrics.compute import _BY_NAME
 
-__all__ = ["LOWER_IS_BETTER", "Leaderboard", "Standing", "leaderboard", "rng_for", "summary"]
+__all__ = ["LOWER_IS_BETTER", "Leaderboard", "Standing", "higher_is_better", "leaderboard", "rng_for", "summary"]
 
-#: Metrics where less is better (the others: more is better).
-LOWER_IS_BETTER = frozenset(
-    {"tin_private", "path_length", "jerk", "plan_time_mean_ms", "avg_acceleration", "collisions"}
-)
+
+def higher_is_better(metric: str) -> bool | None:
+    """Whether more of ``metric`` is better (``higher_is_better`` of the built-in metric class,
+    else of a metric plugin's); ``None`` when neither (a velocity) or the metric is unknown."""
+    cls: Any = _BY_NAME.get(metric)
+    if cls is None:
+        try:
+            from followbench.plugins.registry import get_registry
+
+            cls = get_registry().load("metric", metric)
+        except Exception:  # noqa: BLE001 - an unknown or broken plugin metric has no direction
+            return None
+    v = getattr(cls, "higher_is_better", None)
+    return v if isinstance(v, bool) else None
+
+
+#: Built-in metrics where less is better (the others with a direction: more is better).
+LOWER_IS_BETTER = frozenset(n for n in _BY_NAME if higher_is_better(n) is False)
 #: Metrics shown by default (name, label, unit).
 BOARD_METRICS: tuple[tuple[str, str, str], ...] = (
     ("sr", "SR", "%"),
@@ -59,7 +79,8 @@ def summary(rows: Sequence[dict[str, Any]], metric: str, label: str, n_boot: int
 class Standing:
     """One planner's line of a :class:`Leaderboard`."""
 
-    rank: int
+    #: ``None``: no common episode with any other planner, so not ranked.
+    rank: int | None
     planner: str
     n: int
     summaries: dict[str, Any]
@@ -75,7 +96,7 @@ class Leaderboard:
     metric: str
     alpha: float
     standings: list[Standing]
-    pairs: list[tuple[str, str, PairedTest, float]] = field(default_factory=list)
+    pairs: list[tuple[str, str, PairedTest, float | None]] = field(default_factory=list)
     shown: tuple[tuple[str, str, str], ...] = BOARD_METRICS
 
     def as_dict(self) -> dict[str, Any]:
@@ -138,21 +159,35 @@ def leaderboard(
     if not by:
         raise FollowbenchError("leaderboard: no episodes to rank")
     names = sorted(by)
-    sign = -1.0 if metric in LOWER_IS_BETTER else 1.0
+    hib = higher_is_better(metric)
+    if hib is None:
+        raise FollowbenchError(
+            f"leaderboard: metric {metric!r} has no better direction (docs/metrics.md): rank on another"
+        )
+    sign = 1.0 if hib else -1.0
     summ = {p: {m: summary(by[p], m, f"{label}|{p}", n_boot) for m, _, _ in shown} for p in names}
     main = {p: summary(by[p], metric, f"{label}|{p}", n_boot) for p in names}
     tests: list[tuple[str, str, PairedTest]] = []
     for a, b in itertools.combinations(names, 2):
         xs, ys = _pair(by[a], by[b], metric)
         tests.append((a, b, paired_test(xs, ys, rng_for(f"{label}|{a}|{b}|{metric}"), n_boot=n_boot)))
-    adj = holm([t.p for _, _, t in tests])
+    real = [i for i, (_, _, t) in enumerate(tests) if t.n_pairs]  # a pair without common episodes is no test
+    adj_real = holm([tests[i][2].p for i in real])
+    adj: list[float | None] = [None] * len(tests)
+    for i, q in zip(real, adj_real, strict=True):
+        adj[i] = q
     better: dict[str, set[str]] = defaultdict(set)  # planner -> planners significantly better than it
     beats: dict[str, set[str]] = defaultdict(set)
-    pairs = []
+    compared: set[str] = set()
+    pairs: list[tuple[str, str, PairedTest, float | None]] = []
     for (a, b, t), p_adj in zip(tests, adj, strict=True):
         pairs.append((a, b, t, p_adj))
-        if t.n_pairs and p_adj < alpha and t.mean_diff is not None and t.mean_diff != 0.0:
-            win, lose = (a, b) if sign * t.mean_diff > 0 else (b, a)
+        if p_adj is None:
+            continue
+        compared |= {a, b}
+        way = agrees(t)
+        if p_adj < alpha and way:
+            win, lose = (a, b) if sign * way > 0 else (b, a)
             better[lose].add(win)
             beats[win].add(lose)
 
@@ -160,7 +195,9 @@ def leaderboard(
         m = main[p].mean
         return -sign * m if m is not None else float("inf")
 
-    order = sorted(names, key=lambda p: (len(better[p]), mean_key(p), p))
+    ranked = [p for p in names if p in compared or len(names) == 1]
+    order = sorted(ranked, key=lambda p: (len(better[p]), mean_key(p), p))
+    order += sorted((p for p in names if p not in ranked), key=lambda p: (mean_key(p), p))
     leader = order[0]
     lookup = {(a, b): (t, p) for a, b, t, p in pairs}
     standings = []
@@ -173,9 +210,8 @@ def leaderboard(
             else:
                 t, pv = lookup[(leader, p)]
                 vs = _flip(t)
-        standings.append(
-            Standing(1 + len(better[p]), p, len(by[p]), {**summ[p], metric: main[p]}, tuple(sorted(beats[p])), vs, pv)
-        )
+        rank = 1 + len(better[p]) if p in ranked else None
+        standings.append(Standing(rank, p, len(by[p]), {**summ[p], metric: main[p]}, tuple(sorted(beats[p])), vs, pv))
     return Leaderboard(metric, alpha, standings, pairs, shown)
 
 
@@ -194,4 +230,5 @@ def _flip(t: PairedTest) -> PairedTest:
         t.p,
         t.b_only,
         t.a_only,
+        -t.sign,
     )

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from followbench.bench.claims import ClaimResult, claim_cells, evaluate_claim, load_claims, suite_views
-from followbench.bench.inputs import Member, base_scenario, load_inputs, members, suite_cells
+from followbench.bench.inputs import Member, base_scenario, identity, load_inputs, members, suite_cells
 from followbench.bench.leaderboard import Leaderboard, leaderboard, summary
 from followbench.errors import FollowbenchError
 
@@ -57,6 +57,8 @@ DIMENSIONS: tuple[tuple[str, str, str], ...] = (
     ("layout-f", "Layout (F)", "following distance 1.0-2.5 m in the layouts"),
 )
 CISTATS = "paper-cistats"
+#: The reduced Table V protocol the page asks for (20 seeds per cell).
+S20 = "paper-table5-s20"
 FAMILIES = ("trajectory", "crowd", "layout")
 #: The paper's planners and ours, in the paper's order (planners outside it follow, sorted).
 PLANNER_ORDER = ("sfm", "dwa", "dwa-traj", "mpc", "mpc-traj", "mpc-ds", "bso-hfc", "rl", "adap-rpf")
@@ -82,6 +84,11 @@ def _f(x: float | None) -> str:
         return "n/a"
     a = abs(x)
     return f"{x:.1f}" if a >= 10 else (f"{x:.2f}" if a >= 0.1 else f"{x:.3f}")
+
+
+def _pub(x: Any) -> str:
+    """A published number as the paper prints it (``23.96``, ``47.0``), not re-rounded."""
+    return repr(float(x))
 
 
 def _ci(s: Any) -> str:
@@ -130,10 +137,10 @@ def board_markdown(board: Leaderboard) -> list[str]:
             p = "< 0.001" if (s.p_vs_leader or 0) < 0.001 else f"{s.p_vs_leader:.3f}"
             vs = f"{t.mean_diff:+.1f} [{_f(t.ci_low)}, {_f(t.ci_high)}] ({t.n_pairs} pairs), {p}"
         elif s.vs_leader is not None:
-            vs = "no common episodes"
+            vs = "no common episodes" if s.rank is not None else "no common episodes with any other planner: not ranked"
         body.append(
             [
-                s.rank,
+                "–" if s.rank is None else s.rank,
                 s.planner,
                 s.n,
                 *(_ci(s.summaries.get(m)) for m, _, _ in board.shown),
@@ -150,7 +157,7 @@ class _Ctx:
 
         self.n_boot = n_boot
         self.rows = rows
-        self.suites = {n: load_suite(n) for n in (CISTATS, "paper-table5", *(d for d, _, _ in DIMENSIONS))}
+        self.suites = {n: load_suite(n) for n in (CISTATS, "paper-table5", S20, *(d for d, _, _ in DIMENSIONS))}
         by_mode: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
         for r in rows:
             by_mode[(str(r.get("compat") or "followbench"), str(r.get("profile")))].append(r)
@@ -195,6 +202,14 @@ class _Ctx:
             "",
         ]
 
+    def distinct(self, mode: tuple[str, str], suite: str) -> dict[str, int]:
+        """Planner -> its number of distinct episodes of ``suite`` (as :func:`_n_unique` counts them)."""
+        seen: dict[str, set[Any]] = defaultdict(set)
+        for m in self.members[mode][suite]:
+            r = m.row
+            seen[r["planner"]].add(identity(r, ("planner",)))
+        return {p: len(v) for p, v in seen.items()}
+
     def rows_of(self, mode: tuple[str, str], suite: str) -> list[dict[str, Any]]:
         return [m.row for m in self.members[mode][suite]]
 
@@ -234,11 +249,14 @@ def _coverage(ctx: _Ctx, planners: list[str], out: ResultsDoc) -> list[str]:
         lines.append("")
     todo = []
     for mode in ctx.modes:
-        for s, full in ((CISTATS, CISTATS), ("paper-table5", "paper-table5-s20")):
-            have = set(ctx.complete(mode, s)[0])
-            need = [p for p in planners if p not in have]
+        for s in (CISTATS, S20):  # a planner is done with a suite when it has every one of its episodes
+            n_have = ctx.distinct(mode, s)
+            need = [p for p in planners if n_have.get(p, 0) < ctx.expected[s]]
             if need:
-                cmd = _command(full, need, mode)
+                cmd = _command(s, need, mode)
+                short = [f"{p} {n_have[p]}" for p in need if n_have.get(p)]
+                if short:
+                    cmd += f"  # {ctx.expected[s]} episodes each; so far {', '.join(short)}"
                 todo.append(cmd)
     out.missing = todo
     if todo:
@@ -296,11 +314,11 @@ def _cistats(ctx: _Ctx, paper: dict[str, Any], figures: dict[str, Path], rel: st
                             scene,
                             f"paper: {names.get(p, p)}",
                             e.get("n", 100),
-                            _f(float(e["sr"])),
+                            _pub(e["sr"]),
                             "",
                             "",
-                            f"{_f(e['tin_tperson'][0])} ± {_f(e['tin_tperson'][1])}",
-                            f"{_f(e['jerk'][0])} ± {_f(e['jerk'][1])}",
+                            f"{_pub(e['tin_tperson'][0])} ± {_pub(e['tin_tperson'][1])}",
+                            f"{_pub(e['jerk'][0])} ± {_pub(e['jerk'][1])}",
                         ]
                     )
         lines += _table(
@@ -312,6 +330,37 @@ def _cistats(ctx: _Ctx, paper: dict[str, Any], figures: dict[str, Path], rel: st
         fig = figures.get(f"cistats{_mode_slug(mode)}")
         if fig is not None:
             lines += [f"![tab:ciStats, {mode_label(mode)}]({rel}/{fig.name})", ""]
+    return lines
+
+
+def _plan_time(ctx: _Ctx, paper: dict[str, Any]) -> list[str]:
+    ref = paper.get("plan_time_ms") or {}
+    lines = ["## tab:planTime: planning time", ""]
+    lines += [
+        "Our `plan_time_mean_ms` (the wall time of `plan()`, mean per episode) over the `paper-cistats` episodes "
+        "of each planner: mean [95 % bootstrap CI] ± std across episodes, beside the paper's tab:planTime (mean "
+        '± "variance", as the paper labels it; an Intel i9-12900K). Ours come from the 2-core development '
+        "machine (results/README.md), where other processes may run beside a sweep and stretch wall time: compare "
+        "the planners' order and ratios, not the milliseconds.",
+        "",
+    ]
+    names = paper.get("names", {})
+    for mode in ctx.modes:
+        by: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        for r in ctx.rows_of(mode, CISTATS):
+            by[r["planner"]].append(r)
+        planners = _porder([*by, *ref])
+        body = []
+        for pl in planners:
+            rs = by.get(pl, [])
+            sm = summary(rs, "plan_time_mean_ms", f"plantime|{mode}|{pl}", ctx.n_boot) if rs else None
+            ours = f"{_ci(sm)} ± {_f(sm.std)}" if sm is not None and sm.mean is not None else "–"
+            e = ref.get(pl)
+            theirs = f"{_pub(e[0])} ± {_pub(e[1])}" if e is not None else "–"
+            body.append([pl, names.get(pl, pl), len(rs) or "–", ours, theirs])
+        lines += [f"**{mode_label(mode)}**", ""]
+        lines += _table(["planner", "paper's name", "episodes", "ours (ms)", "paper (ms)"], body)
+        lines.append("")
     return lines
 
 
@@ -486,7 +535,30 @@ def _load_paper(path: str | Path | None) -> dict[str, Any]:
         raise FollowbenchError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
     if not isinstance(data, dict):
         raise FollowbenchError(f"{path}: expected a mapping (names, cistats)")
+    for i, e in enumerate(data.get("cistats") or []):
+        where = f"{path}: cistats[{i}]"
+        if not isinstance(e, dict) or not {"planner", "scene", "sr", "tin_tperson", "jerk"} <= set(e):
+            raise FollowbenchError(f"{where}: expected a mapping with planner, scene, sr, tin_tperson, jerk")
+        if not _number(e["sr"]) or not 0.0 <= float(e["sr"]) <= 100.0:
+            raise FollowbenchError(f"{where}.sr: expected a percentage, got {e['sr']!r}")
+        for k in ("tin_tperson", "jerk"):
+            v = e[k]
+            if not (isinstance(v, list) and len(v) == 2 and all(_number(x) for x in v) and float(v[1]) >= 0):
+                raise FollowbenchError(f"{where}.{k}: expected [mean, std], got {v!r}")
+        n = e.get("n", 100)
+        if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+            raise FollowbenchError(f"{where}.n: expected a number of trials >= 2, got {n!r}")
+    times = data.get("plan_time_ms") or {}
+    if not isinstance(times, dict):
+        raise FollowbenchError(f"{path}: plan_time_ms: expected a mapping planner -> [mean, spread]")
+    for k, v in times.items():
+        if not (isinstance(v, list) and len(v) == 2 and all(_number(x) for x in v)):
+            raise FollowbenchError(f"{path}: plan_time_ms.{k}: expected [mean, spread], got {v!r}")
     return data
+
+
+def _number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(float(x))
 
 
 def results_command(
@@ -511,6 +583,8 @@ def build_results_doc(
     """Write the results page to ``out_path`` (and its figures to ``figures_dir``, default
     ``<out_path's folder>/results``) from ``inputs``; see the module docstring."""
     rows = load_inputs(inputs)
+    if not rows:
+        raise FollowbenchError(f"{', '.join(map(str, inputs))}: no episodes (nothing to write a results page from)")
     ctx = _Ctx(rows, n_boot)
     paper_data = _load_paper(paper)
     out = Path(out_path)
@@ -542,7 +616,7 @@ def build_results_doc(
         + ", ".join(f"`{s}`" for s in sources)
         + ". What each input is, and the commands and commits that produced it: `results/README.md`. "
         "Every number below is recomputed from those inputs (bootstrap CIs are seeded by each cell's label, "
-        "so the page regenerates byte for byte; `tests/core/test_results_doc.py` checks it).",
+        "so the page regenerates byte for byte; `tests/core/test_results.py` checks it).",
         "",
         "Modes: **our defaults** (followbench's fixes of the release, metric profile `paper`) and, where the "
         "inputs have them, **compat released** (every released behaviour, `fb bench --compat released`, "
@@ -554,6 +628,8 @@ def build_results_doc(
     claim_lines, claim_detail = _claims_section(ctx, claims, paper_data, doc)
     lines += claim_lines
     lines += _cistats(ctx, paper_data, fig_paths, rel)
+    if paper_data.get("plan_time_ms"):
+        lines += _plan_time(ctx, paper_data)
     lines += _families(ctx, fig_paths, rel)
     lines += _dimensions(ctx, fig_paths, rel)
     lines += claim_detail

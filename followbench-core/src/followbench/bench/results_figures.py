@@ -149,8 +149,9 @@ def _cistats(ctx: Any, mode: tuple[str, str], paper: dict[str, Any], path: Path)
                 v = float(e[m]) if m == "sr" else float(e[m][0])
                 ax.plot([k + (i - (n - 1) / 2) * 0.8 / n], [v], marker="D", color="black", ms=5, ls="none")
         ax.set_title(lab, fontsize=10)
-    axes[0][0].plot([], [], marker="D", color="black", ls="none", label="paper")
-    axes[0][0].legend(fontsize=7, ncols=2)
+    axes[0][-1].plot([], [], marker="D", color="black", ls="none", label="paper")
+    # beside the last panel, where it covers no bar
+    axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.suptitle(f"tab:ciStats, {mode_label(mode)} (95 % bootstrap CIs)", fontsize=10)
     return _save(fig, path)
 

@@ -21,13 +21,12 @@ Every function is deterministic given its inputs (bootstraps take a seeded gener
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PairedTest", "holm", "mcnemar_exact", "paired_test", "wilcoxon_signed_rank"]
+__all__ = ["PairedTest", "agrees", "holm", "mcnemar_exact", "paired_test", "wilcoxon_signed_rank"]
 
 
 def mcnemar_exact(b: int, c: int) -> float:
@@ -40,9 +39,13 @@ def mcnemar_exact(b: int, c: int) -> float:
     if n == 0:
         return 1.0
     k = min(b, c)
-    # exact integer arithmetic, then one division: no underflow for large n
-    tail = sum(math.comb(n, i) for i in range(k + 1))
-    return min(1.0, 2.0 * tail / 2**n)
+    # exact integer arithmetic, then one correctly rounded int / int division (a float in
+    # between would overflow from n = 1024 discordant pairs on)
+    term = tail = 1  # C(n, 0); then C(n, i) = C(n, i - 1) (n - i + 1) / i, exact
+    for i in range(1, k + 1):
+        term = term * (n - i + 1) // i
+        tail += term
+    return min(1.0, (2 * tail) / 2**n)
 
 
 def wilcoxon_signed_rank(diffs: Sequence[float]) -> float:
@@ -89,6 +92,12 @@ class PairedTest:
     p: float
     a_only: int = 0
     b_only: int = 0
+    #: The direction the test's statistic points: +1 when A tends to be higher (McNemar: more
+    #: A-only successes; Wilcoxon: the positive differences' rank sum is the larger), -1 the
+    #: other way, 0 neither. A difference is significant in a direction only when this and the
+    #: sign of ``mean_diff`` agree (the signed-rank test is about the pseudo-median, which a
+    #: skewed difference can put on the other side of zero from the mean).
+    sign: int = 0
 
 
 def _is_binary(x: np.ndarray) -> bool:
@@ -127,7 +136,36 @@ def paired_test(
             mcnemar_exact(b_, c_),
             b_,
             c_,
+            int(np.sign(b_ - c_)),
         )
     return PairedTest(
-        n, float(x.mean()), float(y.mean()), float(d.mean()), lo, hi, level, "wilcoxon", wilcoxon_signed_rank(d)
+        n,
+        float(x.mean()),
+        float(y.mean()),
+        float(d.mean()),
+        lo,
+        hi,
+        level,
+        "wilcoxon",
+        wilcoxon_signed_rank(d),
+        sign=_rank_sign(d),
     )
+
+
+def _rank_sign(d: np.ndarray) -> int:
+    """The sign of ``R+ - R-`` of the signed-rank test (zeros dropped, ties get mean ranks)."""
+    nz = d[np.isfinite(d) & (d != 0.0)]
+    if nz.size == 0:
+        return 0
+    from scipy.stats import rankdata
+
+    r = rankdata(np.abs(nz))
+    return int(np.sign(float(r[nz > 0].sum() - r[nz < 0].sum())))
+
+
+def agrees(t: PairedTest) -> int:
+    """+1 / -1 when the test's direction and the mean difference's sign agree, else 0."""
+    if t.mean_diff is None or t.mean_diff == 0.0 or t.sign == 0:
+        return 0
+    s = 1 if t.mean_diff > 0 else -1
+    return s if s == t.sign else 0

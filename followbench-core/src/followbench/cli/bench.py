@@ -513,7 +513,7 @@ def _leaderboard(
 
     table = []
     for st in board.standings:
-        row: dict[str, Any] = {"rank": st.rank, "planner": st.planner, "episodes": st.n}
+        row: dict[str, Any] = {"rank": "–" if st.rank is None else st.rank, "planner": st.planner, "episodes": st.n}
         for m, lab, _ in board.shown:
             row[lab] = _ci(st.summaries.get(m))
         if metric not in {m for m, _, _ in board.shown}:
@@ -525,6 +525,8 @@ def _leaderboard(
             else f"{t.mean_diff:+.1f} ({t.n_pairs} pairs) p_Holm {st.p_vs_leader:.3g}"
             if t.n_pairs
             else "no common episodes"
+            if st.rank is not None
+            else "not ranked: no common episodes with any other planner"
         )
         row["beats"] = ", ".join(st.beats) or "–"
         table.append(row)
