@@ -472,3 +472,12 @@ def test_fb_report_results_bad_inputs_are_one_line_exit_2(store: Path, tmp_path:
     r = CliRunner().invoke(cli, args)
     assert r.exit_code == 2, r.output
     assert message in r.output and len(r.output.strip().splitlines()) == 1
+
+
+def test_dry_run_says_which_compat_mode_has_no_measured_cost(tmp_path: Path) -> None:
+    args = ["bench", "paper-cistats", "--planners", "sfm,rl", "--workers", "2", "--dry-run", "--compat", "released"]
+    r = CliRunner().invoke(cli, [*args, "--store", str(tmp_path / "none.sqlite")])
+    assert r.exit_code == 0, r.output
+    # rl's costs are measured with our defaults only: no estimate borrowed from another mode
+    assert "rl: 200 episodes, no estimate (no measured cost of this planner with --compat released)" in r.output
+    assert "sfm: 200 episodes, CPU" in r.output and "at least" in r.output

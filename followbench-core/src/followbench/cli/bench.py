@@ -236,7 +236,11 @@ def bench_cmd(
                     part = "" if pe.estimated == pe.to_run else f" (for {pe.estimated} of them)"
                     click.echo(f"  {pe.planner}: {pe.to_run} episodes, CPU {fmt_duration(pe.cpu_s)}{part}; {src}")
                 else:
-                    click.echo(f"  {pe.planner}: {pe.to_run} episodes, no estimate (no measured cost of this planner)")
+                    modes = sorted({str(j.compat) for j in pending if j.planner == pe.planner} - {"followbench"})
+                    click.echo(
+                        f"  {pe.planner}: {pe.to_run} episodes, no estimate (no measured cost of this planner"
+                        f"{' with --compat ' + ', '.join(modes) if modes else ''})"
+                    )
             if any(pe.estimated for pe in est.planners):
                 lower = "" if est.complete else "at least "
                 click.echo(
