@@ -25,9 +25,10 @@ value on the suite entry's varied axis, :class:`followbench.bench.inputs.Member`
 Tests (``alpha`` 0.05, family-wise over all comparisons of one claim):
 
 * ``better``: paired comparisons on the same episodes (:func:`followbench.bench.stats.paired_test`:
-  McNemar for SR, Wilcoxon otherwise), Holm-adjusted. **holds**: every comparison significant in the
-  claimed direction; **does not hold**: at least one significant the other way; else
-  **inconclusive**.
+  McNemar for SR, Wilcoxon otherwise), Holm-adjusted; a comparison has a direction only when the
+  test's statistic and the mean difference agree (:func:`followbench.bench.stats.agrees`).
+  **holds**: every comparison significant in the claimed direction; **does not hold**: at least
+  one significant the other way; else **inconclusive**.
 * ``close``: equivalence within ``margin``: the paired mean difference's bootstrap CI at level
   1 - 2 alpha / m (two one-sided tests, Bonferroni over m comparisons) inside ±margin: holds; a CI
   entirely outside: does not hold; else inconclusive.
@@ -38,7 +39,8 @@ Tests (``alpha`` 0.05, family-wise over all comparisons of one claim):
   holds; one CI entirely above: does not hold.
 * ``paper``: our numbers against the paper's published ones (``paper`` file, tab:ciStats): SR by
   Fisher's exact test of the two success counts, means by Welch's t-test from (mean, std, n), Holm
-  over the numbers: holds when none differs significantly, does not hold when one does.
+  over the numbers: holds when none differs significantly, does not hold when one does. Only the
+  paper's entries inside ``where_rows`` (planner, scenario) are the claim's numbers.
 
 A claim whose comparisons have no episodes is **not testable: no data**; one with some data but
 not all cannot hold (its verdict is inconclusive unless the data present already refute it), and

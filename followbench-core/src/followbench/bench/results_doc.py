@@ -12,6 +12,7 @@ with ``followbench-v1``):
 * the paper's claims (a claims file, :mod:`followbench.bench.claims`) with verdicts computed from
   our numbers;
 * tab:ciStats beside the paper's numbers, and a leaderboard (:mod:`followbench.bench.leaderboard`);
+  tab:planTime beside our planning times;
 * per family (Fig. expAverage) and per Table V dimension and level (Figs. expHumanOccupancy,
   expFollowDist): SR, ASR, SSR, TVR, TinTPerson, TinPrivate, path length, jerk and planning time,
   mean and 95 % percentile-bootstrap CI (seeded by the cell's label: regenerating gives the same
