@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from followbench.types import FloatArray, IntArray
+from followbench_planners.mpc import _kernels
 
 __all__ = [
     "box_polygon_distance",
@@ -89,6 +90,20 @@ def to_body(points: FloatArray, poses: FloatArray) -> FloatArray:
 
 
 def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Signed distance between the box ``[-hx, hx] x [-hy, hy]`` and convex polygons: see
+    :func:`_box_polygon_distance_numpy`, the definition, which the compiled kernel
+    (:func:`followbench_planners.mpc._kernels.box_polygon_distance`) computes number for number."""
+    v = np.ascontiguousarray(verts, dtype=float)
+    n = int(v.shape[0])
+    dist = np.empty(n)
+    normal = np.empty((n, 2))
+    box = np.empty((n, 2))
+    if n:
+        _kernels.box_polygon_distance(v, float(hx), float(hy), dist, normal, box)
+    return dist, normal, box
+
+
+def _box_polygon_distance_numpy(verts: FloatArray, hx: float, hy: float) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Signed distance between the box ``[-hx, hx] x [-hy, hy]`` and convex polygons.
 
     ``verts`` (N, E, 2): counter-clockwise vertices in the box's frame, padded by repeating
@@ -105,7 +120,7 @@ def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[Float
     point distances, exact for convex sets. Intersection: the separating-axis test on the box
     axes (both ways) and the polygon's outward edge normals, exact for convex polygons (a
     separating line can always be taken through an edge of one of them). Zero-length edges
-    (padding) are no axes. About 60 numpy calls whatever N.
+    (padding) are no axes. About 60 numpy calls whatever N (the reason for the compiled kernel).
     """
     v = np.asarray(verts, float)
     n, e_ = int(v.shape[0]), int(v.shape[1])

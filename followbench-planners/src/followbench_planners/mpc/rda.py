@@ -69,8 +69,10 @@ import osqp
 import scipy.sparse as sp
 
 from followbench.types import FloatArray, IntArray, RobotSpec
+from followbench_planners.mpc import _kernels
 from followbench_planners.mpc.dual import lambda_from_direction, solve_dual
 from followbench_planners.mpc.geometry import (
+    _box_polygon_distance_numpy,
     box_polygon_distance,
     halfspaces,
     pad_polygons,
@@ -397,7 +399,8 @@ def _sinc(a: FloatArray, derivative: bool = True) -> tuple[FloatArray, FloatArra
 class _Arcs(NamedTuple):
     """What a roll-out computed about its steps, for the linearisation at the same nominal:
     sinc(w dt / 2) (T,), the mid-step heading phi (T,) and its cosine and sine; the cosine and
-    sine of the headings theta_1..theta_T (T,)."""
+    sine of the headings theta_1..theta_T (T,); ``raw``: the six as rows of one (6, T) array
+    (the compiled roll-out's, which the compiled QP values read)."""
 
     s: FloatArray
     phi: FloatArray
@@ -405,9 +408,20 @@ class _Arcs(NamedTuple):
     sn: FloatArray
     ct: FloatArray
     st: FloatArray
+    raw: FloatArray | None = None
 
 
 def _rollout(state: FloatArray, u: FloatArray, dt_s: float, model: DynamicsModel) -> tuple[FloatArray, _Arcs]:
+    """The roll-out and its arcs (:func:`_kernels.rollout`, the same numbers as :func:`_rollout_numpy`)."""
+    T = int(u.shape[0])
+    out = np.empty((T + 1, 3))
+    raw = np.empty((6, T))
+    _kernels.rollout(state, np.ascontiguousarray(u, dtype=float), dt_s, model == "exact", out, raw)
+    return out, _Arcs(raw[0], raw[1], raw[2], raw[3], raw[4], raw[5], raw)
+
+
+def _rollout_numpy(state: FloatArray, u: FloatArray, dt_s: float, model: DynamicsModel) -> tuple[FloatArray, _Arcs]:
+    """The numpy definition of :func:`_rollout` (its kernel is tested against it)."""
     T = int(u.shape[0])
     out = np.empty((T + 1, 3))
     out[0] = state[:3]
@@ -821,6 +835,7 @@ class RDASolver:
         self._q0 = np.zeros(qp.n)
         self._q0[qp.iD : qp.iW] = -config.slack_gain
         self._wv = np.full((T, 3), -config.dt_s)  # the w entries of the dynamics rows (x, y: from the Jacobian)
+        self._qp_off = np.array([qp.iU, qp.iD, qp.iW, qp.r_box_u, qp.r_w, qp.r_cpl], np.int64)
         self._box_lo = np.tile([config.v_min_mps, -config.w_max_radps], T)
         self._box_hi = np.tile([config.v_max_mps, config.w_max_radps], T)
         #: one step along the horizon, the last entry repeated
@@ -833,6 +848,9 @@ class RDASolver:
         #: set to a list to record (dual residual, primal residual, merit, controls, safety
         #: distances, the dual residual's lambda / mu / z parts) after every ADMM iteration
         self.trace: list[tuple[Any, ...]] | None = None
+        #: the hot path in compiled kernels (:mod:`._kernels`); False runs their numpy definitions
+        #: (the same numbers; for the tests that check the kernels against them)
+        self.compiled = True
         self.reset()
 
     def reset(self) -> None:
@@ -948,8 +966,9 @@ class RDASolver:
             u_prev = u_prev[self._shift]
         lo_u, hi_u = self._control_bounds(v_now, w_now)
         lo_u2, hi_u2 = lo_u.reshape(T, 2), hi_u.reshape(T, 2)
+        roll = _rollout if self.compiled else _rollout_numpy
         u_bar = self._project(u_prev, lo_u2, hi_u2)
-        s_bar, arcs = _rollout(x0, u_bar, dt, cfg.dynamics)
+        s_bar, arcs = roll(x0, u_bar, dt, cfg.dynamics)
         ref = self._reference(reference, s_bar)
         d_bar = self._d
         if matched and not self._first:
@@ -1006,7 +1025,8 @@ class RDASolver:
             poses = np.empty((n_act + nf * T, 3))
             poses[:n_act] = x0
             poses[n_act:].reshape(nf, T, 3)[:] = s_bar[1:]
-            dist0, nrm0, bp0 = box_polygon_distance(to_body(pts, poses), self.hx, self.hy)
+            bpd = box_polygon_distance if self.compiled else _box_polygon_distance_numpy
+            dist0, nrm0, bp0 = bpd(to_body(pts, poses), self.hx, self.hy)
             if bool((dist0[:n_act] - radii <= 0.0).any()):
                 return self._fail("infeasible_start", x0, t_start, ob, n_act)
             if nf:
@@ -1038,7 +1058,9 @@ class RDASolver:
         rho_dual = cfg.ro1 if cfg.dual_penalty == "ro1" else 1.0
         beta = 1.0
         dual_prev = math.inf
-        if n_act:
+        # the certificate step of rectangle / point slots runs compiled (other polygons: the numpy code)
+        fast_certificate = self.compiled and certificate and bool(rect.all())
+        if n_act and not fast_certificate:
             A_rep = np.repeat(A, T, axis=0)
             real_rep = np.repeat(real, T, axis=0)
             rect_rep = np.repeat(rect, T)
@@ -1066,12 +1088,66 @@ class RDASolver:
             u_bar = self._project(x_qp[self._qp.iU : self._qp.iD].reshape(T, 2), lo_u2, hi_u2)
             d_bar = np.maximum(x_qp[self._qp.iD : self._qp.iW], cfg.min_sd_m)
             np.minimum(d_bar, cfg.max_sd_m, out=d_bar)
-            s_bar, arcs = _rollout(x0, u_bar, dt, cfg.dynamics)
+            s_bar, arcs = roll(x0, u_bar, dt, cfg.dynamics)
             if n_act == 0:
                 prim = dual = 0.0
                 status = "solved"
                 break
             # ---- (b): the dual sub-problems at the new nominal, then the multiplier updates
+            if fast_certificate:
+                # the certificate step compiled (_kernels.certificate_step: the numbers of the numpy code below)
+                assert arcs.raw is not None
+                lam_new = np.empty((n_act, T, E))
+                mu_new = np.empty((n_act, T, 4))
+                z_new = np.empty((n_act, T))
+                zeta_new = np.empty((n_act, T))
+                bpt_new = np.empty((n_act, T, 2))
+                dist = np.empty(T)
+                parts_k = np.empty(3)
+                dual = _kernels.certificate_step(
+                    verts,
+                    s_bar,
+                    arcs.raw,
+                    self.hx,
+                    self.hy,
+                    radii,
+                    d_bar,
+                    lam,
+                    mu,
+                    z,
+                    zeta,
+                    bpt,
+                    A,
+                    bt,
+                    self._h4,
+                    beta,
+                    cfg.penetration_certificate,
+                    lam_new,
+                    mu_new,
+                    z_new,
+                    zeta_new,
+                    bpt_new,
+                    dist,
+                    parts_k,
+                )
+                prim = 0.0  # the alignment is imposed exactly: H = 0, xi unchanged
+                zeta = zeta_new
+                lam, mu, z, bpt = lam_new, mu_new, z_new, bpt_new
+                merit = self._merit(s_bar, u_bar, d_bar, dist, ref, vref)
+                if best is None or merit < best[0]:
+                    best = _Iterate(merit, u_bar, d_bar, s_bar, lam, mu, z, zeta, xi, bpt, dist, prim, dual)
+                if self.trace is not None:
+                    self.trace.append((dual, prim, merit, u_bar.copy(), d_bar.copy(), tuple(parts_k.tolist())))
+                if dual < cfg.tolerance and prim < cfg.tolerance:
+                    status = "solved"
+                    break
+                if k >= 1 and dual > _CONTRACTION * dual_prev:
+                    beta = max(0.5 * beta, _BETA_MIN)
+                dual_prev = dual
+                if merit > merit_prev + 1e-9 * (1.0 + abs(merit_prev)):
+                    prox = max(4.0 * prox, _PROX0)
+                merit_prev = merit
+                continue
             c, s = arcs.ct, arcs.st
             kappa = (zeta - d_bar[None, :] - radii[:, None]).reshape(-1)
             sol = solve_dual(
@@ -1192,7 +1268,24 @@ class RDASolver:
 
     def _project(self, u: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
         """The QP's controls made exactly feasible (OSQP meets its constraints to its tolerance):
-        a forward pass clipping each control to its box and to the rate limits from the previous one."""
+        a forward pass clipping each control to its box and to the rate limits from the previous one
+        (:func:`_kernels.project`, the same numbers as :meth:`_project_numpy`)."""
+        cfg = self.config
+        if not self.compiled:
+            return self._project_numpy(u, lo, hi)
+        out = np.empty((int(u.shape[0]), 2))
+        _kernels.project(
+            np.ascontiguousarray(u, dtype=float),
+            lo,
+            hi,
+            cfg.a_max_mps2 * cfg.dt_s,
+            cfg.alpha_max_radps2 * cfg.dt_s,
+            out,
+        )
+        return out
+
+    def _project_numpy(self, u: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+        """The numpy definition of :meth:`_project`."""
         cfg = self.config
         rv, rw = cfg.a_max_mps2 * cfg.dt_s, cfg.alpha_max_radps2 * cfg.dt_s
         out = u.tolist()
@@ -1279,7 +1372,88 @@ class RDASolver:
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """P (diagonal), q, l, u of the state/control QP at the nominal (s_bar, u_bar) (``arcs``:
         those of the roll-out that made s_bar); the constraint matrix values are written into the
-        QP's data array."""
+        QP's data array. The certificate dual step of the accelerated variant (the default) is
+        computed by :func:`_kernels.qp_values`, the same numbers as :meth:`_qp_values_numpy`."""
+        cfg = self.config
+        raw = None if arcs is None else arcs.raw
+        if self.compiled and cfg.dual_step == "certificate" and cfg.accelerated and raw is not None:
+            qp = self._qp
+            P = self._P0.copy()
+            q = self._q0.copy()
+            lo = self._lo0.copy()
+            hi = self._hi0.copy()
+            done = _kernels.qp_values(
+                x0,
+                s_bar,
+                u_bar,
+                raw,
+                ref,
+                vref,
+                lo_u,
+                hi_u,
+                lam,
+                zeta,
+                bpt,
+                A,
+                bt,
+                radii,
+                self._cb,
+                cfg.dt_s,
+                cfg.dynamics == "exact",
+                cfg.ws,
+                cfg.wu,
+                cfg.exact_penalty,
+                cfg.max_obstacles,
+                _TIE_M,
+                self._qp_off,
+                qp.e_th,
+                qp.e_v,
+                qp.e_w,
+                qp.e_cx,
+                qp.e_cy,
+                qp.e_cth,
+                qp.e_cd,
+                q,
+                lo,
+                hi,
+                qp.data,
+                self._wv,
+            )
+            if done:
+                if self.extra_cost is not None:
+                    T = cfg.horizon
+                    grad, curv = self.extra_cost(s_bar[1:, 0:2])
+                    curv = np.maximum(np.asarray(curv, float), 0.0)
+                    P[0 : 3 * T : 3] += curv
+                    P[1 : 3 * T : 3] += curv
+                    q[0 : 3 * T : 3] += grad[:, 0] - curv * s_bar[1:, 0]
+                    q[1 : 3 * T : 3] += grad[:, 1] - curv * s_bar[1:, 1]
+                return P, q, lo, hi
+        return self._qp_values_numpy(
+            x0, s_bar, u_bar, ref, vref, lo_u, hi_u, lam, mu, z, zeta, xi, bpt, A, bt, radii, arcs
+        )
+
+    def _qp_values_numpy(
+        self,
+        x0: FloatArray,
+        s_bar: FloatArray,
+        u_bar: FloatArray,
+        ref: FloatArray,
+        vref: float,
+        lo_u: FloatArray,
+        hi_u: FloatArray,
+        lam: FloatArray,
+        mu: FloatArray,
+        z: FloatArray,
+        zeta: FloatArray,
+        xi: FloatArray,
+        bpt: FloatArray,
+        A: FloatArray,
+        bt: FloatArray,
+        radii: FloatArray,
+        arcs: _Arcs | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The numpy definition of :meth:`_qp_values` (every variant)."""
         cfg = self.config
         qp = self._qp
         T, M = cfg.horizon, cfg.max_obstacles
