@@ -207,10 +207,23 @@ def test_compiled_solver_is_the_numpy_solver(variant: str) -> None:
         assert tuple(float(p) for p in x[5]) == tuple(float(p) for p in y[5])  # type: ignore[index]
 
 
-def test_exact_corner_ties_fall_back_to_numpy() -> None:
+def test_two_smallest_is_numpys_argsort_order() -> None:
+    """The corner order of the compiled QP values is numpy's argsort order, ties included (which
+    are common: a certificate normal along a body axis projects two corners equally)."""
+    rng = np.random.default_rng(3)
+    table = _kernels.argsort4_table()
+    x = rng.integers(0, 3, (5000, 4)).astype(float) * rng.choice([1.0, 0.35, -0.275], (5000, 1))
+    x[:1000] = rng.standard_normal((1000, 4))
+    order = np.argsort(x, axis=-1)[:, :2]
+    got = np.array([_kernels.two_smallest(row, table) for row in x])
+    np.testing.assert_array_equal(got, order)
+    assert _kernels.two_smallest(np.array([0.0, np.nan, 1.0, 2.0]), table) == (-1, -1)
+
+
+def test_corner_ties_take_the_compiled_path() -> None:
     """Heading 0 and an axis-aligned box ahead: the two front corners project equally on the
-    separating direction, where numpy's argsort decides their order; the kernel declines and the
-    numpy code computes the QP values (the plans are the same either way)."""
+    separating direction; the compiled QP values order them as numpy does and are used (the numpy
+    code is not called), the plan the numpy solver's."""
     cfg = RDAConfig.from_robot(ROBOT)
     solver = RDASolver(cfg)
     calls = []
@@ -226,7 +239,7 @@ def test_exact_corner_ties_fall_back_to_numpy() -> None:
     slow = RDASolver(cfg)
     slow.compiled = False
     _equal(res, slow.solve(np.zeros(3), np.array([4.0, 0.0, 0.0]), box))
-    assert calls, "the tie was not detected"
+    assert not calls
 
 
 def test_warm_up_compiles_every_kernel() -> None:

@@ -25,7 +25,10 @@ seconds, docs/planners-mpc.md).
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
 
 import numpy as np
 from numba import njit
@@ -33,18 +36,29 @@ from numba import njit
 from followbench.types import FloatArray
 
 __all__ = [
+    "argsort4_table",
     "box_polygon_distance",
     "certificate_step",
     "pairwise_sum",
     "project",
     "qp_values",
     "rollout",
+    "two_smallest",
     "warm_up",
 ]
 
-#: every kernel: cached on disk, exact IEEE arithmetic (no fast-math), numpy's error model (x / 0 is inf, no
-#: exception), the GIL released
-_jit = njit(cache=True, fastmath=False, error_model="numpy", nogil=True)
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _jit(f: _F) -> _F:
+    """Every kernel: cached on disk, exact IEEE arithmetic (no fast-math), numpy's error model
+    (x / 0 is inf, no exception), the GIL released. Where numba finds no writable cache location
+    (neither beside this file nor its user-wide cache directory) it compiles in memory instead."""
+    try:
+        return cast(_F, njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(f))
+    except RuntimeError:  # "cannot cache function ...: no locator available"
+        return cast(_F, njit(cache=False, fastmath=False, error_model="numpy", nogil=True)(f))
+
 
 #: geometry._MIN_EDGE squared: shorter edges are padding
 _MIN_EDGE2 = 1e-9 * 1e-9
@@ -292,6 +306,41 @@ def project(
 # ----------------------------------------------------------------------------- the QP values
 
 
+def argsort4_table() -> np.ndarray:
+    """``np.argsort`` of four numbers by their pattern of ties (256, 4): row ``sum_k r_k 4^k`` for
+    the dense ranks ``r`` (0 = smallest, equal numbers equal ranks). numpy's sort of four numbers
+    is a comparison sort, so its order depends on that pattern alone; it is not stable (a SIMD
+    network on some machines), so the table is taken from the running numpy itself."""
+    table = np.full((256, 4), -1, np.int64)
+    for r in itertools.product(range(4), repeat=4):
+        if sorted(set(r)) == list(range(max(r) + 1)):
+            table[r[0] + 4 * r[1] + 16 * r[2] + 64 * r[3]] = np.argsort(np.array(r, float))
+    return table
+
+
+@_jit
+def two_smallest(x: FloatArray, table: np.ndarray) -> tuple[int, int]:  # pragma: no cover - compiled
+    """The first two indices of ``np.argsort(x)`` for four numbers ``x`` (``table``:
+    :func:`argsort4_table`); (-1, -1) if one is NaN."""
+    key = 0
+    w = 1
+    for k in range(4):
+        if x[k] != x[k]:
+            return -1, -1
+        rk = 0
+        for j in range(4):
+            if x[j] < x[k]:
+                first = True
+                for i in range(j):
+                    if x[i] == x[j]:
+                        first = False
+                if first:
+                    rk += 1
+        key += rk * w
+        w *= 4
+    return table[key, 0], table[key, 1]
+
+
 @_jit
 def qp_values(
     x0: FloatArray,
@@ -316,6 +365,7 @@ def qp_values(
     exact_penalty: float,
     M: int,
     tie_m: float,
+    argsort4: np.ndarray,
     off: np.ndarray,
     e_th: np.ndarray,
     e_v: np.ndarray,
@@ -335,9 +385,8 @@ def qp_values(
     the whole of it here): ``q``, ``lo``, ``hi`` hold the constant parts on entry and the values on
     return; the constraint values are written into ``data`` at the QP's entry indices ``e_*``;
     ``off``: the QP's offsets (iU, iD, iW, r_box_u, r_w, r_cpl); ``wv`` (T, 3): the w entries of the
-    dynamics rows (the third column -dt). Returns False (nothing written) where the two nearest
-    robot corners of a coupling row tie exactly: there numpy's ``argsort`` decides their order and
-    the caller uses the numpy code."""
+    dynamics rows (the third column -dt); ``argsort4``: :func:`argsort4_table`. Returns False
+    (nothing written) where a corner's projection is NaN (the caller uses the numpy code)."""
     T = u_bar.shape[0]
     n_act = lam.shape[0]
     E = lam.shape[2]
@@ -366,20 +415,11 @@ def qp_values(
             yy[m, t] = sy
             for k in range(4):
                 proj[k] = sx * ox[t, k] + sy * oy[t, k]
-            # the smallest and the second smallest (numpy's order is the index order only without ties)
-            a = 0
-            for k in range(1, 4):
-                if proj[k] < proj[a]:
-                    a = k
-            b = -1
-            for k in range(4):
-                if k != a and (b < 0 or proj[k] < proj[b]):
-                    b = k
-            for k in range(4):
-                if k != a and proj[k] == proj[a]:
-                    return False
-                if k != a and k != b and proj[k] == proj[b]:
-                    return False
+            # the two nearest corners in numpy's argsort order (ties are common: a certificate normal along
+            # a body axis makes two corners project equally)
+            a, b = two_smallest(proj, argsort4)
+            if a < 0:
+                return False
             order0[m * T + t] = a
             order1[m * T + t] = b
     # the tracking part

@@ -112,6 +112,9 @@ _CORNERS = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 
 #: axis normals of a point obstacle (a degenerate box): its multipliers live on them
 _POINT_A = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+#: numpy's argsort of four numbers by their pattern of ties (the compiled QP values order the robot's corners
+#: as the numpy code does)
+_ARGSORT4 = _kernels.argsort4_table()
 #: OSQP's infinity (OSQP_INFTY): bounds beyond it are clamped to it, as ``OSQP.update`` does
 _OSQP_INFTY = 1e30
 
@@ -1405,6 +1408,7 @@ class RDASolver:
                 cfg.exact_penalty,
                 cfg.max_obstacles,
                 _TIE_M,
+                _ARGSORT4,
                 self._qp_off,
                 qp.e_th,
                 qp.e_v,
