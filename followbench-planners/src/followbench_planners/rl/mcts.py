@@ -55,7 +55,7 @@ import numpy as np
 
 from followbench.types import BoolArray, FloatArray, IntArray
 from followbench_planners.rl.costmap import Costmap
-from followbench_planners.rl.task import MODE_OFFSET
+from followbench_planners.rl.task import MODE_OFFSET, facing_penalty
 
 __all__ = ["HUMAN_ACTIONS", "ROBOT_ACTIONS", "SearchResult", "TreeConfig", "action_command", "search"]
 
@@ -116,6 +116,9 @@ class TreeConfig:
     reverse_mps: float = 1.0
     human_turn_rad: float = math.radians(10.0)
     human_speed_mps: float = 0.6
+    human_yaw_rate_radps: float = 0.0
+    face_weight: float = 0.0
+    face_range_m: float = 1.5
     human_selection: str = "expectation"
     safety_r_m: float = 0.8
     safety_a_m: float = 0.35
@@ -388,6 +391,8 @@ class _Context:
             np.minimum(clear, dist - cfg.collision_radius_m, out=clear)
         errors = (dist, diff, lon_err, lat_err, yaw_err)
         reward = self._reward(errors)
+        if cfg.face_weight > 0.0:
+            reward -= facing_penalty(lon_err, lat_err, psi, x[:, 2], cfg.face_weight, cfg.face_range_m)
         if cfg.reaction_penalty > 0.0:
             a, r = cfg.reaction_a_m, cfg.reaction_r_m
             inside = dist - (a * ca + np.sqrt(r * r - (a * sa) ** 2)) <= 0.0
@@ -582,6 +587,8 @@ def _expand(t: _Tree, leaves: list[int], paths: list[list[int]], ctx: _Context) 
     if nh:
         blk = new[k:].reshape(nh, 3, 7)
         psi = blk[:, 0, 6:7] + _HUMAN_TURN[None, :] * cfg.human_turn_rad
+        if cfg.human_yaw_rate_radps != 0.0:
+            psi += cfg.human_yaw_rate_radps * dt  # the measured turn rate carried on
         hstep = cfg.human_speed_mps * dt
         blk[..., 4] += hstep * np.cos(psi)
         blk[..., 5] += hstep * np.sin(psi)

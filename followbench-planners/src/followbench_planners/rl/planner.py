@@ -198,6 +198,43 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
         help=f"m/s; target speed in the tree with human_speed=fixed ({_REL} runtime/plan_a.py)",
     ),
     ParamSpec(
+        name="human_turn",
+        type="str",
+        default="observed",
+        choices=("observed", "none"),
+        help="target moves in the tree: left/straight/right by human_turn_deg on top of its measured turn rate "
+        "(over the last replanning period, at most human_turn_rate_max_degps; ours) or around its current "
+        "heading only (none, released mcts/navi_state.py)",
+        released="none",
+    ),
+    ParamSpec(
+        name="human_turn_rate_max_degps",
+        type="float",
+        default=180.0,
+        low=0.0,
+        high=1000.0,
+        help="deg/s; bound of the measured target turn rate carried on in the tree (human_turn=observed; ours)",
+    ),
+    ParamSpec(
+        name="face_weight",
+        type="float",
+        default=1.0,
+        low=0.0,
+        high=100.0,
+        help="weight of the heading term of a node's reward: face_weight x (angle between the robot's heading "
+        "and the direction to its desired pose) / pi, scaled by min(1, distance to that pose / face_range_m) "
+        "(ours; 0 = released: the reward and the value networks barely depend on the robot's heading)",
+        released=0.0,
+    ),
+    ParamSpec(
+        name="face_range_m",
+        type="float",
+        default=1.5,
+        low=0.01,
+        high=20.0,
+        help="m; distance to the desired pose from which the heading term has its full weight (ours)",
+    ),
+    ParamSpec(
         name="human_selection",
         type="str",
         default="expectation",
@@ -470,6 +507,8 @@ class RLPlanner(FollowingPlanner):
             motion=p["tree_motion"],
             stop_action=p["stop_action"],
             human_turn_rad=math.radians(p["human_turn_deg"]),
+            face_weight=p["face_weight"],
+            face_range_m=p["face_range_m"],
             human_selection=p["human_selection"],
             backup=p["backup"],
             reaction_penalty=p["reaction_penalty"],
@@ -483,6 +522,8 @@ class RLPlanner(FollowingPlanner):
         self._action: int | None = None  # the held action (None: stop)
         self._est: list[float] | None = None  # target x, y, heading used (m, m, rad)
         self._speed = 0.0
+        self._yaw_rate = 0.0  # rad/s, measured target turn rate (0 while not visible)
+        self._yaw_hist: deque[tuple[float, float]] = deque(maxlen=8)  # (t, measured heading) of visible steps
         self._path: FloatArray | None = None
         self._info: dict[str, float] = {}
 
@@ -503,6 +544,26 @@ class RLPlanner(FollowingPlanner):
         if q <= 0.0:
             return yaw
         return math.copysign((abs(yaw) // q) * q, yaw)
+
+    def _update_yaw_rate(self, t: float, measured: float) -> None:
+        """The target's turn rate over the last replanning period from its measured headings
+        (0 while it walks slower than 0.2 m/s, whose heading is noise), bounded."""
+        if self._speed < 0.2:
+            self._yaw_hist.clear()
+            self._yaw_rate = 0.0
+            return
+        self._yaw_hist.append((t, measured))
+        period = self.p["replan_period_s"]
+        t0, h0 = self._yaw_hist[0]
+        for tk, hk in self._yaw_hist:
+            if t - tk >= period - 1e-6:
+                t0, h0 = tk, hk
+        if t - t0 <= 1e-9:
+            self._yaw_rate = 0.0
+            return
+        rate = ((measured - h0 + math.pi) % (2.0 * math.pi) - math.pi) / (t - t0)
+        lim = math.radians(self.p["human_turn_rate_max_degps"])
+        self._yaw_rate = max(-lim, min(lim, rate))
 
     def prior(self) -> FloatArray:
         """The target-move prior (left, straight, right) of the current history."""
@@ -550,8 +611,11 @@ class RLPlanner(FollowingPlanner):
             tvel = per.target_velocity if per.target_velocity is not None else np.zeros(2)
             self._speed = float(math.hypot(tvel[0], tvel[1]))
             measured = per.target_heading if per.target_heading is not None else 0.0
+            self._update_yaw_rate(obs.t_s, measured)
             self._est = [float(per.target_position[0]), float(per.target_position[1]), self._heading(measured, dt)]
         elif self._est is not None:
+            self._yaw_rate = 0.0
+            self._yaw_hist.clear()
             self._propagate(dt)
         elif per.target_position is not None:
             self._est = [float(per.target_position[0]), float(per.target_position[1]), per.target_heading or 0.0]
@@ -593,6 +657,7 @@ class RLPlanner(FollowingPlanner):
         cfg = TreeConfig(
             **self._tree_base,  # type: ignore[arg-type]
             human_speed_mps=self._speed if p["human_speed"] == "observed" else p["human_speed_mps"],
+            human_yaw_rate_radps=self._yaw_rate if p["human_turn"] == "observed" else 0.0,
             safety_r_m=p["safety_back_m"] if back else p["safety_side_m"],
             safety_a_m=p["safety_back_offset_m"] if back else p["safety_side_offset_m"],
             reaction_r_m=p["reaction_back_m"] if back else p["reaction_side_m"],
@@ -629,6 +694,7 @@ class RLPlanner(FollowingPlanner):
             "depth": float(res.depth),
             "no_admissible": 0.0 if chosen is not None else 1.0,
             "action": float(chosen if chosen is not None else -1),
+            "target_turn_rate_degps": math.degrees(cfg.human_yaw_rate_radps),
             "prior_left": float(prior[0]),
             "prior_straight": float(prior[1]),
             "prior_right": float(prior[2]),
