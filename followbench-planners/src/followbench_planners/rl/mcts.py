@@ -392,7 +392,7 @@ class _Context:
         errors = (dist, diff, lon_err, lat_err, yaw_err)
         reward = self._reward(errors)
         if cfg.face_weight > 0.0:
-            reward -= facing_penalty(lon_err, lat_err, psi, x[:, 2], cfg.face_weight, cfg.face_range_m)
+            reward -= facing_penalty(rx, ry, x[:, 2], lon_err, lat_err, cfg.face_weight, cfg.face_range_m)
         if cfg.reaction_penalty > 0.0:
             a, r = cfg.reaction_a_m, cfg.reaction_r_m
             inside = dist - (a * ca + np.sqrt(r * r - (a * sa) ** 2)) <= 0.0

@@ -43,6 +43,9 @@ from followbench_planners.rl.task import mirror_right, task_mode, value_features
 
 __all__ = ["RL_PARAMS", "RLPlanner"]
 
+#: s; the window of ``human_speed=recent``
+RECENT_SPEED_S = 3.0
+
 _REL = "released MedlarTea/follow-bench follow_ahead_reaction"
 
 RL_PARAMS: tuple[ParamSpec, ...] = (
@@ -185,9 +188,20 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
         name="human_speed",
         type="str",
         default="observed",
-        choices=("observed", "fixed"),
-        help="target speed in the tree: its last measured speed (ours) or human_speed_mps (released plan_a.py)",
+        choices=("observed", "recent", "fixed"),
+        help="target speed in the tree: its last measured speed (ours), the highest measured over the last "
+        "3 s (recent: a target that stops and turns round walks on at its speed; ours) or human_speed_mps "
+        "(released plan_a.py)",
         released="fixed",
+    ),
+    ParamSpec(
+        name="give_way_speed",
+        type="bool",
+        default=True,
+        help="while the shared give-way check fires (the target walks at the robot), the tree walks the target "
+        "at its highest measured speed over the last 3 s: a target that has just turned round speeds up to "
+        "its walking speed, not the low speed measured while it turned (ours; false = released: human_speed)",
+        released=False,
     ),
     ParamSpec(
         name="human_speed_mps",
@@ -221,8 +235,8 @@ RL_PARAMS: tuple[ParamSpec, ...] = (
         default=1.0,
         low=0.0,
         high=100.0,
-        help="weight of the heading term of a node's reward: face_weight x (angle between the robot's heading "
-        "and the direction to its desired pose) / pi, scaled by min(1, distance to that pose / face_range_m) "
+        help="weight of the heading term of a node's reward: face_weight x (bearing of the target seen from the "
+        "robot) / pi, scaled by min(1, distance to the desired pose / face_range_m) "
         "(ours; 0 = released: the reward and the value networks barely depend on the robot's heading)",
         released=0.0,
     ),
@@ -522,6 +536,7 @@ class RLPlanner(FollowingPlanner):
         self._action: int | None = None  # the held action (None: stop)
         self._est: list[float] | None = None  # target x, y, heading used (m, m, rad)
         self._speed = 0.0
+        self._speeds: deque[tuple[float, float]] = deque(maxlen=64)  # (t, measured speed) of visible steps
         self._yaw_rate = 0.0  # rad/s, measured target turn rate (0 while not visible)
         self._yaw_hist: deque[tuple[float, float]] = deque(maxlen=8)  # (t, measured heading) of visible steps
         self._path: FloatArray | None = None
@@ -544,6 +559,18 @@ class RLPlanner(FollowingPlanner):
         if q <= 0.0:
             return yaw
         return math.copysign((abs(yaw) // q) * q, yaw)
+
+    def _tree_speed(self, t: float, give_way: bool) -> float:
+        """The target's speed in the tree (m/s), per ``human_speed`` and ``give_way_speed``."""
+        mode = self.p["human_speed"]
+        if give_way and self.p["give_way_speed"] and mode != "fixed":
+            mode = "recent"
+        if mode == "fixed":
+            return float(self.p["human_speed_mps"])
+        if mode == "recent":
+            recent = [v for tk, v in self._speeds if t - tk <= RECENT_SPEED_S + 1e-9]
+            return max([self._speed, *recent])
+        return self._speed
 
     def _update_yaw_rate(self, t: float, measured: float) -> None:
         """The target's turn rate over the last replanning period from its measured headings
@@ -610,6 +637,7 @@ class RLPlanner(FollowingPlanner):
         if per.target_visible and per.target_position is not None:
             tvel = per.target_velocity if per.target_velocity is not None else np.zeros(2)
             self._speed = float(math.hypot(tvel[0], tvel[1]))
+            self._speeds.append((obs.t_s, self._speed))
             measured = per.target_heading if per.target_heading is not None else 0.0
             self._update_yaw_rate(obs.t_s, measured)
             self._est = [float(per.target_position[0]), float(per.target_position[1]), self._heading(measured, dt)]
@@ -656,7 +684,7 @@ class RLPlanner(FollowingPlanner):
         )
         cfg = TreeConfig(
             **self._tree_base,  # type: ignore[arg-type]
-            human_speed_mps=self._speed if p["human_speed"] == "observed" else p["human_speed_mps"],
+            human_speed_mps=self._tree_speed(obs.t_s, per.give_way),
             human_yaw_rate_radps=self._yaw_rate if p["human_turn"] == "observed" else 0.0,
             safety_r_m=p["safety_back_m"] if back else p["safety_side_m"],
             safety_a_m=p["safety_back_offset_m"] if back else p["safety_side_offset_m"],
@@ -670,6 +698,8 @@ class RLPlanner(FollowingPlanner):
         cfg = replace(
             cfg,
             reverse=rev and rev_mps > 0.0,
+            # giving way, the robot gets out of the target's path whichever way it then faces
+            face_weight=0.0 if per.give_way else cfg.face_weight,
             reverse_mps=rev_mps,
             collision_radius_m=rs.circumradius_m + per.target_radius + p["target_margin_m"] if disk else 0.0,
         )

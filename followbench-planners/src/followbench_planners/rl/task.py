@@ -145,21 +145,26 @@ def reward_of_errors(errors: tuple[FloatArray, ...], distance_m: float) -> Float
 
 
 def facing_penalty(
-    lon_err: FloatArray, lat_err: FloatArray, psi: FloatArray, theta: FloatArray, weight: float, range_m: float
+    rel_x: FloatArray,
+    rel_y: FloatArray,
+    theta: FloatArray,
+    lon_err: FloatArray,
+    lat_err: FloatArray,
+    weight: float,
+    range_m: float,
 ) -> FloatArray:
     """The heading term of the search (ours; the release has none): ``weight · |e| / π ·
-    min(1, g / range_m)``, with ``e`` the angle between the robot's heading ``theta`` and the
-    direction from the robot to its desired pose, ``g`` the distance to that pose (m), from the
-    target-frame errors ``lon_err``/``lat_err`` (m) and the target heading ``psi`` (rad).
+    min(1, g / range_m)``, with ``e`` the bearing of the target seen from the robot (heading
+    ``theta``, rad; ``rel_x``/``rel_y`` = robot minus target position, m) and ``g`` the robot's
+    distance to its desired pose (the target-frame errors ``lon_err``/``lat_err``, m).
 
     The follow reward depends on the robot's heading only through its 0.08 yaw shaping, and the
     value networks (trained on a task whose robot steps in any direction) hardly at all, so a
     robot facing away from a target that walks off scores about the same whether it stands
     still or turns round: this term scores the turn the unicycle has to make before it can
-    close the gap. It vanishes at the desired pose, where the yaw shaping aligns the robot
-    with the target."""
-    # the desired pose seen from the robot, in the target frame: (-lon_err, -lat_err)
-    e = psi + np.arctan2(-lat_err, -lon_err) - theta
+    close the gap (and keeps the target ahead of a sensor with a limited field of view). It
+    vanishes at the desired pose, where the yaw shaping aligns the robot with the target."""
+    e = np.arctan2(-rel_y, -rel_x) - theta
     e = np.abs((e + np.pi) % (2.0 * np.pi) - np.pi)
     g = np.hypot(lon_err, lat_err)
     out: FloatArray = (weight / math.pi) * e * np.minimum(g / range_m, 1.0)
