@@ -19,6 +19,7 @@ from followbench_planners.rl.costmap import Costmap, disc_offsets  # noqa: E402
 from followbench_planners.rl.mcts import ROBOT_ACTIONS, TreeConfig, action_command, search  # noqa: E402
 from followbench_planners.rl.planner import RLPlanner  # noqa: E402
 from followbench_planners.rl.task import (  # noqa: E402
+    facing_penalty,
     follow_reward,
     local_errors,
     mirror_right,
@@ -67,6 +68,20 @@ def test_zone_margin_is_the_offset_circle() -> None:
 
 
 # ----------------------------------------------------------------------------- costmap
+
+
+def test_facing_penalty_is_the_bearing_of_the_target_scaled_by_the_gap_to_the_pose() -> None:
+    # robot at the origin facing +x; rel = robot - target; errors = (lon_err, lat_err) of the desired pose
+    z = np.zeros(1)
+    behind = facing_penalty(np.array([2.0]), z, z, np.array([3.0]), z, 2.0, 1.5)  # target 2 m behind, pose 3 m away
+    assert behind == pytest.approx([2.0])  # weight x pi / pi x min(1, 3 / 1.5)
+    ahead = facing_penalty(np.array([-2.0]), z, z, np.array([3.0]), z, 2.0, 1.5)
+    assert ahead == pytest.approx([0.0])
+    # the target to the left (90 deg), 0.75 m from the desired pose: half the weight times half
+    left = facing_penalty(z, np.array([-2.0]), z, np.array([0.45]), np.array([0.6]), 2.0, 1.5)
+    assert left == pytest.approx([2.0 * 0.5 * 0.5])
+    # at the desired pose it vanishes whatever the bearing (side following has the target at 90 deg)
+    assert facing_penalty(z, np.array([-1.5]), z, z, z, 2.0, 1.5) == pytest.approx([0.0])
 
 
 def test_costmap_inflates_points_and_probes_moves() -> None:
@@ -328,6 +343,12 @@ def test_the_search_evaluation_equals_the_task_functions() -> None:
             assert np.array_equal(got_e, want_e)
         inside = zone_margin(six, 1.05, 0.4) <= 0.0
         assert reward == pytest.approx(follow_reward(six, mode, d) - 0.5 * inside, abs=1e-12)
+        # with the heading term (face_weight) the reward is less the facing penalty
+        fcfg = TreeConfig(face_weight=1.5, face_range_m=1.2, collision_radius_m=0.9)
+        fctx = mcts._Context(fcfg, mode, d, lambda s: 0.0 * s[:, 0], np.array([0.2, 0.6, 0.2]), None)
+        _, freward, _ = fctx.evaluate(x)
+        pen = facing_penalty(six[:, 0] - six[:, 3], six[:, 1] - six[:, 4], six[:, 2], want[2], want[3], 1.5, 1.2)
+        assert freward == pytest.approx(follow_reward(six, mode, d) - 0.5 * inside - pen, abs=1e-12)
         want_clear = np.minimum(zone_margin(six, 0.8, 0.35), want[0] - 0.9)
         assert clear == pytest.approx(want_clear, abs=1e-12)
 
@@ -454,6 +475,61 @@ def test_planner_drives_after_a_target_walking_away_and_avoids_a_wall() -> None:
     assert ROBOT_ACTIONS[int(cmd.debug.info["action"])] not in ("fast_straight", "straight")
 
 
+def test_a_target_behind_a_robot_at_rest_makes_it_turn_toward_the_target() -> None:
+    # the robot stands facing +x, the target walks away behind it (-x) 3 m off: with the heading term the
+    # search turns the robot round (toward the side the target is on); without it (released) the reward
+    # and the value networks hardly depend on the robot's heading and it stands still or drives away
+    robot = RobotState(x=0.0, y=0.0, theta=0.0, v=0.0)
+    for side_y, sign in ((0.4, 1.0), (-0.4, -1.0)):
+        tgt = Person(id=0, x=-3.0, y=side_y, vx=-1.0)
+        obs = [observation(robot, Person(id=0, x=tgt.x - 0.1 * k, y=side_y, vx=-1.0), step=k) for k in range(3)]
+        cmds = _plan(RLPlanner(), obs)
+        assert all(sign * c.w > 0.0 for c in cmds[::2])  # the replanned commands turn toward the target
+    rel = _plan(RLPlanner(face_weight=0.0), [observation(robot, Person(id=0, x=-3.0, y=0.4, vx=-1.0))])[0]
+    assert rel.w <= 0.0  # released: no turn toward the target
+
+
+def test_the_tree_carries_the_measured_target_turn_rate_on() -> None:
+    # a target walking a circle at 1.2 m/s and 60 deg/s, seen for 1 s: the estimate is its turn rate
+    robot = RobotState(x=-1.5, y=0.0, theta=0.0, v=1.0)
+    w, v = math.radians(60.0), 1.2
+    obs = []
+    for k in range(11):
+        psi = w * 0.1 * k
+        x, y = v / w * math.sin(psi), v / w * (1.0 - math.cos(psi))
+        obs.append(observation(robot, Person(id=0, x=x, y=y, vx=v * math.cos(psi), vy=v * math.sin(psi)), step=k))
+    got = _plan(RLPlanner(simulations=20), obs)[-1].debug.info["target_turn_rate_degps"]
+    assert got == pytest.approx(60.0, abs=1.0)
+    capped = _plan(RLPlanner(simulations=20, human_turn_rate_max_degps=30.0), obs)[-1]
+    assert capped.debug.info["target_turn_rate_degps"] == pytest.approx(30.0)
+    assert _plan(RLPlanner(simulations=20, human_turn="none"), obs)[-1].debug.info["target_turn_rate_degps"] == 0.0
+    # in the tree: with the rate, the target's children turn by rate x dt on top of their +-10 deg move
+    from followbench_planners.rl import mcts
+
+    cfg = TreeConfig(human_yaw_rate_radps=w, human_speed_mps=1.0)
+    ctx = mcts._Context(cfg, "back", 1.5, lambda s: 0.0 * s[:, 0], np.array([0.2, 0.6, 0.2]), None)
+    t = mcts._Tree(np.array([-1.5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), 64)
+    mcts._expand(t, [0], [[0]], ctx)  # the robot's moves
+    mcts._expand(t, [1], [[0, 1]], ctx)  # the target's moves below the first
+    psi = t.x[t.first[1] : t.first[1] + 3, 6]
+    turn = math.radians(10.0)
+    assert psi == pytest.approx([turn + 0.2 * w, -turn + 0.2 * w, 0.2 * w])
+
+
+def test_giving_way_the_tree_walks_the_target_at_its_recent_speed() -> None:
+    planner = RLPlanner(simulations=20)
+    robot = RobotState(x=0.0, y=0.0, theta=0.0, v=0.0)
+    # the target walked at 1.4 m/s, stopped and turned round: now 0.3 m/s toward the robot
+    obs = [observation(robot, Person(id=0, x=3.0 + 0.14 * k, y=0.0, vx=1.4), step=k) for k in range(10)]
+    obs.append(observation(robot, Person(id=0, x=4.2, y=0.0, vx=-0.3), step=10))
+    _plan(planner, obs)
+    assert planner._tree_speed(1.0, give_way=False) == pytest.approx(0.3)
+    assert planner._tree_speed(1.0, give_way=True) == pytest.approx(1.4)
+    off = RLPlanner(simulations=20, give_way_speed=False)
+    _plan(off, obs)
+    assert off._tree_speed(1.0, give_way=True) == pytest.approx(0.3)
+
+
 def test_planner_right_side_mirrors_left_side() -> None:
     # the robot 1.2 m too far out to the side, level with the target walking +x at 1 m/s
     robot_l = RobotState(x=0.0, y=2.7, theta=0.0, v=1.0)
@@ -480,6 +556,7 @@ def test_compat_released_values_are_valid() -> None:
 
     rel = compat_values(RLPlanner.params, "released")
     assert rel["tree_motion"] == "released" and rel["human_selection"] == "ucb_prior" and rel["stop_action"] is False
+    assert rel["face_weight"] == 0.0 and rel["human_turn"] == "none" and rel["give_way_speed"] is False
     planner = RLPlanner(**rel, simulations=20)
     robot = RobotState(x=0.0, y=0.0, theta=0.0, v=1.0)
     cmds = _plan(planner, [observation(robot, Person(id=0, x=2.0, y=0.0, vx=1.0), step=k) for k in range(3)])
