@@ -4,7 +4,7 @@
 mpc-traj, mpc-ds, adap-rpf and rl): all 16 paper scenario types,
 small crowds, 2 seeds, back and side following at 1.5 m, 64 episodes per planner (about a
 minute on 2 cores for the reactive planners, bso-hfc at a few ms per plan adds the most; the MPC
-family's 64 episodes took 163-223 s of CPU each on a busy machine, rl's 489 s of CPU, 35 minutes
+family's 64 episodes took 163-223 s of CPU each on a busy machine, rl's 251 s of CPU, 6 minutes
 of wall time with 2 workers on a busy machine). Every episode must run to its end or to a
 collision (no planner error, no crash, no timeout), and the per-planner outcome must match
 ``MEASURED``: how many episodes ended in a collision (by kind) and the mean ASR and TVR. The crowd
@@ -45,7 +45,7 @@ MEASURED: dict[str, tuple[int, int, int, float, float]] = {
     "mpc-traj": (0, 0, 0, 100.0, 97.6),
     "mpc-ds": (0, 0, 0, 100.0, 98.6),
     "adap-rpf": (0, 0, 0, 100.0, 99.3),
-    "rl": (0, 0, 3, 95.3, 60.0),
+    "rl": (0, 0, 0, 100.0, 77.0),
 }
 COUNT_TOL = 2  # episodes, per kind
 PCT_TOL = 3.0  # percentage points
