@@ -475,18 +475,38 @@ def test_planner_drives_after_a_target_walking_away_and_avoids_a_wall() -> None:
     assert ROBOT_ACTIONS[int(cmd.debug.info["action"])] not in ("fast_straight", "straight")
 
 
-def test_a_target_behind_a_robot_at_rest_makes_it_turn_toward_the_target() -> None:
-    # the robot stands facing +x, the target walks away behind it (-x) 3 m off: with the heading term the
-    # search turns the robot round (toward the side the target is on); without it (released) the reward
-    # and the value networks hardly depend on the robot's heading and it stands still or drives away
+def test_a_target_behind_the_robot_makes_it_turn_toward_the_target(monkeypatch: pytest.MonkeyPatch) -> None:
+    # the target walks away (-x) 3 m off; the robot drives at 1 m/s with the target 90 or 120 deg to its
+    # left or right (behind it): with the heading term both replannings turn it toward the target's side;
+    # released (face_weight=0) it drives on (straight) at 120 deg, away from the target
+    def turns(face: float, bearing_deg: float, sign: float) -> list[float]:
+        robot = RobotState(x=0.0, y=0.0, theta=math.pi - sign * math.radians(bearing_deg), v=1.0)
+        obs = [observation(robot, Person(id=0, x=-3.0 - 0.1 * k, y=0.0, vx=-1.0), step=k) for k in range(3)]
+        return [sign * c.w for c in _plan(RLPlanner(face_weight=face), obs)[::2]]
+
+    for bearing in (90.0, 120.0):
+        for sign in (1.0, -1.0):
+            assert all(w > 0.0 for w in turns(1.0, bearing, sign)), (bearing, sign)
+    assert all(w <= 0.0 for w in turns(0.0, 120.0, 1.0) + turns(0.0, 120.0, -1.0))
+    # at rest facing straight away: turning toward the target now scores more than standing still;
+    # released, every move's mean value lies within 0.05 of the others, turning no better than stopping
+    import followbench_planners.rl.planner as rl_planner
+
+    values = []
+    real = rl_planner.search
+
+    def spy(*a, **kw):  # type: ignore[no-untyped-def]
+        res = real(*a, **kw)
+        values.append(res.values[:7].copy())
+        return res
+
+    monkeypatch.setattr(rl_planner, "search", spy)
     robot = RobotState(x=0.0, y=0.0, theta=0.0, v=0.0)
-    for side_y, sign in ((0.4, 1.0), (-0.4, -1.0)):
-        tgt = Person(id=0, x=-3.0, y=side_y, vx=-1.0)
-        obs = [observation(robot, Person(id=0, x=tgt.x - 0.1 * k, y=side_y, vx=-1.0), step=k) for k in range(3)]
-        cmds = _plan(RLPlanner(), obs)
-        assert all(sign * c.w > 0.0 for c in cmds[::2])  # the replanned commands turn toward the target
-    rel = _plan(RLPlanner(face_weight=0.0), [observation(robot, Person(id=0, x=-3.0, y=0.4, vx=-1.0))])[0]
-    assert rel.w <= 0.0  # released: no turn toward the target
+    _plan(RLPlanner(face_weight=0.0), [observation(robot, Person(id=0, x=-3.0, y=0.4, vx=-1.0))])
+    _plan(RLPlanner(), [observation(robot, Person(id=0, x=-3.0, y=0.4, vx=-1.0))])
+    stop, left = ROBOT_ACTIONS.index("stop"), ROBOT_ACTIONS.index("left")
+    assert np.ptp(values[0]) < 0.05 and values[0][left] <= values[0][stop] + 0.01
+    assert values[1][left] > values[1][stop]
 
 
 def test_the_tree_carries_the_measured_target_turn_rate_on() -> None:
