@@ -11,6 +11,7 @@ from the export equals the report from the store, byte for byte.
 from __future__ import annotations
 
 import csv
+import functools
 import gzip
 import io
 import json
@@ -178,24 +179,16 @@ def load_inputs(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
     return rows
 
 
-#: The scenario family of each of the paper's scenes (a cell of a suite knows its scene only).
-FAMILY_OF: dict[str, str] = {
-    **dict.fromkeys(
-        (
-            "two-triangle",
-            "two-square",
-            "u-turn",
-            "figure-eight",
-            "l-turn-30",
-            "l-turn-45",
-            "l-turn-60",
-            "back-and-forth",
-        ),
-        "trajectory",
-    ),
-    **dict.fromkeys(("circular", "random", "parallel", "perpendicular"), "crowd"),
-    **dict.fromkeys(("corridor", "intersection", "doorway", "cluttered"), "layout"),
-}
+@functools.cache
+def family_of(scenario: str) -> str | None:
+    """The family (``trajectory``, ``crowd``, ``layout``, ``extra``) a registered scenario declares
+    (``ScenarioBase.family``); ``None`` for a scene that is not installed or does not load."""
+    from followbench.plugins import get_registry
+
+    try:
+        return getattr(get_registry().load("scenario", base_scenario(scenario)), "family", None)
+    except Exception:  # noqa: BLE001 - an uninstalled or broken plugin has no family here
+        return None
 
 
 def base_scenario(name: str) -> str:
@@ -327,7 +320,7 @@ def suite_cells(suite: Any) -> dict[tuple[Any, ...], dict[str, Any]]:
                     lv, xx = dists.index(f.distance_m) + 1, float(f.distance_m)
                 out[_cell_key(i, gk, f)] = {
                     "scenario": base_scenario(e.scenario),
-                    "family": FAMILY_OF.get(base_scenario(e.scenario)),
+                    "family": family_of(e.scenario),
                     "follow": f.mode,
                     "distance": f.distance_m,
                     "humans": d.get("humans"),
