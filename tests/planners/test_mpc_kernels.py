@@ -246,3 +246,60 @@ def test_warm_up_compiles_every_kernel() -> None:
     _kernels.warm_up()
     for f in (_kernels.box_polygon_distance, _kernels.rollout, _kernels.project, _kernels.pairwise_sum):
         assert f.signatures  # type: ignore[attr-defined]
+
+
+_NO_COMPILE_IN_SOLVE = r"""
+import dataclasses, math, sys
+import numpy as np
+from followbench.types import RobotSpec
+from followbench_planners.mpc import _kernels
+from followbench_planners.mpc.rda import RDAConfig, RDAObstacles, RDASolver
+
+def signatures():
+    return {n: tuple(getattr(_kernels, n).signatures) for n in dir(_kernels)
+            if hasattr(getattr(_kernels, n), "signatures")}
+
+variant = sys.argv[1]
+kw = {"released": {"dual_step": "admm", "dual_penalty": "one", "exact_penalty": 0.0, "warm_start": "released",
+                   "slot_padding": "repeat", "dynamics": "euler", "tie_first_control": False,
+                   "penetration_certificate": False}}.get(variant, {})
+cfg = dataclasses.replace(RDAConfig.from_robot(RobotSpec(v_min_mps=-2.0, v_max_mps=2.0)), **kw)
+solver = RDASolver(cfg)
+other = RDASolver(RDAConfig.from_robot(RobotSpec(v_min_mps=-2.0, v_max_mps=2.0)))  # built after: compiles nothing
+before = signatures()
+# the kernels the solver calls (the helpers they call are compiled into them)
+main = ("box_polygon_distance", "rollout", "project", "qp_values", "certificate_step")
+assert all(before[n] for n in main), {n: before[n] for n in main}
+rng = np.random.default_rng(5)
+for episode in range(3):
+    square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]])
+    boxes = [c + rng.uniform(0.1, 0.5) * square for c in rng.uniform([0.8, -2], [4, 2], (3, 2))]
+    disks = RDAObstacles.from_disks(rng.uniform([0.8, -2], [4, 2], (3, 2)), 0.3, rng.normal(0, 0.5, (3, 2)))
+    obs = RDAObstacles.concat(RDAObstacles.from_polygons(boxes), disks)
+    solver.reset()
+    state = np.zeros(3)
+    for _ in range(8):
+        res = solver.solve(state, np.array([5.0, 0.0, 0.0]), obs, velocity=(0.5, 0.1))
+        other.solve(state, np.array([5.0, 0.0, 0.0]), obs, velocity=(0.5, 0.1))
+        if not res.ok:
+            break
+        state = res.states[1]
+after = signatures()
+assert after == before, {n: (before[n], after[n]) for n in after if after[n] != before[n]}
+print("ok")
+"""
+
+
+@pytest.mark.parametrize("variant", ["default", "released"])
+def test_building_the_solver_compiles_every_kernel_so_no_solve_compiles(variant: str) -> None:
+    """A first compilation takes ~14 s, beyond plan()'s 5 s call limit: the solver's construction
+    (the planner's constructor / reset(), which only the episode limit bounds) compiles every kernel
+    with the signatures the solves use, so a solve in a fresh process never compiles (a fresh
+    interpreter: in this one earlier tests have compiled them already)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-c", _NO_COMPILE_IN_SOLVE, variant], capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-3000:]

@@ -647,8 +647,16 @@ def certificate_step(
     return dual
 
 
+_WARM = False
+
+
 def warm_up() -> None:
-    """Compile (or load from the cache) every kernel with the argument types the solver uses."""
+    """Compile (or load from the cache) every kernel with the argument types the solver uses; once
+    per process (:class:`~followbench_planners.mpc.rda.RDASolver` calls it when it is built)."""
+    global _WARM
+    if _WARM:
+        return
+    _WARM = True
     T, E = 2, 4
     v = np.zeros((1, E, 2))
     v[0, :, 0] = (1.0, 2.0, 2.0, 1.0)

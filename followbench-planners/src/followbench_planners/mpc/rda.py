@@ -855,6 +855,10 @@ class RDASolver:
         #: (the same numbers; for the tests that check the kernels against them)
         self.compiled = True
         self.reset()
+        # compile the kernels (or load them from numba's cache) here, in the planner's construction /
+        # reset(), which only the episode's time limit bounds: a first compilation takes ~14 s, far
+        # past the per-call limit of plan() (5 s by default)
+        _warm_up(config)
 
     def reset(self) -> None:
         """Forget the warm start (controls, safety distances, multipliers)."""
@@ -1586,6 +1590,44 @@ class RDASolver:
             slots=n_slots,
             obstacle_index=np.asarray(idx, np.int64).copy(),
         )
+
+
+_WARMED = False
+
+
+def _warm_up(config: RDAConfig) -> None:
+    """Once per process: compile every kernel (or load it from numba's cache) by solving a fixed
+    scene (rotated boxes and moving disks) with a solver of ``config``, so that no ``plan()`` pays
+    for a compilation."""
+    global _WARMED
+    if _WARMED:
+        return
+    _WARMED = True
+    _kernels.warm_up()
+    # the given configuration, and the kernel paths of the defaults (certificate dual step,
+    # accelerated, rectangles), which a released configuration does not take
+    compiled = replace(config, dual_step="certificate", accelerated=True, max_edges=4)
+    for cfg in (config, compiled):
+        _warm_up_solve(RDASolver(cfg))
+
+
+def _warm_up_solve(solver: RDASolver) -> None:
+    config = solver.config
+    c, s = math.cos(0.4), math.sin(0.4)
+    box = np.array([[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]])
+    boxes = [np.array([1.5, 0.4]) + box @ np.array([[c, s], [-s, c]]), np.array([2.5, -0.8]) + box]
+    obstacles = RDAObstacles.concat(
+        RDAObstacles.from_polygons(boxes, max_edges=config.max_edges),
+        RDAObstacles.from_disks(
+            np.array([[1.2, -0.6], [2.0, 1.0]]), 0.3, np.array([[0.0, 0.5], [-0.4, 0.0]]), max_edges=config.max_edges
+        ),
+    )
+    state, goal = np.zeros(3), np.array([4.0, 0.0, 0.0])
+    for _ in range(3):
+        res = solver.solve(state, goal, obstacles, velocity=(0.5, 0.0))
+        if not res.ok:
+            break
+        state = res.states[1]
 
 
 def _is_rectangle(A: FloatArray, real: FloatArray) -> FloatArray:

@@ -1,6 +1,6 @@
 """The MPC family computes what it computed before its speed work: every command and planned
 horizon of ``mpc``, ``mpc-traj`` and ``mpc-ds`` on a fixed problem set equals the recorded one
-(tests/planners/data/mpc_equivalence.npz) within 1e-6 (m, m/s, rad/s).
+(tests/integration/data/mpc_equivalence.npz) within 1e-6 (m, m/s, rad/s).
 
 The problem set: ``mpc`` driven closed loop on two scenes of the paper's Table tab:ciStats
 (Cluttered Space with 20 obstacles and 30 humans, Perpendicular Crossing with 20 humans; back
@@ -12,7 +12,7 @@ solver (perception, tracking, obstacles) is in the loop.
 
 The recording was made with the code before the speed work (commit fdb2c9f of branch main);
 regenerate it only for a deliberate change of behaviour:
-``python tests/planners/test_mpc_equivalence.py`` (writes the .npz).
+``python tests/integration/test_mpc_equivalence.py`` (writes the .npz).
 """
 
 from __future__ import annotations
