@@ -408,14 +408,29 @@ def test_claims_file_rejects_typos_that_would_give_no_data(tmp_path: Path, entry
 
 
 def test_still_to_run_counts_episodes_not_only_cells(tmp_path: Path) -> None:
-    """The committed cistats-mpc export holds episodes in both tab:ciStats cells but only 95 / 94 / 94 of the
-    200 episodes: the page must still ask for them."""
+    """An export holding episodes in both tab:ciStats cells but only some of the 200 episodes of a planner
+    (here the committed cistats-mpc export cut to a part of its seeds): the page must still ask for them."""
+    import csv
+    import gzip
+
     from followbench.bench.results_doc import build_results_doc
 
-    doc = build_results_doc([ROOT / "results" / "cistats-mpc.csv.gz"], tmp_path / "r.md", figures=False, n_boot=200)
+    with gzip.open(ROOT / "results" / "cistats-mpc.csv.gz", "rt", newline="") as f:
+        reader = csv.DictReader(f)
+        fields = reader.fieldnames
+        rows = list(reader)
+    keep = {"mpc": 40, "mpc-traj": 30, "mpc-ds": 100}  # seeds kept per planner: 80, 60 and 200 episodes
+    part = [r for r in rows if int(r["seed"]) < keep[r["planner"]]]
+    cut = tmp_path / "cistats-mpc-part.csv.gz"
+    with gzip.open(cut, "wt", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(part)
+    doc = build_results_doc([cut], tmp_path / "r.md", figures=False, n_boot=200)
     cistats = [c for c in doc.missing if c.startswith("fb bench paper-cistats") and "--compat" not in c]
-    assert len(cistats) == 1 and "--planners sfm,dwa,dwa-traj,mpc,mpc-traj,mpc-ds," in cistats[0]
-    assert "so far mpc 95, mpc-traj 94, mpc-ds 94" in cistats[0]
+    assert len(cistats) == 1 and "--planners sfm,dwa,dwa-traj,mpc,mpc-traj," in cistats[0]
+    assert "mpc-ds," not in cistats[0]  # complete: not asked for
+    assert "so far mpc 80, mpc-traj 60" in cistats[0]
     text = (tmp_path / "r.md").read_text()
     assert "| paper: MPC | 100 | 47.0 |  |  | 41.2 ± 34.9 | 23.96 ± 11.03 |" not in text  # no --paper: no rows
 
