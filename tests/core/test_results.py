@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import glob
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -463,7 +464,8 @@ def test_paper_yaml_is_the_papers_tables() -> None:
     }
     page = (ROOT / "docs" / "results.md").read_text()
     assert "| cluttered | paper: MPC w/ Traj. | 100 | 52.0 |  |  | 49.6 ± 31.1 | 25.39 ± 10.49 |" in page
-    assert "| bso-hfc | BSO-HFC | – | – | 19.76 ± 32.3 |" in page
+    # the paper's tab:planTime figure in the last column, whatever our columns hold
+    assert re.search(r"^\| bso-hfc \| BSO-HFC \| .+ \| 19\.76 ± 32\.3 \|$", page, re.MULTILINE)
 
 
 @pytest.mark.parametrize(
