@@ -260,9 +260,14 @@ def _bars(
     planners: Sequence[str],
     stats: dict[tuple[str, str], Any],
     colors: dict[str, Any],
-    ylabel: str,
-    title: str,
+    ylabel: str | None = None,
+    title: str | None = None,
+    *,
+    error_lw: float | None = 0.8,
+    rotate: bool = True,
 ) -> None:
+    """Grouped bars of each planner's mean with its 95 % CI as error bars (``stats[(planner, group)]``);
+    ``error_lw`` None: matplotlib's default error-bar width; ``rotate``: slant more than 4 labels."""
     import numpy as np
 
     n = max(1, len(planners))
@@ -284,11 +289,16 @@ def _bars(
             capsize=2,
             color=colors[p],
             label=p,
-            error_kw={"lw": 0.8},
+            **({} if error_lw is None else {"error_kw": {"lw": error_lw}}),
         )
-    ax.set_xticks(x, groups, rotation=20 if len(groups) > 4 else 0)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize=10)
+    if rotate:
+        ax.set_xticks(x, groups, rotation=20 if len(groups) > 4 else 0)
+    else:
+        ax.set_xticks(x, groups)
+    if ylabel is not None:
+        ax.set_ylabel(ylabel)
+    if title is not None:
+        ax.set_title(title, fontsize=10)
     ax.grid(True, axis="y", color="0.9")
     ax.set_axisbelow(True)
 

@@ -12,6 +12,7 @@ from typing import Any
 
 from followbench.bench.inputs import base_scenario
 from followbench.bench.leaderboard import summary
+from followbench.bench.report import _bars as _report_bars
 
 __all__ = ["draw_figures", "figure_names"]
 
@@ -77,23 +78,9 @@ def _save(fig: Any, path: Path) -> Path:
 
 
 def _bars(ax: Any, groups: list[str], planners: list[str], stats: dict[tuple[str, str], Any], colors: dict) -> None:
-    import numpy as np
-
-    n = max(1, len(planners))
-    width = 0.8 / n
-    x = np.arange(len(groups))
-    for i, p in enumerate(planners):
-        means, lo, hi = [], [], []
-        for g in groups:
-            s = stats.get((p, g))
-            m = s.mean if s is not None and s.mean is not None else float("nan")
-            means.append(m)
-            lo.append(m - s.ci_low if s is not None and s.ci_low is not None else 0.0)
-            hi.append(s.ci_high - m if s is not None and s.ci_high is not None else 0.0)
-        ax.bar(x + (i - (n - 1) / 2) * width, means, width, yerr=[lo, hi], capsize=2, color=colors[p], label=p)
-    ax.set_xticks(x, groups)
-    ax.grid(True, axis="y", color="0.9")
-    ax.set_axisbelow(True)
+    """The report's grouped CI bars (:func:`followbench.bench.report._bars`), matplotlib's error bars
+    and unslanted labels; the caller labels the axes."""
+    _report_bars(ax, groups, planners, stats, colors, error_lw=None, rotate=False)
 
 
 def draw_figures(ctx: Any, paper: dict[str, Any], out_dir: Path) -> dict[str, Path]:
