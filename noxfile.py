@@ -8,7 +8,11 @@ local 2-CPU instance).
 
 from __future__ import annotations
 
+import functools
 import os
+import shutil
+from collections.abc import Callable
+from typing import Any
 
 import nox
 
@@ -45,6 +49,24 @@ print("guard: installed followbench distributions:", found)
 EXTRAS = {"followbench-planners": "[torch]"}
 
 
+def _lean(func: Callable[..., None]) -> Callable[..., None]:
+    """With FB_NOX_DISCARD_VENVS=1 a session's virtualenv is removed when the session ends (pass or
+    fail), so a whole ``nox`` run needs the disk of its largest session (about 1.7 GB, the ones with
+    torch) instead of all of them together (about 6.5 GB). ``.ci/run`` sets it; by default the
+    virtualenvs are kept and reused (``reuse_venv``)."""
+
+    @functools.wraps(func)
+    def run(session: nox.Session, *args: Any, **kwargs: Any) -> None:
+        try:
+            func(session, *args, **kwargs)
+        finally:
+            location = getattr(session.virtualenv, "location", None)
+            if os.environ.get("FB_NOX_DISCARD_VENVS") == "1" and location and os.path.isdir(location):
+                shutil.rmtree(location, ignore_errors=True)
+
+    return run
+
+
 def _install(session: nox.Session, *paths: str) -> None:
     session.install(*CONSTRAINTS, *TEST_DEPS)
     session.install(*CONSTRAINTS, *(f"./{p}{EXTRAS.get(p, '')}" for p in paths))
@@ -52,6 +74,7 @@ def _install(session: nox.Session, *paths: str) -> None:
 
 @nox.session
 @nox.parametrize("package", list(PACKAGES))
+@_lean
 def tests(session: nox.Session, package: str) -> None:
     """One package alone, installed non-editable with only its in-repo dependencies."""
     dists, folder = PACKAGES[package]
@@ -61,6 +84,7 @@ def tests(session: nox.Session, package: str) -> None:
 
 
 @nox.session
+@_lean
 def integration(session: nox.Session) -> None:
     """Everything plus the example plugins, installed the way a user installs them."""
     _install(session, *ALL_DISTS, "examples/followbench-myplanner", "examples/followbench-scenarios-example")
@@ -77,6 +101,7 @@ def integration(session: nox.Session) -> None:
 
 
 @nox.session
+@_lean
 def ray(session: nox.Session) -> None:
     """Ray executor on a local 2-CPU Ray instance (dashboard off, usage stats off; nothing leaves the machine)."""
     session.install(*CONSTRAINTS, *TEST_DEPS)
@@ -92,6 +117,7 @@ def ray(session: nox.Session) -> None:
 
 
 @nox.session
+@_lean
 def lint(session: nox.Session) -> None:
     session.install("ruff==0.17.7")  # pinned: formatting must not change under CI
     session.run("ruff", "check", ".")
@@ -99,6 +125,7 @@ def lint(session: nox.Session) -> None:
 
 
 @nox.session
+@_lean
 def typecheck(session: nox.Session) -> None:
     _install(session, *ALL_DISTS)
     session.install("mypy==2.4.1")  # pinned: new releases add checks
@@ -125,6 +152,7 @@ DOCS_DEPS = (
 
 
 @nox.session
+@_lean
 def docs(session: nox.Session) -> None:
     """The documentation site: every page of docs/ (MyST Markdown) and the API reference
     generated from core's docstrings (autodoc), built with warnings as errors, so that a broken
@@ -138,6 +166,7 @@ def docs(session: nox.Session) -> None:
 
 
 @nox.session
+@_lean
 def slow(session: nox.Session) -> None:
     """Exhaustive checks (every scenario x every Table V value x 100 seeds, long ORCA runs)."""
     _install(session, *ALL_DISTS)
@@ -160,6 +189,7 @@ BENCH_SCRIPTS = (
 
 
 @nox.session
+@_lean
 def bench(session: nox.Session) -> None:
     """Benchmarks: simulator, crowd, planners, sweeps. Prints ours beside the reference.
 
