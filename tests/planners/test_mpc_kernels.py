@@ -14,7 +14,12 @@ import pytest
 
 from followbench.types import RobotSpec
 from followbench_planners.mpc import _kernels
-from followbench_planners.mpc.geometry import _box_polygon_distance_numpy, box_polygon_distance
+from followbench_planners.mpc.geometry import (
+    _box_polygon_distance_numpy,
+    _point_polygon_distance_numpy,
+    box_polygon_distance,
+    point_polygon_distance,
+)
 from followbench_planners.mpc.rda import (
     RDAConfig,
     RDAObstacles,
@@ -75,6 +80,22 @@ def test_box_polygon_distance_is_its_numpy_definition() -> None:
         box_polygon_distance(v[:300], 0.5, 0.1), _box_polygon_distance_numpy(v[:300], 0.5, 0.1), strict=True
     ):
         np.testing.assert_array_equal(g, w)
+
+
+def test_point_polygon_distance_is_its_numpy_definition() -> None:
+    rng = np.random.default_rng(6)
+    v = _polygons(rng, 600)
+    # points: random, on vertices, on edge midpoints, at the centre of a polygon
+    points = [rng.uniform(-2, 2, 2) for _ in range(40)] + [v[0, 0], 0.5 * (v[0, 0] + v[0, 1]), np.zeros(2)]
+    for p in points:
+        np.testing.assert_array_equal(point_polygon_distance(p, v), _point_polygon_distance_numpy(p, v))
+    # polygons with more (padded) edges, and none
+    w = np.concatenate([v[:50], np.repeat(v[:50, -1:], 4, axis=1)], axis=1)
+    np.testing.assert_array_equal(point_polygon_distance(points[0], w), _point_polygon_distance_numpy(points[0], w))
+    assert point_polygon_distance(points[0], np.zeros((0, 4, 2))).shape == (0,)
+    # inside (0), outside and on the boundary all occur
+    d = point_polygon_distance(np.zeros(2), v)
+    assert (d == 0).any() and (d > 0).any()
 
 
 @pytest.mark.parametrize("model", ["exact", "euler"])
@@ -244,7 +265,13 @@ def test_corner_ties_take_the_compiled_path() -> None:
 
 def test_warm_up_compiles_every_kernel() -> None:
     _kernels.warm_up()
-    for f in (_kernels.box_polygon_distance, _kernels.rollout, _kernels.project, _kernels.pairwise_sum):
+    for f in (
+        _kernels.box_polygon_distance,
+        _kernels.point_polygon_distance,
+        _kernels.rollout,
+        _kernels.project,
+        _kernels.pairwise_sum,
+    ):
         assert f.signatures  # type: ignore[attr-defined]
 
 
@@ -268,7 +295,7 @@ solver = RDASolver(cfg)
 other = RDASolver(RDAConfig.from_robot(RobotSpec(v_min_mps=-2.0, v_max_mps=2.0)))  # built after: compiles nothing
 before = signatures()
 # the kernels the solver calls (the helpers they call are compiled into them)
-main = ("box_polygon_distance", "rollout", "project", "qp_values", "certificate_step")
+main = ("box_polygon_distance", "point_polygon_distance", "rollout", "project", "qp_values", "certificate_step")
 assert all(before[n] for n in main), {n: before[n] for n in main}
 rng = np.random.default_rng(5)
 for episode in range(3):

@@ -10,7 +10,8 @@ import shapely
 from filterpy.kalman import KalmanFilter
 from sklearn.cluster import DBSCAN
 
-from followbench_planners.common.perception import dbscan, min_area_rectangles
+from followbench_planners.common import _kernels
+from followbench_planners.common.perception import _dbscan_dense_numpy, dbscan, min_area_rectangles
 from followbench_planners.common.tracking import BatchedCVKF, KFParams
 
 
@@ -31,6 +32,48 @@ def test_dense_dbscan_identical_to_sklearn(seed: int, eps: float, min_samples: i
     pts = _cloud(seed)
     ref = DBSCAN(eps=eps, min_samples=min_samples).fit_predict(pts)
     np.testing.assert_array_equal(dbscan(pts, eps, min_samples), ref)
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_compiled_dense_dbscan_is_its_numpy_definition(seed: int) -> None:
+    pts = _cloud(seed)
+    if seed % 4 == 3:  # up to the dense path's 400 points
+        pts = np.concatenate([pts, np.random.default_rng(seed).uniform(-6, 6, (250, 2))])
+    for eps, min_samples in ((0.5, 3), (0.3, 2), (1.0, 5), (0.5, 1), (2.0, 6)):
+        np.testing.assert_array_equal(dbscan(pts, eps, min_samples), _dbscan_dense_numpy(pts, eps, min_samples))
+
+
+_NO_COMPILE_IN_CLUSTER = r"""
+import numpy as np
+from followbench_planners.common import _kernels
+from followbench_planners.common.perception import ObstacleExtractor
+
+def signatures():
+    return {n: tuple(getattr(_kernels, n).signatures) for n in dir(_kernels)
+            if hasattr(getattr(_kernels, n), "signatures")}
+
+ex = ObstacleExtractor()
+before = signatures()
+assert all(before.values()), before
+rng = np.random.default_rng(3)
+for n in (5, 40, 180, 399):
+    ex.cluster(np.cumsum(rng.normal(0, 0.2, (n, 2)), axis=0), origin=np.zeros(2))
+    ex.cluster(rng.uniform(-5, 5, (n, 2)).astype(np.float32).astype(float)[::-1], origin=np.zeros(2))
+assert signatures() == before, (before, signatures())
+print("ok")
+"""
+
+
+def test_building_the_extractor_compiles_the_kernels_so_no_cluster_compiles() -> None:
+    """A first compilation (seconds) must not happen in plan() (5 s call limit): building the
+    extractor (in a planner's reset()) compiles, or loads from the cache, every perception kernel
+    with the signatures clustering uses (a fresh interpreter: in this one they are compiled already)."""
+    import subprocess
+    import sys
+
+    _kernels.warm_up()
+    proc = subprocess.run([sys.executable, "-c", _NO_COMPILE_IN_CLUSTER], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-3000:]
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -42,6 +42,7 @@ import shapely
 from scipy.spatial import cKDTree
 
 from followbench.types import BoolArray, FloatArray, IntArray, LidarScan, People, Person, RobotState, readonly
+from followbench_planners.common import _kernels
 
 __all__ = [
     "ObstacleExtractor",
@@ -156,7 +157,10 @@ def dbscan(points: FloatArray, eps: float, min_samples: int, backend: DbscanBack
 
         return DBSCAN(eps=eps, min_samples=min_samples).fit_predict(points).astype(np.int64)
     if n <= _DENSE_MAX:
-        return _dbscan_dense(points, eps, min_samples)
+        pts = np.ascontiguousarray(points, dtype=float)
+        labels = np.empty(n, np.int64)
+        _kernels.dbscan_dense(pts[:, 0].copy(), pts[:, 1].copy(), eps * eps, int(min_samples), labels)
+        return labels
     pairs = cKDTree(points).query_pairs(eps, output_type="ndarray")
     i, j = pairs[:, 0], pairs[:, 1]
     deg = np.bincount(i, minlength=n) + np.bincount(j, minlength=n) + 1  # itself included
@@ -182,9 +186,11 @@ def dbscan(points: FloatArray, eps: float, min_samples: int, backend: DbscanBack
     return labels
 
 
-def _dbscan_dense(points: FloatArray, eps: float, min_samples: int) -> IntArray:
+def _dbscan_dense_numpy(points: FloatArray, eps: float, min_samples: int) -> IntArray:
     """:func:`dbscan` on a dense (n, n) neighbourhood matrix: a handful of whole-matrix
-    numpy operations and no edge lists (the <= 400-point scans of a 2D LiDAR).
+    numpy operations and no edge lists (the <= 400-point scans of a 2D LiDAR). The definition of
+    the compiled kernel :func:`followbench_planners.common._kernels.dbscan_dense`, which
+    :func:`dbscan` runs (the same labels; tests/planners/test_perf_equivalence.py).
 
     Labels are propagated on ``m[j, i]`` = "j is a core neighbour of i": a core point's
     label converges to the smallest core index of its component (min-label propagation
@@ -674,6 +680,7 @@ class ObstacleExtractor:
         self.backend: DbscanBackend = backend
         self.min_points_to_cluster = int(min_points_to_cluster)
         self.split = bool(split)
+        _kernels.warm_up()  # compiled (or loaded from numba's cache) here, once per process, not in plan()
 
     def points(self, scan: LidarScan, robot: RobotState, target: Person | None, humans: People) -> FloatArray:
         """World-frame scan points with the target's and humans' points removed."""

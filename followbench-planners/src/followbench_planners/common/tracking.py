@@ -109,7 +109,10 @@ class _CovarianceTable:
     def __init__(self, p0: FloatArray) -> None:
         self.covs: list[FloatArray] = [p0]
         self.ids: dict[bytes, int] = {p0.tobytes(): 0}
-        self._stack: FloatArray | None = None
+        # every covariance also in one growing (capacity, 4, 4) buffer, for gathers by id (a fresh
+        # np.stack of the whole list per new covariance cost 0.4 ms a call in crowds)
+        self._stack = np.empty((64, *p0.shape))
+        self._stack[0] = p0
         self.update: dict[tuple[int, int], tuple[FloatArray, FloatArray, FloatArray, int]] = {}
         self.roll: dict[tuple[int, int], FloatArray] = {}
         # F^k with its accumulated process noise, and their stacks for rollouts
@@ -132,14 +135,16 @@ class _CovarianceTable:
             cid = len(self.covs)
             self.covs.append(P.copy())
             self.ids[key] = cid
-            self._stack = None
+            if cid == self._stack.shape[0]:  # full: double the capacity
+                grown = np.empty((2 * cid, *self._stack.shape[1:]))
+                grown[:cid] = self._stack
+                self._stack = grown
+            self._stack[cid] = P
         return cid
 
     def table(self) -> FloatArray:
-        """All covariances stacked, (C, 4, 4) (for gathers by id)."""
-        if self._stack is None or self._stack.shape[0] != len(self.covs):
-            self._stack = np.stack(self.covs)
-        return self._stack
+        """All covariances stacked, (C, 4, 4) (for gathers by id; a view, not to be written)."""
+        return self._stack[: len(self.covs)]
 
 
 class BatchedCVKF:

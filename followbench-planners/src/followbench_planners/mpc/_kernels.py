@@ -12,6 +12,7 @@ reference (tests/planners/test_mpc_kernels.py), which stays in the code as the d
 definition:
 
 * :func:`box_polygon_distance` <- ``geometry._box_polygon_distance_numpy``;
+  :func:`point_polygon_distance` <- ``geometry._point_polygon_distance_numpy``;
 * :func:`rollout` <- ``rda._rollout_numpy``; :func:`project` <- ``RDASolver._project_numpy``;
 * :func:`qp_values` <- ``RDASolver._qp_values_numpy`` (the certificate dual step of the
   accelerated variant, the default; the other variants use the numpy code);
@@ -27,19 +28,18 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
-from typing import Any, TypeVar, cast
 
 import numpy as np
-from numba import njit
 
 from followbench.types import FloatArray
+from followbench_planners._jit import jit
 
 __all__ = [
     "argsort4_table",
     "box_polygon_distance",
     "certificate_step",
     "pairwise_sum",
+    "point_polygon_distance",
     "project",
     "qp_values",
     "rollout",
@@ -47,17 +47,7 @@ __all__ = [
     "warm_up",
 ]
 
-_F = TypeVar("_F", bound=Callable[..., Any])
-
-
-def _jit(f: _F) -> _F:
-    """Every kernel: cached on disk, exact IEEE arithmetic (no fast-math), numpy's error model
-    (x / 0 is inf, no exception), the GIL released. Where numba finds no writable cache location
-    (neither beside this file nor its user-wide cache directory) it compiles in memory instead."""
-    try:
-        return cast(_F, njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(f))
-    except RuntimeError:  # "cannot cache function ...: no locator available"
-        return cast(_F, njit(cache=False, fastmath=False, error_model="numpy", nogil=True)(f))
+_jit = jit
 
 
 #: geometry._MIN_EDGE squared: shorter edges are padding
@@ -210,6 +200,38 @@ def box_polygon_distance(
 
 
 # ----------------------------------------------------------------------------- roll-out, projection
+
+
+@_jit
+def point_polygon_distance(px: float, py: float, v: FloatArray, out: FloatArray) -> None:  # pragma: no cover - compiled
+    """``geometry._point_polygon_distance_numpy`` of the point (px, py) and polygons ``v`` (K, E, 2)
+    into ``out`` (K,): the same operations per edge (the minimum over the edges is exact in any
+    order)."""
+    K, E = v.shape[0], v.shape[1]
+    for k in range(K):
+        best = math.inf
+        inside = True
+        any_real = False
+        for e in range(E):
+            n = e + 1 if e + 1 < E else 0
+            vx = v[k, e, 0] - px
+            vy = v[k, e, 1] - py
+            ex = (v[k, n, 0] - px) - vx
+            ey = (v[k, n, 1] - py) - vy
+            ee = ex * ex + ey * ey
+            real = ee > _MIN_EDGE2
+            t = -(vx * ex + vy * ey) / (ee if real else 1.0)
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            qx = vx + t * ex
+            qy = vy + t * ey
+            q2 = qx * qx + qy * qy
+            if q2 < best:
+                best = q2
+            if real:
+                any_real = True
+                if not (ey * vx - ex * vy >= 0.0):
+                    inside = False
+        out[k] = 0.0 if (inside and any_real) else math.sqrt(best)
 
 
 @_jit
@@ -662,6 +684,7 @@ def warm_up() -> None:
     v[0, :, 0] = (1.0, 2.0, 2.0, 1.0)
     v[0, :, 1] = (-1.0, -1.0, 1.0, 1.0)
     box_polygon_distance(v, 0.3, 0.2, np.empty(1), np.empty((1, 2)), np.empty((1, 2)))
+    point_polygon_distance(0.0, 0.0, v, np.empty(1))
     pairwise_sum(np.zeros(3))
     u = np.zeros((T, 2))
     project(u, u, u, 0.1, 0.1, np.empty((T, 2)))

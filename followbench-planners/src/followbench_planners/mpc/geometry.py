@@ -234,6 +234,18 @@ _AXES = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
 
 def point_polygon_distance(p: FloatArray, verts: FloatArray) -> FloatArray:
     """Distance (K,) from the point ``p`` (2,) to convex polygons (K, E, 2) (padded by
+    repetition; points allowed), 0 inside: :func:`_point_polygon_distance_numpy`, the definition,
+    computed number for number by the compiled kernel
+    (:func:`followbench_planners.mpc._kernels.point_polygon_distance`)."""
+    v = np.ascontiguousarray(verts, dtype=float)
+    out = np.empty(int(v.shape[0]))
+    if v.shape[0]:
+        _kernels.point_polygon_distance(float(p[0]), float(p[1]), v, out)
+    return out
+
+
+def _point_polygon_distance_numpy(p: FloatArray, verts: FloatArray) -> FloatArray:
+    """Distance (K,) from the point ``p`` (2,) to convex polygons (K, E, 2) (padded by
     repetition; points allowed), 0 inside."""
     v = np.asarray(verts, float)
     vx, vy = v[..., 0] - p[0], v[..., 1] - p[1]
