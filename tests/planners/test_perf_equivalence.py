@@ -11,7 +11,13 @@ from filterpy.kalman import KalmanFilter
 from sklearn.cluster import DBSCAN
 
 from followbench_planners.common import _kernels
-from followbench_planners.common.perception import _dbscan_dense_numpy, dbscan, min_area_rectangles
+from followbench_planners.common.perception import (
+    _beam_intrusion_numpy,
+    _dbscan_dense_numpy,
+    beam_intrusion,
+    dbscan,
+    min_area_rectangles,
+)
 from followbench_planners.common.tracking import BatchedCVKF, KFParams
 
 
@@ -41,6 +47,28 @@ def test_compiled_dense_dbscan_is_its_numpy_definition(seed: int) -> None:
         pts = np.concatenate([pts, np.random.default_rng(seed).uniform(-6, 6, (250, 2))])
     for eps, min_samples in ((0.5, 3), (0.3, 2), (1.0, 5), (0.5, 1), (2.0, 6)):
         np.testing.assert_array_equal(dbscan(pts, eps, min_samples), _dbscan_dense_numpy(pts, eps, min_samples))
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_compiled_beam_intrusion_is_its_numpy_definition(seed: int) -> None:
+    """Random clouds, walls and grids, the sensor outside, inside and on a cluster's point."""
+    rng = np.random.default_rng(seed)
+    hit = 0
+    for case in range(40):
+        pts = _cloud(seed * 40 + case)
+        if pts.shape[0] < 4:
+            continue
+        labels = dbscan(pts, 0.5, 3)
+        rects = min_area_rectangles(pts, labels)
+        if rects.shape[0] == 0:
+            continue
+        origin = pts[0].copy() if case % 5 == 0 else rng.uniform(-3, 3, 2)
+        got = beam_intrusion(rects, origin, pts, labels)
+        want = _beam_intrusion_numpy(rects, origin, pts, labels)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+        hit += int((want[0] > 0).any())
+    assert hit  # beams that do run inside occur
 
 
 _NO_COMPILE_IN_CLUSTER = r"""

@@ -361,6 +361,32 @@ def _thin_rectangles(a: FloatArray, b: FloatArray, width: float) -> FloatArray:
 def beam_intrusion(
     rects: FloatArray, origin: FloatArray, points: FloatArray, labels: IntArray, erode_m: float = 0.035
 ) -> tuple[FloatArray, BoolArray]:
+    """How far the scan's free space reaches into each rectangle: :func:`_beam_intrusion_numpy`
+    (the definition, documented there), computed number for number by the compiled kernel
+    :func:`followbench_planners.common._kernels.beam_intrusion`."""
+    k = int(rects.shape[0])
+    depth = np.zeros(k)
+    contains = np.zeros(k, bool)
+    if k == 0 or labels.shape[0] == 0:
+        return depth, contains
+    a = np.asarray(origin, float)
+    _kernels.beam_intrusion(
+        _writable(rects, float), float(a[0]), float(a[1]), _writable(points, float), _writable(labels, np.int64),
+        float(erode_m), depth, contains,
+    )  # fmt: skip
+    return depth, contains
+
+
+def _writable(a: np.ndarray, dtype: type) -> np.ndarray:
+    """``a`` as a C-contiguous, writable array of ``dtype`` (a copy only where it is not one): a
+    compiled kernel has one signature per array type, and read-only arrays are another type."""
+    out = np.ascontiguousarray(a, dtype=dtype)
+    return out if out.flags.writeable else out.copy()
+
+
+def _beam_intrusion_numpy(
+    rects: FloatArray, origin: FloatArray, points: FloatArray, labels: IntArray, erode_m: float = 0.035
+) -> tuple[FloatArray, BoolArray]:
     """How far the scan's free space reaches into each rectangle.
 
     ``rects`` (K, 4, 2) rectangles (corner 0, edges 0->1 and 0->3), ``origin`` (2,) the sensor,

@@ -94,6 +94,8 @@ def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[Float
     :func:`_box_polygon_distance_numpy`, the definition, which the compiled kernel
     (:func:`followbench_planners.mpc._kernels.box_polygon_distance`) computes number for number."""
     v = np.ascontiguousarray(verts, dtype=float)
+    if not v.flags.writeable:  # read-only arrays are another array type: one signature only
+        v = v.copy()
     n = int(v.shape[0])
     dist = np.empty(n)
     normal = np.empty((n, 2))
@@ -240,7 +242,8 @@ def point_polygon_distance(p: FloatArray, verts: FloatArray) -> FloatArray:
     v = np.ascontiguousarray(verts, dtype=float)
     out = np.empty(int(v.shape[0]))
     if v.shape[0]:
-        _kernels.point_polygon_distance(float(p[0]), float(p[1]), v, out)
+        # read-only arrays (the perceived obstacles) are another array type: one signature only
+        _kernels.point_polygon_distance(float(p[0]), float(p[1]), v if v.flags.writeable else v.copy(), out)
     return out
 
 
