@@ -440,6 +440,10 @@ def main() -> None:
 
     known = set(get_registry().names("planner"))
     names = [n for n in args.planners.split(",") if n in known]
+    # one untimed replay of the first episode per planner: the first replay of a process otherwise runs
+    # ~0.3-0.5 ms per call slower (measured: whichever planner goes first), which a sweep worker pays once
+    for name in names:
+        replay(name, episodes[:1])
     results = {}
     for name in names:
         results[name] = replay(name, episodes, capture=(name == "mpc"))
