@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from followbench.errors import WorldSpecError
-from followbench.sim.simulator import ReferenceSimulator
+from followbench.sim.simulator import ReferenceSimulator, StaleSensingSimulator
 from followbench.types import AgentSpec, CircleObstacle, CrowdSpec, PolygonObstacle, RobotState, WorldSpec
 
 
@@ -78,6 +78,34 @@ def test_sensing_after_motion() -> None:
     assert tx > 3.5
     assert r.observation.scan.ranges[100] == pytest.approx(tx - 0.3 - 2.0)
     assert r.observation.target is not None and r.observation.target.x == tx
+
+
+def test_released_sensing_order_sees_the_people_one_step_late() -> None:
+    """``released-sensing``: the robot moves and senses, then the people move. Beam 100 (+x) of a
+    standing robot sees the walking target where it stood before this step (3.5 m at step 1, hand
+    worked: 3.5 - 0.3 - 2.0), the observation's people are the previous state's, and the truth
+    (positions, collisions) is the reference simulator's, step for step."""
+    w = world("orca")
+    ref, stale = ReferenceSimulator(), StaleSensingSimulator()
+    prev = ref.reset(w, 3).state
+    stale.reset(w, 3)
+    r = stale.step(0.0, 0.0)
+    assert r.observation.scan.ranges[100] == pytest.approx(3.5 - 0.3 - 2.0)
+    assert r.observation.target is not None and r.observation.target.x == 3.5 < r.state.target.x
+    prev = ref.step(0.0, 0.0).state
+    for k in range(30):
+        a, b = ref.step(1.0, 0.2 * math.sin(0.1 * k)), stale.step(1.0, 0.2 * math.sin(0.1 * k))
+        assert a.state.robot == b.state.robot == b.observation.robot
+        np.testing.assert_array_equal(a.state.humans.positions, b.state.humans.positions)
+        assert a.state.collisions == b.state.collisions and b.observation.step == a.observation.step
+        seen = b.observation.humans
+        rows = [prev.humans.ids.tolist().index(i) for i in seen.ids.tolist()]
+        np.testing.assert_array_equal(seen.positions, prev.humans.positions[rows])
+        if b.observation.target is not None:
+            assert (b.observation.target.x, b.observation.target.y) == (prev.target.x, prev.target.y)
+        assert b.state.target_visible == (b.observation.target is not None)  # the visibility as sensed
+        prev = a.state
+    assert stale.name == "released-sensing"
 
 
 def test_collision_reported_not_stopping() -> None:

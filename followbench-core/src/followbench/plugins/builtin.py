@@ -16,6 +16,11 @@ def followbench_register_simulators(registry: KindRegistrar) -> None:
         "followbench.sim.simulator:ReferenceSimulator",
         summary="Reference 2D simulator: diff-drive robot, exact LiDAR, analytic occlusion, crowds",
     )
+    registry.register(
+        "released-sensing",
+        "followbench.sim.simulator:StaleSensingSimulator",
+        summary="The reference simulator with the released sensing order: people sensed one step late",
+    )
 
 
 @hookimpl

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -44,7 +45,7 @@ from followbench.types import (
     readonly,
 )
 
-__all__ = ["ReferenceSimulator"]
+__all__ = ["ReferenceSimulator", "StaleSensingSimulator"]
 
 #: Where the robot is put for the crowd model when ``with_robot=False`` (m).
 _FAR_AWAY = 1.0e9
@@ -77,6 +78,8 @@ class ReferenceSimulator:
     """Default :class:`~followbench.protocols.Simulator`; see the module docstring."""
 
     name = "reference"
+    #: sense before the people move (the released order; :class:`StaleSensingSimulator`)
+    stale_sensing = False
 
     def __init__(self) -> None:
         self._world: WorldSpec | None = None
@@ -172,6 +175,12 @@ class ReferenceSimulator:
         else:
             clipped = False
             robot_vec = np.array((_FAR_AWAY, _FAR_AWAY, 0.0, 0.0, 0.0))
+        stale = None
+        if self.stale_sensing:
+            # the released order: the robot stepped and sensed, the people not moved yet
+            self._step += 1
+            stale = self._observe(collisions=(), clipped=clipped)
+            self._step -= 1
         # (2) people: routes -> preferred velocities -> crowd model (robot at the start of the step)
         t_s = self._step * dt
         pref = self._routes.preferred_velocities(self._pos, t_s)
@@ -204,6 +213,17 @@ class ReferenceSimulator:
             terms = None
         # (4) sensing after everyone moved
         self._last = self._observe(collisions=cols, clipped=clipped, terms=terms)
+        if stale is not None:
+            # the planner gets what was sensed before the people moved; the state is the true one, with
+            # the visibility as sensed (what the released evaluator counted)
+            s0, s1 = stale.state, self._last.state
+            state = replace(
+                s1,
+                target_visible=s0.target_visible,
+                target_visible_fraction=s0.target_visible_fraction,
+                humans_visible=s0.humans_visible,
+            )
+            self._last = replace(self._last, observation=stale.observation, state=state)
         return self._last
 
     # ---------------------------------------------------------------- sensing
@@ -265,3 +285,18 @@ class ReferenceSimulator:
             target_done=self._routes.is_done(0),
         )
         return _step_result(observation=obs, state=state, clipped=clipped, executed_v=rb.v, executed_w=rb.w)
+
+
+class StaleSensingSimulator(ReferenceSimulator):
+    """The reference simulator with the released sensing order (registered as ``released-sensing``):
+    the robot moves, then senses (LiDAR, visibility, the people it sees), then the people move. So
+    every observation shows the people one step (``dt_s``) behind the robot, as the authors' fork of
+    ir-sim did (MedlarTea/follow-bench: the robot is stepped and its sensor updated before the other
+    objects in ``EnvBase.step``). The ground truth (positions, collisions) is the state after everyone
+    moved; its visibility flags are the sensed ones, which the released evaluator counted. A separate
+    simulator, not a scenario parameter, so that every scenario and stored episode key stays as it was
+    (the simulator's name is part of an episode's key): ``fb bench SUITE --simulator released-sensing``.
+    Not part of ``--compat released`` (docs/fidelity.md, "Simulator")."""
+
+    name = "released-sensing"
+    stale_sensing = True
