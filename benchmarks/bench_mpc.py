@@ -8,9 +8,11 @@ obstacles and 30 humans, plus corridor, doorway and random crowd; back following
 target hidden for steps 50-99 (the search path). Each planner then replays the observations
 (fresh planner per episode, one process) and we report the median and p95 of ``plan()`` and
 of the solver alone (``PlanDebug.info["solve_ms"]``), the ADMM iterations and how many calls
-stopped below the tolerance within the iteration cap.
+stopped below the tolerance within the iteration cap. Every planner first replays one episode
+untimed (a process's first replay runs slower), then ``--rounds`` timed replays of all episodes,
+interleaved across the planners, are pooled.
 
-    python benchmarks/bench_mpc.py [--steps 150] [--ipopt-every 6] [--no-ipopt] [--hand-built]
+    python benchmarks/bench_mpc.py [--steps 150] [--rounds 3] [--ipopt-every 6] [--no-ipopt] [--hand-built]
         [--rda-src PATH --rda-python PATH]
 
 * IPOPT reference check: every ``--ipopt-every``-th recorded ``mpc`` problem is solved again by
@@ -417,6 +419,13 @@ def main() -> None:
     ap.add_argument("--no-ipopt", action="store_true")
     ap.add_argument("--hand-built", action="store_true", help="only the per-problem IPOPT check of the hand-built set")
     ap.add_argument("--planners", default="mpc,mpc-traj,mpc-ds")
+    ap.add_argument(
+        "--rounds",
+        type=int,
+        default=3,
+        help="replay every planner this many times, interleaved; medians and p95 pool all rounds' calls "
+        "(one round's median moves by +-0.4 ms from run to run on the 2-core machine)",
+    )
     ap.add_argument("--rda-src", default=os.environ.get("FB_RDA_SRC"))
     ap.add_argument("--rda-python", default=os.environ.get("FB_RDA_PYTHON"))
     args = ap.parse_args()
@@ -444,9 +453,16 @@ def main() -> None:
     # ~0.3-0.5 ms per call slower (measured: whichever planner goes first), which a sweep worker pays once
     for name in names:
         replay(name, episodes[:1])
-    results = {}
-    for name in names:
-        results[name] = replay(name, episodes, capture=(name == "mpc"))
+    results: dict[str, dict[str, Any]] = {}
+    for r in range(args.rounds):  # rounds interleaved (mpc, mpc-traj, mpc-ds, mpc, ...): the figures pool them
+        for name in names:
+            res = replay(name, episodes, capture=(name == "mpc" and r == 0))
+            if name not in results:
+                results[name] = res
+                continue
+            for k, v in res.items():
+                if isinstance(v, np.ndarray):
+                    results[name][k] = np.concatenate([results[name][k], v])
     print()
     print(
         "plan() per call, ms (median / p95): wall clock and this thread's CPU time; the solver alone "
@@ -458,7 +474,7 @@ def main() -> None:
     )
     for name, r in results.items():
         p, c, s, it = r["plan_ms"], r["plan_cpu_ms"], r["solve_ms"], r["iterations"].astype(int)
-        hist = "/".join(str(int((it == k).sum())) for k in (1, 2, 3, 4))
+        hist = "/".join(str(int((it == k).sum()) // args.rounds) for k in (1, 2, 3, 4))  # the same every round
         conv = float((r["status"] == 1.0).mean()) if r["status"].size else math.nan
         tgt = TARGET_MS.get(name, (None, None))
         tgt_s = f"{tgt[0]:.0f} / {tgt[1]:.0f}" if tgt[0] is not None else "-"
