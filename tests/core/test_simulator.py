@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from followbench.errors import WorldSpecError
-from followbench.sim.simulator import ReferenceSimulator, StaleSensingSimulator
+from followbench.sim.simulator import (
+    CONTACT_CREEP,
+    ContactFreezeSimulator,
+    ReferenceSimulator,
+    ReleasedSimulator,
+    StaleSensingSimulator,
+)
 from followbench.types import AgentSpec, CircleObstacle, CrowdSpec, PolygonObstacle, RobotState, WorldSpec
 
 
@@ -106,6 +112,30 @@ def test_released_sensing_order_sees_the_people_one_step_late() -> None:
         assert b.state.target_visible == (b.observation.target is not None)  # the visibility as sensed
         prev = a.state
     assert stale.name == "released-sensing"
+
+
+def test_released_contact_rule_freezes_then_creeps() -> None:
+    """``released-contact``: a human 3 cm from the standing robot's front face (x = 2.35 m; inside the
+    5 cm dilation) stops for one step, then moves at 1/20 of its crowd velocity until it is clear;
+    a human clear of everything moves as in the reference simulator."""
+    touching = AgentSpec(id=7, start=(2.35 + 0.3 + 0.03, 5.0), waypoints=((7.68, 5.0),), plan_path=False)
+    free = AgentSpec(id=8, start=(10.0, 2.0), waypoints=((10.0, 9.0),), plan_path=False)
+    target = AgentSpec(id=0, start=(12.0, 5.0), waypoints=((18.0, 5.0),), plan_path=False, yields_to_robot=False)
+    w = world("cv", humans=(touching, free), target=target)
+    ref, frozen = ReferenceSimulator(), ContactFreezeSimulator()
+    a0, b0 = ref.reset(w, 0).state, frozen.reset(w, 0).state
+    a1, b1 = ref.step(0.0, 0.0).state, frozen.step(0.0, 0.0).state
+    moved = a1.humans.positions - a0.humans.positions
+    assert np.hypot(*moved[0]) > 0.005  # the reference lets it walk away (accelerating from rest)
+    np.testing.assert_array_equal(b1.humans.positions[0], b0.humans.positions[0])  # step 1: stopped
+    np.testing.assert_array_equal(b1.humans.positions[1], a1.humans.positions[1])  # the free human: as ref
+    b2 = frozen.step(0.0, 0.0).state
+    creep = b2.humans.positions[0] - b1.humans.positions[0]
+    assert np.hypot(*creep) == pytest.approx(CONTACT_CREEP * np.hypot(*moved[0]), rel=1e-9)  # then 1/20
+    for _ in range(150):  # it creeps until it is clear of the 5 cm, then walks on
+        last = frozen.step(0.0, 0.0).state
+    assert last.humans.positions[0, 0] > 4.0
+    assert ReleasedSimulator.contact_freeze and ReleasedSimulator.stale_sensing
 
 
 def test_collision_reported_not_stopping() -> None:

@@ -21,6 +21,16 @@ def followbench_register_simulators(registry: KindRegistrar) -> None:
         "followbench.sim.simulator:StaleSensingSimulator",
         summary="The reference simulator with the released sensing order: people sensed one step late",
     )
+    registry.register(
+        "released-contact",
+        "followbench.sim.simulator:ContactFreezeSimulator",
+        summary="The reference simulator with the released contact rule: people freeze on contact",
+    )
+    registry.register(
+        "released-sim",
+        "followbench.sim.simulator:ReleasedSimulator",
+        summary="The reference simulator with the released sensing order and contact rule",
+    )
 
 
 @hookimpl

@@ -26,6 +26,7 @@ import numpy as np
 from followbench.protocols import CrowdModel
 from followbench.seeding import streams
 from followbench.sim.collision import robot_collisions
+from followbench.sim.geometry import point_segment_distances, rect_disks_intersect
 from followbench.sim.lidar import DT_D2, Lidar, disk_terms
 from followbench.sim.robot import clip_command, integrate
 from followbench.sim.visibility import visible_fractions
@@ -45,7 +46,13 @@ from followbench.types import (
     readonly,
 )
 
-__all__ = ["ReferenceSimulator", "StaleSensingSimulator"]
+__all__ = ["ContactFreezeSimulator", "ReferenceSimulator", "ReleasedSimulator", "StaleSensingSimulator"]
+
+#: The released contact rule's dilation of a person's disk (m): MedlarTea/follow-bench, ir-sim's
+#: ``ObjectBase.step`` (``geometry.buffer(0.05)``).
+CONTACT_DILATION_M = 0.05
+#: ... and the fraction of its command a person keeps while the contact lasts (after one step at 0).
+CONTACT_CREEP = 1.0 / 20.0
 
 #: Where the robot is put for the crowd model when ``with_robot=False`` (m).
 _FAR_AWAY = 1.0e9
@@ -80,6 +87,8 @@ class ReferenceSimulator:
     name = "reference"
     #: sense before the people move (the released order; :class:`StaleSensingSimulator`)
     stale_sensing = False
+    #: people freeze on contact (the released rule; :class:`ContactFreezeSimulator`)
+    contact_freeze = False
 
     def __init__(self) -> None:
         self._world: WorldSpec | None = None
@@ -141,6 +150,7 @@ class ReferenceSimulator:
         self._reacts = readonly([a.yields_to_robot for a in agents], np.bool_)
         self._pos = readonly([a.start for a in agents])
         self._vel = readonly(np.zeros((len(agents), 2)))
+        self._touching = np.zeros(len(agents), dtype=bool)  # the contact rule's state
         self._robot_r = float(world.robot.circumradius_m)
         self._reach_sq = readonly((self._robot_r + self._radii) ** 2)  # collision broad phase
         self._humans_ids, self._humans_r = self._ids[1:], self._radii[1:]
@@ -185,6 +195,8 @@ class ReferenceSimulator:
         t_s = self._step * dt
         pref = self._routes.preferred_velocities(self._pos, t_s)
         vel = np.array(self._crowd.step(self._pos, self._vel, pref, robot_vec, self._reacts), dtype=np.float64)
+        if self.contact_freeze:
+            self._freeze_on_contact(vel)
         pos = self._pos + vel * dt
         vel.setflags(write=False)
         pos.setflags(write=False)
@@ -225,6 +237,34 @@ class ReferenceSimulator:
             )
             self._last = replace(self._last, observation=stale.observation, state=state)
         return self._last
+
+    def _freeze_on_contact(self, vel: FloatArray) -> None:
+        """The released contact rule, in place on the crowd's velocities ``vel`` (N, 2): a person whose
+        disk dilated by :data:`CONTACT_DILATION_M` touches another person, an obstacle or the robot (at
+        its new pose: the fork stepped the robot first) stops for one step, then keeps
+        :data:`CONTACT_CREEP` of its velocity while the contact lasts."""
+        pos, radii = self._pos, self._radii
+        reach = radii + CONTACT_DILATION_M
+        dx = pos[:, 0, None] - pos[None, :, 0]
+        dy = pos[:, 1, None] - pos[None, :, 1]
+        near = np.hypot(dx, dy) <= reach[:, None] + radii[None, :]
+        np.fill_diagonal(near, False)
+        touch = near.any(axis=1)
+        sw = self._sw
+        assert sw is not None
+        if sw.segments.shape[0]:
+            touch |= (point_segment_distances(pos, sw.segments) <= reach[:, None]).any(axis=1)
+        if sw.circles.shape[0]:
+            c = sw.circles
+            gap = np.hypot(pos[:, 0, None] - c[None, :, 0], pos[:, 1, None] - c[None, :, 1])
+            touch |= (gap <= reach[:, None] + c[None, :, 2]).any(axis=1)
+        if self._with_robot:
+            rb, spec = self._robot, self.world.robot
+            disks = np.column_stack((pos, reach))
+            touch |= rect_disks_intersect(rb.x, rb.y, rb.theta, spec.length_m, spec.width_m, disks)
+        vel[touch & ~self._touching] = 0.0
+        vel[touch & self._touching] *= CONTACT_CREEP
+        self._touching = touch
 
     # ---------------------------------------------------------------- sensing
 
@@ -300,3 +340,24 @@ class StaleSensingSimulator(ReferenceSimulator):
 
     name = "released-sensing"
     stale_sensing = True
+
+
+class ContactFreezeSimulator(ReferenceSimulator):
+    """The reference simulator with the released contact rule (registered as ``released-contact``): a
+    person (a human or the target) whose disk dilated by 5 cm touches another person, an obstacle or the
+    robot stops for one step, then moves at 1/20 of its crowd velocity while the contact lasts
+    (MedlarTea/follow-bench, ir-sim's ``ObjectBase.step``: humans freeze on contact). Not part of
+    ``--compat released`` (docs/fidelity.md, "Simulator")."""
+
+    name = "released-contact"
+    contact_freeze = True
+
+
+class ReleasedSimulator(ReferenceSimulator):
+    """Both released simulator behaviours that the reference simulator fixes and can bring back: the
+    sensing order (:class:`StaleSensingSimulator`) and the contact rule (:class:`ContactFreezeSimulator`).
+    Registered as ``released-sim``."""
+
+    name = "released-sim"
+    stale_sensing = True
+    contact_freeze = True
