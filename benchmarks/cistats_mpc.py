@@ -19,6 +19,16 @@ DBSCAN, eps 0.5 / min_samples 3, every other value released; resumable)::
 
     python benchmarks/cistats_mpc.py --ab-eps STORE [--ab-seeds 10]
 
+The simulator ablation of docs/planners-mpc.md ("The sensing order and the contact rule"): the
+released rows again in the released simulator variants (``fb list simulators``), first 30 seeds::
+
+    for sim in released-sensing released-contact released-sim; do
+      fb bench benchmarks/suites/cistats.yaml --planners mpc,mpc-traj,mpc-ds --workers 2 --compat released \
+          --simulator $sim --seeds 30 --store cistats-mpc-$sim.sqlite
+    done
+    python benchmarks/cistats_mpc.py cistats-mpc-released.sqlite cistats-mpc-released-*.sqlite --seeds 30
+
+Rows are grouped by planner, mode and simulator (the simulator's name is part of every stored row).
 ``--seeds N`` restricts every row to the seeds 0..N-1 that every planner and mode finished, so that
 the rows of a run still in progress compare the same episodes. The default rows use the ``paper``
 metric profile, the released rows the release's ``followbench-v1`` (what ``--compat released``
@@ -85,14 +95,20 @@ def failures(rows: list[dict[str, Any]]) -> str:
     return ", ".join(f"{c[k]} {k}" for k in keys) or "none"
 
 
-def load(stores: list[str]) -> dict[tuple[str, str, str], list[dict[str, Any]]]:
-    """Rows by (scene, planner, compat) from every store (each row in its own profile)."""
-    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
+def load(stores: list[str]) -> dict[tuple[str, str, str, str], list[dict[str, Any]]]:
+    """Rows by (scene, planner, compat, simulator) from every store (each row in its own profile)."""
+    groups: dict[tuple[str, str, str, str], list[dict[str, Any]]] = defaultdict(list)
     for path in stores:
         with ResultStore(path, create=False, readonly=True) as st:
             for r in st.rows():
                 if r["planner"] in PLANNERS:
-                    groups[(r["scenario"], r["planner"], r.get("compat") or "followbench")].append(r)
+                    key = (
+                        r["scenario"],
+                        r["planner"],
+                        r.get("compat") or "followbench",
+                        r.get("simulator") or "reference",
+                    )
+                    groups[key].append(r)
     return groups
 
 
@@ -109,17 +125,19 @@ def table(stores: list[str], seeds: int | None, n_boot: int) -> str:
     head = ["scene", "planner", "mode (profile)", "n", "SR %", "TinTPerson %", "Jerk m/s³", "failures", "paper SR"]
     head += ["paper TinTPerson", "paper Jerk"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    sims = sorted({k[3] for k in groups}, key=lambda x: (x != "reference", x))
     for scene, title in SCENES:
         for planner in PLANNERS:
-            for compat in ("followbench", "released"):
-                rs = [r for r in groups.get((scene, planner, compat), []) if int(r["seed"]) in keep]
+            for compat, sim in ((c, m) for c in ("followbench", "released") for m in sims):
+                rs = [r for r in groups.get((scene, planner, compat, sim), []) if int(r["seed"]) in keep]
                 if not rs:
                     continue
-                lab = f"{scene}|{planner}|{compat}"
+                lab = f"{scene}|{planner}|{compat}" + ("" if sim == "reference" else f"|{sim}")
                 sr = cell([r["metrics"].get("sr") for r in rs], 1.0, 0, lab + "|sr", n_boot, False)
                 tin = cell([r["metrics"].get("tin_tperson") for r in rs], 1.0, 1, lab + "|tin", n_boot)
                 jerk = cell([r["metrics"].get("jerk") for r in rs], 1.0, 2, lab + "|jerk", n_boot)
                 mode = "defaults" if compat == "followbench" else "--compat released"
+                mode += "" if sim == "reference" else f", --simulator {sim}"
                 paper = PAPER[(scene, planner)] if compat == "released" else ("", "", "")
                 row = [title, planner, f"{mode} ({rs[0]['profile']})", str(len(rs)), sr, tin, jerk, failures(rs)]
                 lines.append("| " + " | ".join([*row, *paper]) + " |")
