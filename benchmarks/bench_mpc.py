@@ -197,13 +197,15 @@ def _q(a: np.ndarray, p: float) -> float:
     return float(np.percentile(a, p)) if a.size else math.nan
 
 
-def ipopt_check(problems: list[dict[str, Any]], every: int, config: Any) -> dict[str, dict[str, float]]:
+def ipopt_check(
+    problems: list[dict[str, Any]], every: int, config: Any, converged_iterations: int = 50
+) -> dict[str, dict[str, float]]:
     """Our plans against IPOPT's on every ``every``-th problem with obstacles."""
     from followbench_planners.mpc.rda import RDASolver
     from followbench_planners.mpc.reference import ReferenceSolver, best_of, evaluate_plan
 
     sel = [p for p in problems if p["result"].ok and p["result"].slots > 0][::every]
-    conv_cfg = dataclasses.replace(config, max_iterations=50, tolerance=1e-5, osqp_eps=1e-6)
+    conv_cfg = dataclasses.replace(config, max_iterations=converged_iterations, tolerance=1e-5, osqp_eps=1e-6)
     refs: dict[int, ReferenceSolver] = {}
     rows: dict[str, list[tuple[float, float]]] = {"planner settings": [], "converged": []}
     t_ipopt: list[float] = []
@@ -417,6 +419,9 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=150)
     ap.add_argument("--ipopt-every", type=int, default=6)
     ap.add_argument("--no-ipopt", action="store_true")
+    ap.add_argument(
+        "--converged-iterations", type=int, default=50, help="ADMM iterations of the IPOPT check's converged solves"
+    )
     ap.add_argument("--hand-built", action="store_true", help="only the per-problem IPOPT check of the hand-built set")
     ap.add_argument("--planners", default="mpc,mpc-traj,mpc-ds")
     ap.add_argument(
@@ -537,7 +542,7 @@ def main() -> None:
                 "Give --rda-src and --rda-python to time it here."
             )
         if not args.no_ipopt:
-            chk = ipopt_check(problems, args.ipopt_every, cfg)
+            chk = ipopt_check(problems, args.ipopt_every, cfg, args.converged_iterations)
             print()
             print("reference check against IPOPT (OBCA), our cost relative to IPOPT's on the same problem")
             print(
