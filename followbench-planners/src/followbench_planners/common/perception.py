@@ -380,7 +380,7 @@ def beam_intrusion(
 def _writable(a: np.ndarray, dtype: type) -> np.ndarray:
     """``a`` as a C-contiguous, writable array of ``dtype`` (a copy only where it is not one): a
     compiled kernel has one signature per array type, and read-only arrays are another type."""
-    out = np.ascontiguousarray(a, dtype=dtype)
+    out: np.ndarray = np.ascontiguousarray(a, dtype=dtype)
     return out if out.flags.writeable else out.copy()
 
 
