@@ -307,7 +307,15 @@ def _committed(compat: str = "followbench") -> list[dict]:
 
 
 def test_leaderboard_does_not_rank_a_planner_without_common_episodes() -> None:
-    rows = _committed()
+    # the tab:ciStats cells only (back following at 1.5 m; Cluttered Space with 20 obstacles and 30 humans,
+    # Perpendicular Crossing with 20 humans): other committed inputs hold other cells of the same scenes
+    rows = [
+        r
+        for r in _committed()
+        if r["scenario_params"].get("follow") == "back"
+        and r["scenario_params"].get("distance") == 1.5
+        and (r["n_humans"], r["scenario_params"].get("obstacles")) in ((30, 20), (20, None))
+    ]
     sel = [
         r
         for r in rows
