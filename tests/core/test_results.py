@@ -506,3 +506,20 @@ def test_dry_run_says_which_compat_mode_has_no_measured_cost(tmp_path: Path) -> 
     # rl's costs are measured with our defaults only: no estimate borrowed from another mode
     assert "rl: 200 episodes, no estimate (no measured cost of this planner with --compat released)" in r.output
     assert "sfm: 200 episodes, CPU" in r.output and "at least" in r.output
+
+
+def test_a_pooled_suite_counts_an_episode_in_every_cell_it_belongs_to() -> None:
+    """paper-table5 repeats the fixed conditions (back / side at 1.5 m) in two or three of its
+    dimensions: one episode fills that cell in each (else a claim over the whole protocol could never
+    be complete), while the row itself still counts once."""
+    suite = load_suite("paper-table5")
+    ms = members(suite, [r for r in _committed() if r["planner"] == "mpc"])
+    assert ms and all(m.cells[0] == m.cell for m in ms)
+    assert len({m.row["key"] for m in ms}) == len(ms)  # each episode once
+    assert any(len(m.cells) > 1 for m in ms)  # the tab:ciStats crossing is in Dynamic (H) and Dynamic (F)
+    views = suite_views({"paper-table5": ms}, ["paper-table5"])
+    assert len(views) == len(ms)
+    covered = set().union(*(v["cells"] for v in views))
+    assert covered == {("paper-table5", c) for m in ms for c in m.cells}
+    assert len(covered) > len({m.cell for m in ms})
+    assert covered <= {("paper-table5", c) for c in suite_cells(suite)}

@@ -590,5 +590,5 @@ def suite_views(members_of: dict[str, list[Member]], suites: Sequence[str]) -> l
             if v is None:
                 v = seen[m.row["key"]] = view(m)
                 v["cells"] = set()
-            v["cells"].add((s, m.cell))
+            v["cells"].update((s, c) for c in (m.cells or (m.cell,)))
     return list(seen.values())

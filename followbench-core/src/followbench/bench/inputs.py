@@ -18,7 +18,7 @@ import json
 import math
 import re
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -235,6 +235,10 @@ class Member:
     level: int | None
     #: The suite cell (entry, parameter combination, following configuration) the row belongs to.
     cell: tuple[Any, ...] = ()
+    #: Every cell of the suite the row belongs to, ``cell`` first: a pooled suite (``paper-table5``) repeats
+    #: the fixed conditions (back / side at 1.5 m) in two or three of its dimensions, and one episode fills
+    #: the cell in each (the row itself counts once: ``entry``, ``var``, ``x`` and ``level`` are the first's).
+    cells: tuple[tuple[Any, ...], ...] = ()
 
 
 def members(suite: Any, rows: Iterable[dict[str, Any]]) -> list[Member]:
@@ -248,13 +252,14 @@ def members(suite: Any, rows: Iterable[dict[str, Any]]) -> list[Member]:
         cands = by_base.get(base_scenario(r["scenario"]))
         if not cands:
             continue
-        m = _match(suite, cands, r)
-        if m is not None:
-            out.append(m)
+        found = list(_matches(suite, cands, r))
+        if found:
+            out.append(replace(found[0], cells=tuple(m.cell for m in found)))
     return out
 
 
-def _match(suite: Any, cands: list[tuple[int, Any]], r: dict[str, Any]) -> Member | None:
+def _matches(suite: Any, cands: list[tuple[int, Any]], r: dict[str, Any]) -> Iterator[Member]:
+    """The row as a member of each entry of ``cands`` it matches, in entry order."""
     params = r.get("scenario_params") or {}
     for i, e in cands:
         seeds = e.seeds if e.seeds is not None else suite.seeds
@@ -291,8 +296,7 @@ def _match(suite: Any, cands: list[tuple[int, Any]], r: dict[str, Any]) -> Membe
         if var is None and len(dists) > 1:
             var, x, level = "distance", float(r["distance"]), dists.index(fol.distance_m) + 1
         combo = tuple(sorted((k, params[k]) for k, _ in e.grid))
-        return Member(r, i, var, x, level, _cell_key(i, combo, fol))
-    return None
+        yield Member(r, i, var, x, level, _cell_key(i, combo, fol))
 
 
 def _cell_key(entry: int, combo: tuple[tuple[str, Any], ...], f: Any) -> tuple[Any, ...]:
