@@ -336,7 +336,9 @@ class StaleSensingSimulator(ReferenceSimulator):
     moved; its visibility flags are the sensed ones, which the released evaluator counted. A separate
     simulator, not a scenario parameter, so that every scenario and stored episode key stays as it was
     (the simulator's name is part of an episode's key): ``fb bench SUITE --simulator released-sensing``.
-    Not part of ``--compat released`` (docs/fidelity.md, "Simulator")."""
+    It senses twice per step (before the people move, for the observation; after, for the true state),
+    which a measurement variant can afford. Not part of ``--compat released`` (docs/fidelity.md,
+    "Simulator")."""
 
     name = "released-sensing"
     stale_sensing = True

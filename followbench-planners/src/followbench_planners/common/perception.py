@@ -42,6 +42,7 @@ import shapely
 from scipy.spatial import cKDTree
 
 from followbench.types import BoolArray, FloatArray, IntArray, LidarScan, People, Person, RobotState, readonly
+from followbench_planners._jit import kernel_array
 from followbench_planners.common import _kernels
 
 __all__ = [
@@ -371,17 +372,10 @@ def beam_intrusion(
         return depth, contains
     a = np.asarray(origin, float)
     _kernels.beam_intrusion(
-        _writable(rects, float), float(a[0]), float(a[1]), _writable(points, float), _writable(labels, np.int64),
+        kernel_array(rects), float(a[0]), float(a[1]), kernel_array(points), kernel_array(labels, np.int64),
         float(erode_m), depth, contains,
     )  # fmt: skip
     return depth, contains
-
-
-def _writable(a: np.ndarray, dtype: type) -> np.ndarray:
-    """``a`` as a C-contiguous, writable array of ``dtype`` (a copy only where it is not one): a
-    compiled kernel has one signature per array type, and read-only arrays are another type."""
-    out: np.ndarray = np.ascontiguousarray(a, dtype=dtype)
-    return out if out.flags.writeable else out.copy()
 
 
 def _beam_intrusion_numpy(

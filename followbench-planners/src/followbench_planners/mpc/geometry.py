@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from followbench.types import FloatArray, IntArray
+from followbench_planners._jit import kernel_array
 from followbench_planners.mpc import _kernels
 
 __all__ = [
@@ -93,9 +94,7 @@ def box_polygon_distance(verts: FloatArray, hx: float, hy: float) -> tuple[Float
     """Signed distance between the box ``[-hx, hx] x [-hy, hy]`` and convex polygons: see
     :func:`_box_polygon_distance_numpy`, the definition, which the compiled kernel
     (:func:`followbench_planners.mpc._kernels.box_polygon_distance`) computes number for number."""
-    v = np.ascontiguousarray(verts, dtype=float)
-    if not v.flags.writeable:  # read-only arrays are another array type: one signature only
-        v = v.copy()
+    v = kernel_array(verts)
     n = int(v.shape[0])
     dist = np.empty(n)
     normal = np.empty((n, 2))
@@ -239,11 +238,10 @@ def point_polygon_distance(p: FloatArray, verts: FloatArray) -> FloatArray:
     repetition; points allowed), 0 inside: :func:`_point_polygon_distance_numpy`, the definition,
     computed number for number by the compiled kernel
     (:func:`followbench_planners.mpc._kernels.point_polygon_distance`)."""
-    v = np.ascontiguousarray(verts, dtype=float)
+    v = kernel_array(verts)
     out = np.empty(int(v.shape[0]))
     if v.shape[0]:
-        # read-only arrays (the perceived obstacles) are another array type: one signature only
-        _kernels.point_polygon_distance(float(p[0]), float(p[1]), v if v.flags.writeable else v.copy(), out)
+        _kernels.point_polygon_distance(float(p[0]), float(p[1]), v, out)
     return out
 
 
