@@ -59,6 +59,11 @@ class ParamSpec:
     declares it, so that one switch, ``compat=released``, brings back every released
     behaviour at once (:func:`compat_values`). Leave it unset when the default is the
     released behaviour or the parameter has no released counterpart.
+
+    ``keyed_at_default`` ``False`` marks a parameter added to a component whose episodes are
+    already stored: at its default value it is left out of the episode key
+    (:mod:`followbench.bench.jobs`), so the stores made before it existed keep resuming and
+    keep their rows, which ran with that default. Any other value is keyed as usual.
     """
 
     name: str
@@ -69,6 +74,7 @@ class ParamSpec:
     choices: tuple[Any, ...] | None = None
     help: str = ""
     released: Any = NOT_RELEASED
+    keyed_at_default: bool = True
 
     def __post_init__(self) -> None:
         if self.released is not NOT_RELEASED:

@@ -10,6 +10,10 @@ same key. The key hashes::
      "seed", "profile", "compat",
      "options":  {"realtime", "max_steps", "simulator"}}
 
+Parameters declared with ``keyed_at_default=False`` (added to a component after stores of it
+existed) are left out of ``params`` while they hold their default, so adding a parameter does
+not orphan the rows already stored (:attr:`EpisodeJob.unkeyed`).
+
 (``options`` is part of the identity because real-time mode, an N_max override or another
 simulator change the episode; ``compat`` (:mod:`followbench.compat`) so that a released and a
 default run of the same job never share a key, even where every parameter was given.) Package
@@ -84,13 +88,29 @@ class EpisodeJob:
     max_steps: int | None = None
     simulator: str = "reference"
     compat: str = "followbench"
+    #: Parameters left out of the key: ``("planner", name)`` / ``("scenario", name)`` of those
+    #: declared ``keyed_at_default=False`` that hold their default (module docstring).
+    unkeyed: tuple[tuple[str, str], ...] = ()
     key: str = ""
 
     def identity(self) -> dict[str, Any]:
         """What the key hashes (see the module docstring)."""
+        skip = set(self.unkeyed)
+
+        def keyed(kind: str, params: tuple[tuple[str, Any], ...]) -> dict[str, Any]:
+            return {k: v for k, v in params if (kind, k) not in skip}
+
         return {
-            "planner": {"name": self.planner, "version": self.planner_version, "params": dict(self.planner_params)},
-            "scenario": {"name": self.scenario, "version": self.scenario_version, "params": dict(self.scenario_params)},
+            "planner": {
+                "name": self.planner,
+                "version": self.planner_version,
+                "params": keyed("planner", self.planner_params),
+            },
+            "scenario": {
+                "name": self.scenario,
+                "version": self.scenario_version,
+                "params": keyed("scenario", self.scenario_params),
+            },
             "seed": int(self.seed),
             "profile": self.profile,
             "compat": self.compat,
@@ -192,6 +212,15 @@ class JobFactory:
         values = {k: v for k, v in (scenario_params or {}).items() if k in declared or k not in _FOLLOW_KEYS}
         s_resolved = resolve_params(s_spec, values, owner=f"scenario {s_entry.name!r}")
         self.check_simulator(simulator)
+        unkeyed = tuple(
+            (kind, spec.name)
+            for kind, specs, resolved in (
+                ("planner", planner_params_spec(p_cls), p_resolved),
+                ("scenario", s_spec, s_resolved),
+            )
+            for spec in specs
+            if not spec.keyed_at_default and spec.name in resolved and resolved[spec.name] == spec.default
+        )
         job = EpisodeJob(
             planner=p_entry.name,
             planner_dist=p_entry.dist,
@@ -208,6 +237,7 @@ class JobFactory:
             max_steps=max_steps,
             simulator=simulator,
             compat=cp.compat,
+            unkeyed=unkeyed,
         )
         return _with_key(job)
 
