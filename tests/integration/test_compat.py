@@ -40,7 +40,12 @@ def test_the_builtin_components_declare_released_values() -> None:
     assert compat_values(planner_params_spec(reg.load("planner", "dwa")), "released")["velocity_cost"] == "max"
     assert compat_values(planner_params_spec(reg.load("planner", "dwa-traj")), "released")["exclude_colliding"] is False
     spec = reg.load("scenario", "perpendicular").params_spec
-    assert compat_values(spec, "released") == {"after_last": "stop", "robot": "released", "n_min": "released"}
+    assert compat_values(spec, "released") == {
+        "after_last": "stop",
+        "routes": "released",
+        "robot": "released",
+        "n_min": "released",
+    }
 
 
 @pytest.mark.parametrize("name", PLANNERS)

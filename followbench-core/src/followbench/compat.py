@@ -8,7 +8,8 @@ as followbench models it). ``released`` selects, at once:
   window, DWA w/ Traj. colliding rollouts, SFM normalisation, ``avoid_target`` off, ...);
 * every ``ParamSpec.released`` value the scenario declares: the released robot
   (``robot=released``: the fork's ``get_vel_range``), the released N_min of the paper's scenes
-  (``n_min=released``), humans that stop at their goal (``after_last=stop``), ...;
+  (``n_min=released``), humans that stop at their goal (``after_last=stop``), the crowds drawn
+  as the release's trial files are (``routes=released``), ...;
 * the release's metric profile (``followbench-v1``).
 
 A component added later joins by declaring ``released=`` on its parameters; nothing here

@@ -137,6 +137,7 @@ def routes_param() -> ParamSpec:
         choices=("followbench", "released"),
         help="crowd routes: followbench (the scene's documented generator) or released (drawn as the "
         "release's pre-drawn trial files are distributed; docs/scenarios.md)",
+        released="released",
         keyed_at_default=False,  # added after stores of these scenes existed (followbench.bench.jobs)
     )
 
