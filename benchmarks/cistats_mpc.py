@@ -95,9 +95,18 @@ def failures(rows: list[dict[str, Any]]) -> str:
     return ", ".join(f"{c[k]} {k}" for k in keys) or "none"
 
 
-def load(stores: list[str]) -> dict[tuple[str, str, str, str], list[dict[str, Any]]]:
-    """Rows by (scene, planner, compat, simulator) from every store (each row in its own profile)."""
-    groups: dict[tuple[str, str, str, str], list[dict[str, Any]]] = defaultdict(list)
+def crowds(r: dict[str, Any]) -> str:
+    """Which crowds a crossing row ran: ``released`` (``routes=released``, in ``--compat released``
+    since 2026-12-17) or ``ours`` (our generator; every row stored before ``routes`` existed);
+    ``-`` for the clutter, which has no such choice."""
+    if r["scenario"] != "perpendicular-v1":
+        return "-"
+    return "released" if (r.get("scenario_params") or {}).get("routes") == "released" else "ours"
+
+
+def load(stores: list[str]) -> dict[tuple[str, str, str, str, str], list[dict[str, Any]]]:
+    """Rows by (scene, planner, compat, simulator, crowds) from every store (each row in its own profile)."""
+    groups: dict[tuple[str, str, str, str, str], list[dict[str, Any]]] = defaultdict(list)
     for path in stores:
         with ResultStore(path, create=False, readonly=True) as st:
             for r in st.rows():
@@ -107,6 +116,7 @@ def load(stores: list[str]) -> dict[tuple[str, str, str, str], list[dict[str, An
                         r["planner"],
                         r.get("compat") or "followbench",
                         r.get("simulator") or "reference",
+                        crowds(r),
                     )
                     groups[key].append(r)
     return groups
@@ -126,18 +136,23 @@ def table(stores: list[str], seeds: int | None, n_boot: int) -> str:
     head += ["paper TinTPerson", "paper Jerk"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     sims = sorted({k[3] for k in groups}, key=lambda x: (x != "reference", x))
+    kinds = ("-", "ours", "released")
     for scene, title in SCENES:
         for planner in PLANNERS:
-            for compat, sim in ((c, m) for c in ("followbench", "released") for m in sims):
-                rs = [r for r in groups.get((scene, planner, compat, sim), []) if int(r["seed"]) in keep]
+            for compat, kind, sim in ((c, k, m) for c in ("followbench", "released") for k in kinds for m in sims):
+                rs = [r for r in groups.get((scene, planner, compat, sim, kind), []) if int(r["seed"]) in keep]
                 if not rs:
                     continue
+                # the label seeds the bootstrap: rows of our crowds keep the labels (and CIs) they had
                 lab = f"{scene}|{planner}|{compat}" + ("" if sim == "reference" else f"|{sim}")
+                lab += "|routes" if kind == "released" else ""
                 sr = cell([r["metrics"].get("sr") for r in rs], 1.0, 0, lab + "|sr", n_boot, False)
                 tin = cell([r["metrics"].get("tin_tperson") for r in rs], 1.0, 1, lab + "|tin", n_boot)
                 jerk = cell([r["metrics"].get("jerk") for r in rs], 1.0, 2, lab + "|jerk", n_boot)
                 mode = "defaults" if compat == "followbench" else "--compat released"
                 mode += "" if sim == "reference" else f", --simulator {sim}"
+                if compat == "released" and kind != "-":
+                    mode += ", the release's crowds" if kind == "released" else ", our crowds"
                 paper = PAPER[(scene, planner)] if compat == "released" else ("", "", "")
                 row = [title, planner, f"{mode} ({rs[0]['profile']})", str(len(rs)), sr, tin, jerk, failures(rs)]
                 lines.append("| " + " | ".join([*row, *paper]) + " |")

@@ -144,3 +144,15 @@ def test_circular_uses_the_released_eight_metre_circle_and_target_start() -> Non
     assert (world.robot_start.x, world.robot_start.y) == pytest.approx((3.5, 15.0))
     default = build_instance(Circular, {"humans": 20}, 4)
     assert default.target.start == (8.0, 15.0)
+
+
+def test_instant_people_accel_lifts_everyones_acceleration_limit() -> None:
+    from followbench.scenario import INSTANT_ACCEL_MPS2
+
+    instant = build_instance(Parallel, {"people_accel": "instant", "routes": "released"}, 0)
+    people = (instant.target, *instant.humans)
+    assert all(p.a_max_mps2 == INSTANT_ACCEL_MPS2 for p in people)
+    default = build_instance(Parallel, {"routes": "released"}, 0)
+    assert all(p.a_max_mps2 == 1.0 for p in (default.target, *default.humans))
+    # nothing else changes: same people, same routes
+    assert [h.waypoints for h in instant.humans] == [h.waypoints for h in default.humans]

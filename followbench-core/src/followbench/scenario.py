@@ -136,7 +136,19 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         "the scene has one, else measured",
         released="released",
     ),
+    ParamSpec(
+        name="people_accel",
+        type="str",
+        default="limited",
+        choices=("limited", "instant"),
+        help="people's velocity changes: limited (1.0 m/s^2, the paper's appendix) or instant (the fork's "
+        "ORCA and SFM read acceler and never apply it; docs/fidelity.md)",
+        keyed_at_default=False,  # added after stores of every scene existed (followbench.bench.jobs)
+    ),
 )
+
+#: ``people_accel=instant``: a person's acceleration limit, effectively none (the value must be finite).
+INSTANT_ACCEL_MPS2 = 1e6
 
 #: Robot limit profiles selectable with the common ``robot`` parameter (docs/fidelity.md).
 #: ``paper``: the paper's text (+-1.5 m/s, +-2.0 m/s^2; angular limits as released) — the target
@@ -665,12 +677,16 @@ class ScenarioBase:
         if str(params.get("n_min", "measured")) == "released":
             n_min = self.released_n_min(params)
             meta.append(("n_min_source", "released" if n_min is not None else "measured (no released value)"))
+        target, humans = lay.target, lay.humans
+        if str(params.get("people_accel", "limited")) == "instant":
+            target = replace(target, a_max_mps2=INSTANT_ACCEL_MPS2)
+            humans = tuple(replace(h, a_max_mps2=INSTANT_ACCEL_MPS2) for h in humans)
         world = WorldSpec(
             bounds=lay.bounds,
             obstacles=lay.obstacles,
             robot_start=start,
-            target=lay.target,
-            humans=lay.humans,
+            target=target,
+            humans=humans,
             follow=follow,
             crowd=crowd_spec(str(params.get("crowd", "orca")), lay.safe_dist),
             route_inflation_m=lay.route_inflation_m,
