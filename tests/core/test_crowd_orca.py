@@ -182,6 +182,59 @@ def test_robot_avoided_by_humans_not_by_target() -> None:
     assert np.abs(out["numpy"] - out["rvo2"]).max() < 1e-3
 
 
+@pytest.mark.parametrize("engine", ["numpy", "rvo2"])
+def test_released_robot_rule_keeps_the_forks_distance_from_a_standing_robot(engine: str) -> None:
+    """A person walking past a standing robot 0.2 m off its centre line keeps, at the closest,
+    the combined radius of the robot line: ours orca_radius + safe_dist/2 + R = 0.45 + 0.25 +
+    0.445 = 1.145 m; the fork's (``robot_rule=released``) r + 0.1 + safe_dist = 0.9 m, the robot's
+    radius ignored (and half the responsibility, which against a robot that stands still ends at
+    the same distance)."""
+    closest = {}
+    for rule in ("full", "released"):
+        m = OrcaCrowd()
+        params = {"safe_dist": SAFE, "robot_rule": rule, "engine": engine}
+        m.reset(
+            _agents(np.array([[0.0, 0.2]]), np.array([[6.0, 0.2]])),
+            NO_SEGS,
+            NO_CIRCLES,
+            params,
+            DT,
+            np.random.default_rng(0),
+        )
+        p, v, robot = np.array([[0.0, 0.2]]), np.zeros((1, 2)), np.array([3.0, 0.0, 0.0, 0.0, 0.445])
+        d = []
+        for _ in range(80):
+            v = m.step(p, v, np.array([[1.5, 0.0]]), robot, np.array([True]))
+            p = p + v * DT
+            d.append(float(np.hypot(*(p[0] - robot[:2]))))
+        closest[rule] = min(d)
+        assert p[0, 0] > 6.0  # walked past
+    assert closest["full"] == pytest.approx(0.45 + 0.25 + 0.445, abs=0.01)
+    assert closest["released"] == pytest.approx(0.3 + 0.1 + SAFE, abs=0.01)
+
+
+def test_released_robot_rule_halves_the_avoidance_of_a_robot_driving_at_a_person() -> None:
+    """Head-on: a robot driving at 1 m/s at a person standing still. With the full rule the person
+    alone removes the whole predicted violation of its larger disk; with the fork's (half the
+    responsibility, 0.9 m) it steps aside more slowly."""
+    side = {}
+    for rule in ("full", "released"):
+        m = OrcaCrowd()
+        m.reset(
+            _agents(np.array([[0.0, 0.0]]), np.array([[0.0, 0.0]])),
+            NO_SEGS,
+            NO_CIRCLES,
+            {"robot_rule": rule, "engine": "numpy"},
+            DT,
+            np.random.default_rng(0),
+        )
+        robot = np.array([3.0, 0.05, -1.0, 0.0, 0.445])
+        v = m.step(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), robot, np.array([True]))
+        side[rule] = float(np.hypot(*v[0]))
+    assert side["full"] > 0.0
+    assert side["released"] < side["full"]
+
+
 def test_no_robot_when_radius_zero() -> None:
     start = np.array([[0.0, 0.0]])
     goal = np.array([[5.0, 0.0]])

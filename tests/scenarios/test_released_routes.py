@@ -156,3 +156,10 @@ def test_instant_people_accel_lifts_everyones_acceleration_limit() -> None:
     assert all(p.a_max_mps2 == 1.0 for p in (default.target, *default.humans))
     # nothing else changes: same people, same routes
     assert [h.waypoints for h in instant.humans] == [h.waypoints for h in default.humans]
+
+
+def test_released_robot_avoidance_reaches_the_orca_model() -> None:
+    world = build_instance(Perpendicular, {"robot_avoidance": "released"}, 0)
+    assert world.crowd.param_dict() == {"robot_rule": "released", "safe_dist": 0.5}
+    # the default world is the one stored before the parameter existed
+    assert build_instance(Perpendicular, {}, 0).crowd.param_dict() == {"safe_dist": 0.5}

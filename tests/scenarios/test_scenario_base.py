@@ -49,7 +49,17 @@ class Tiny(ScenarioBase):
 
 def test_params_spec_is_own_then_common() -> None:
     names = [p.name for p in Tiny.params_spec]
-    assert names == ["humans", "follow", "distance", "side", "crowd", "robot", "n_min", "people_accel"]
+    assert names == [
+        "humans",
+        "follow",
+        "distance",
+        "side",
+        "crowd",
+        "robot",
+        "n_min",
+        "people_accel",
+        "robot_avoidance",
+    ]
     assert Tiny.versioned_name() == "tiny-v3"
     assert [p.name for p in ScenarioBase.params_spec] == [p.name for p in COMMON_PARAMS]
 
@@ -106,6 +116,7 @@ def test_build_instance_stamps_meta_and_is_deterministic() -> None:
         "robot": "followbench",
         "n_min": "measured",
         "people_accel": "limited",
+        "robot_avoidance": "full",
     }
     assert content_hash(w) == content_hash(build_instance(Tiny, {"humans": 3, "follow": "side"}, seed=7))
     assert content_hash(w) != content_hash(build_instance(Tiny, {"humans": 3, "follow": "side"}, seed=8))
@@ -127,7 +138,7 @@ def test_param_errors_name_parameter_and_allowed_values() -> None:
         build_instance(Tiny, {"humanz": 1}, 0)
     assert str(e.value) == (
         "scenario 'tiny-v3': unknown parameter 'humanz'; did you mean 'humans'? "
-        "(known: crowd, distance, follow, humans, n_min, people_accel, robot, side)"
+        "(known: crowd, distance, follow, humans, n_min, people_accel, robot, robot_avoidance, side)"
     )
 
 

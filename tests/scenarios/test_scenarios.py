@@ -53,7 +53,16 @@ def test_sixteen_paper_types_and_registration() -> None:
         assert registered[cls.versioned_name()] == f"{cls.__module__}:{cls.__name__}"
         assert cls.summary and cls.__doc__
         names = [p.name for p in cls.params_spec]
-        assert names[-7:] == ["follow", "distance", "side", "crowd", "robot", "n_min", "people_accel"]
+        assert names[-8:] == [
+            "follow",
+            "distance",
+            "side",
+            "crowd",
+            "robot",
+            "n_min",
+            "people_accel",
+            "robot_avoidance",
+        ]
         assert len(set(names)) == len(names)
 
 

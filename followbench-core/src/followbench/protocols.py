@@ -86,7 +86,7 @@ class CrowdModel(Protocol):
         agents: Sequence[AgentSpec],
         segments: FloatArray,
         circles: FloatArray,
-        params: Mapping[str, float],
+        params: Mapping[str, float | str],
         dt_s: float,
         rng: np.random.Generator,
     ) -> None: ...

@@ -145,6 +145,16 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         "ORCA and SFM read acceler and never apply it; docs/fidelity.md)",
         keyed_at_default=False,  # added after stores of every scene existed (followbench.bench.jobs)
     ),
+    ParamSpec(
+        name="robot_avoidance",
+        type="str",
+        default="full",
+        choices=("full", "released"),
+        help="how ORCA people avoid the robot: full (alone, keeping safe_dist/2 more than from a person) or "
+        "released (the fork's: half the avoidance, as against a person who also avoids, and 0.9 m between "
+        "centres, the robot's size ignored); crowd model orca only",
+        keyed_at_default=False,  # added after stores of every scene existed (followbench.bench.jobs)
+    ),
 )
 
 #: ``people_accel=instant``: a person's acceleration limit, effectively none (the value must be finite).
@@ -256,11 +266,14 @@ def person(id: int, start: Sequence[float], waypoints: Iterable[Sequence[float]]
     return AgentSpec(id=id, start=_pt(start), waypoints=tuple(_pt(w) for w in waypoints), **kw)
 
 
-def crowd_spec(model: str, safe_dist: float = 0.5) -> CrowdSpec:
+def crowd_spec(model: str, safe_dist: float = 0.5, robot_rule: str = "full") -> CrowdSpec:
     """The crowd model with the released code's ``safe_dist`` (0.5 m, or 0.4 m in the
     intersection, doorway and target-trajectory scenes). The other ORCA/SFM parameters
     are the crowd models' defaults, which are the released code's (its scenario YAMLs); the
-    constant-velocity model takes none."""
+    constant-velocity model takes none. ``robot_rule`` ``released`` sets ORCA's
+    ``robot_rule`` (the fork's avoidance of the robot); the default leaves it out."""
+    if model == "orca" and robot_rule != "full":
+        return CrowdSpec(model=model, params=(("robot_rule", robot_rule), ("safe_dist", float(safe_dist))))
     if model in ("orca", "sfm"):
         return CrowdSpec(model=model, params=(("safe_dist", float(safe_dist)),))
     return CrowdSpec(model=model, params=())
@@ -688,7 +701,11 @@ class ScenarioBase:
             target=target,
             humans=humans,
             follow=follow,
-            crowd=crowd_spec(str(params.get("crowd", "orca")), lay.safe_dist),
+            crowd=crowd_spec(
+                str(params.get("crowd", "orca")),
+                lay.safe_dist,
+                robot_rule=str(params.get("robot_avoidance", "full")),
+            ),
             route_inflation_m=lay.route_inflation_m,
             grid_resolution_m=lay.grid_resolution_m,
             meta=tuple(meta),

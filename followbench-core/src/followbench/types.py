@@ -488,9 +488,9 @@ class CrowdSpec:
     """Which crowd model moves the people, and its parameters (name -> value)."""
 
     model: str = "orca"
-    params: tuple[tuple[str, float], ...] = ()
+    params: tuple[tuple[str, float | str], ...] = ()
 
-    def param_dict(self) -> dict[str, float]:
+    def param_dict(self) -> dict[str, float | str]:
         return dict(self.params)
 
 

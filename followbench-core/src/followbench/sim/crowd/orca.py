@@ -628,6 +628,15 @@ class OrcaCrowd:
             choices=("rvo2", "numpy"),
             help="rvo2: C++ RVO2 via pyrvo (fast, float32); numpy: this package's implementation",
         ),
+        ParamSpec(
+            name="robot_rule",
+            type="str",
+            default="full",
+            choices=("full", "released"),
+            help="how people avoid the robot: full (alone: full responsibility, combined radius ORCA radius + "
+            "safe_dist/2 + the robot's circumradius) or released (the fork's: half responsibility, as against a "
+            "reciprocating agent, and combined radius r + 0.1 + safe_dist, the robot's size ignored)",
+        ),
     )
 
     def __init__(self) -> None:
@@ -652,6 +661,7 @@ class OrcaCrowd:
         cfg = _AgentConfig(
             radius=radius,
             orca_radius=np.maximum(radius, 0.5 * (radius + RELEASED_INFLATION_M + per["safe_dist"])),
+            released_robot=world["robot_rule"] == "released",
             safe=per["safe_dist"],
             vmax=vmax,
             amax=amax,
@@ -712,6 +722,8 @@ class _AgentConfig:
         "orca_radius",
         "orca_radius_robot",
         "radius",
+        "robot_r_scale",
+        "robot_resp",
         "safe",
         "tau",
         "tau_obst",
@@ -723,6 +735,7 @@ class _AgentConfig:
         *,
         radius: FloatArray,
         orca_radius: FloatArray,
+        released_robot: bool = False,
         safe: FloatArray,
         vmax: FloatArray,
         amax: FloatArray,
@@ -738,7 +751,17 @@ class _AgentConfig:
         #: derived: 1 / tau, and the ORCA radius against the robot less the robot's radius
         self.inv_tau = 1.0 / tau
         self.neighbor_dist_sq = neighbor_dist**2
-        self.orca_radius_robot = orca_radius + 0.5 * safe
+        #: the robot line: combined radius orca_radius_robot + robot_r_scale * R, offset
+        #: robot_resp * u. Ours: the person alone avoids (responsibility 1) and keeps safe_dist / 2
+        #: more than from a person; released (``robot_rule=released``): the fork's ORCA, which
+        #: treats the robot as any neighbour (responsibility 1/2) and ignores its radius
+        #: (combined radius r + 0.1 + safe_dist, 0.9 m for people of 0.3 m and safe_dist 0.5).
+        if released_robot:
+            self.orca_radius_robot = radius + RELEASED_INFLATION_M + safe
+            self.robot_r_scale, self.robot_resp = 0.0, 0.5
+        else:
+            self.orca_radius_robot = orca_radius + 0.5 * safe
+            self.robot_r_scale, self.robot_resp = 1.0, 1.0
 
 
 def _robot_lines(
@@ -768,11 +791,11 @@ def _robot_lines(
     velc = _as_complex(vel)
     if idx.shape[0] == pos.shape[0]:
         p, d_sq, v = rel, dist_sq, velc
-        comb = cfg.orca_radius_robot + robot[4]
+        comb = cfg.orca_radius_robot + cfg.robot_r_scale * robot[4]
         inv_tau = cfg.inv_tau
     else:
         p, d_sq, v = rel[idx], dist_sq[idx], velc[idx]
-        comb = cfg.orca_radius_robot[idx] + robot[4]
+        comb = cfg.orca_radius_robot[idx] + cfg.robot_r_scale * robot[4]
         inv_tau = cfg.inv_tau[idx]
     vr = v - complex(robot[2], robot[3])
     inv_dt = 1.0 / cfg.dt_s
@@ -804,6 +827,8 @@ def _robot_lines(
     bad = ~(np.isfinite(direction) & np.isfinite(u))
     if count_nonzero(bad):
         direction, u = np.where(bad, 1.0 + 0j, direction), np.where(bad, 0j, u)
+    if cfg.robot_resp != 1.0:
+        u = cfg.robot_resp * u
     return idx, v + u, direction  # type: ignore[return-value]  # complex-valued 2D vectors
 
 
@@ -977,7 +1002,7 @@ class _Rvo2Engine:
         step of an episode): combined radius, its square, times 1/tau, times 1/dt."""
         if r != self._robot_r:
             cfg = self.cfg
-            comb = cfg.orca_radius_robot + r
+            comb = cfg.orca_radius_robot + cfg.robot_r_scale * r
             self._robot_c = (comb, comb * comb, comb * cfg.inv_tau, comb * (1.0 / cfg.dt_s))
             self._robot_r = r
         return self._robot_c
@@ -1012,6 +1037,8 @@ class _Rvo2Engine:
         else:  # a zero divisor (robot centre on an agent's, or w = 0): as _robot_lines, quietly
             with np.errstate(divide="ignore", invalid="ignore"):
                 direction, u = self._robot_line_terms(p, d_sq, vr, w, wl, terms, self._inv_dt)
+        if cfg.robot_resp != 1.0:
+            u = cfg.robot_resp * u
         res = _as_complex(out)
         pt = v + u
         gap = (direction.conjugate() * (pt - res)).imag  # > 0: RVO2's velocity violates the robot line
