@@ -28,7 +28,18 @@ released rows again in the released simulator variants (``fb list simulators``),
     done
     python benchmarks/cistats_mpc.py cistats-mpc-released.sqlite cistats-mpc-released-*.sqlite --seeds 30
 
-Rows are grouped by planner, mode and simulator (the simulator's name is part of every stored row).
+The crowd ablation of docs/planners-mpc.md ("The release's crowds"): the crossing with the release's
+crowds (what ``--compat released`` runs since 2026-12-17), then with the fork's crowd behaviours,
+each a suite of ``{scenario: perpendicular, params: {humans: 20, routes: released, ...}}`` with
+``robot_avoidance: released`` and / or ``people_accel: instant``, with and without
+``--simulator released-sim``::
+
+    fb bench SUITE --planners mpc,mpc-traj,mpc-ds --workers 2 --compat released --store STORE
+    python benchmarks/cistats_mpc.py cistats-mpc-released.sqlite STORE... [--seeds 50]
+
+Rows are grouped by planner, mode, simulator (the simulator's name is part of every stored row) and
+crowd behaviour (:func:`crowds`: the crossing's crowds, ours or the release's, and the fork's
+``people_accel`` / ``robot_avoidance`` where a row ran them).
 ``--seeds N`` restricts every row to the seeds 0..N-1 that every planner and mode finished, so that
 the rows of a run still in progress compare the same episodes. The default rows use the ``paper``
 metric profile, the released rows the release's ``followbench-v1`` (what ``--compat released``
@@ -97,11 +108,18 @@ def failures(rows: list[dict[str, Any]]) -> str:
 
 def crowds(r: dict[str, Any]) -> str:
     """Which crowds a crossing row ran: ``released`` (``routes=released``, in ``--compat released``
-    since 2026-12-17) or ``ours`` (our generator; every row stored before ``routes`` existed);
-    ``-`` for the clutter, which has no such choice."""
+    since 2026-12-17) or ``ours`` (our generator; every row stored before ``routes`` existed),
+    with ``+ instant accel`` / ``+ released avoidance`` where ``people_accel`` /
+    ``robot_avoidance`` are the fork's; ``-`` for the clutter's default crowd behaviour."""
+    params = r.get("scenario_params") or {}
+    extra = ""
+    if params.get("people_accel") == "instant":
+        extra += " + instant accel"
+    if params.get("robot_avoidance") == "released":
+        extra += " + released avoidance"
     if r["scenario"] != "perpendicular-v1":
-        return "-"
-    return "released" if (r.get("scenario_params") or {}).get("routes") == "released" else "ours"
+        return "-" + extra if extra else "-"
+    return ("released" if params.get("routes") == "released" else "ours") + extra
 
 
 def load(stores: list[str]) -> dict[tuple[str, str, str, str, str], list[dict[str, Any]]]:
@@ -136,7 +154,7 @@ def table(stores: list[str], seeds: int | None, n_boot: int) -> str:
     head += ["paper TinTPerson", "paper Jerk"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     sims = sorted({k[3] for k in groups}, key=lambda x: (x != "reference", x))
-    kinds = ("-", "ours", "released")
+    kinds = sorted({k[4] for k in groups}, key=lambda x: (x.split(" ")[0] != "-", x.split(" ")[0] != "ours", x))
     for scene, title in SCENES:
         for planner in PLANNERS:
             for compat, kind, sim in ((c, k, m) for c in ("followbench", "released") for k in kinds for m in sims):
@@ -145,14 +163,16 @@ def table(stores: list[str], seeds: int | None, n_boot: int) -> str:
                     continue
                 # the label seeds the bootstrap: rows of our crowds keep the labels (and CIs) they had
                 lab = f"{scene}|{planner}|{compat}" + ("" if sim == "reference" else f"|{sim}")
-                lab += "|routes" if kind == "released" else ""
+                lab += "" if kind in ("-", "ours") else "|routes" + kind.removeprefix("released")
                 sr = cell([r["metrics"].get("sr") for r in rs], 1.0, 0, lab + "|sr", n_boot, False)
                 tin = cell([r["metrics"].get("tin_tperson") for r in rs], 1.0, 1, lab + "|tin", n_boot)
                 jerk = cell([r["metrics"].get("jerk") for r in rs], 1.0, 2, lab + "|jerk", n_boot)
                 mode = "defaults" if compat == "followbench" else "--compat released"
                 mode += "" if sim == "reference" else f", --simulator {sim}"
                 if compat == "released" and kind != "-":
-                    mode += ", the release's crowds" if kind == "released" else ", our crowds"
+                    base, _, extra = kind.partition(" + ")
+                    mode += ", the release's crowds" if base == "released" else ", our crowds" if base == "ours" else ""
+                    mode += "".join(f", {e}" for e in extra.split(" + ") if e)
                 paper = PAPER[(scene, planner)] if compat == "released" else ("", "", "")
                 row = [title, planner, f"{mode} ({rs[0]['profile']})", str(len(rs)), sr, tin, jerk, failures(rs)]
                 lines.append("| " + " | ".join([*row, *paper]) + " |")
