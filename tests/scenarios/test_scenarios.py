@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from followbench.scenario import build_instance, free_space
+from followbench.scenario import COMMON_PARAMS, build_instance, free_space
 from followbench.serialize import content_hash
 from followbench_scenarios import ALL_SCENARIOS, PAPER_SCENARIOS
 from followbench_scenarios.plugin import SCENARIOS as REGISTERED
@@ -53,16 +53,8 @@ def test_sixteen_paper_types_and_registration() -> None:
         assert registered[cls.versioned_name()] == f"{cls.__module__}:{cls.__name__}"
         assert cls.summary and cls.__doc__
         names = [p.name for p in cls.params_spec]
-        assert names[-8:] == [
-            "follow",
-            "distance",
-            "side",
-            "crowd",
-            "robot",
-            "n_min",
-            "people_accel",
-            "robot_avoidance",
-        ]
+        # the common parameters close every list (their names: test_scenario_base.py)
+        assert names[-len(COMMON_PARAMS) :] == [p.name for p in COMMON_PARAMS]
         assert len(set(names)) == len(names)
 
 
