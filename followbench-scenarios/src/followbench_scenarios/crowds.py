@@ -157,6 +157,12 @@ class CrowdScenario(ScenarioBase):
         """(start, goal) of each of the ``n`` humans; starts placed with ``placer``."""
         raise NotImplementedError
 
+    def released_routes(
+        self, n: int, placer: Placer, rng: np.random.Generator
+    ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """:meth:`human_routes` with ``routes=released``: drawn as the release's trial files are."""
+        raise NotImplementedError
+
     def released_n_min(self, params: Mapping[str, Any]) -> int | None:
         return released_value(RELEASED_N_MIN.get(self.name, {}), str(params["crowd"]), int(params["humans"]))
 
@@ -169,7 +175,11 @@ class CrowdScenario(ScenarioBase):
         target = person(0, start, (TARGET_GOAL,), goal_threshold_m=2.0, after_last="stop", yields_to_robot=False)
         placer = Placer(bounds=BOUNDS, obstacles=(), target_xy=start, target_heading=0.0, rng=rng)
         placer.add_person(start, target.radius)
-        routes = self.human_routes(int(params["humans"]), placer, params, rng)
+        n = int(params["humans"])
+        if params.get("routes") == "released":
+            routes = self.released_routes(n, placer, rng)
+        else:
+            routes = self.human_routes(n, placer, params, rng)
         humans = tuple(person(i + 1, s, (g,), after_last=params["after_last"]) for i, (s, g) in enumerate(routes))
         return Layout(
             bounds=BOUNDS,
@@ -207,8 +217,6 @@ class Parallel(CrowdScenario):
     def human_routes(
         self, n: int, placer: Placer, params: Mapping[str, Any], rng: np.random.Generator
     ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-        if params.get("routes") == "released":
-            return self._released_routes(n, placer, rng)
         out = []
         for i in range(n):
             s = placer.place_start(lambda g: (g.uniform(11.0, 20.0), g.uniform(10.8, 18.3)), f"human {i}")
@@ -216,9 +224,8 @@ class Parallel(CrowdScenario):
             out.append((s, (_clip(s[0] + sign * rng.uniform(5.0, 10.0)), s[1])))
         return out
 
-    @staticmethod
-    def _released_routes(
-        n: int, placer: Placer, rng: np.random.Generator
+    def released_routes(
+        self, n: int, placer: Placer, rng: np.random.Generator
     ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         starts: list[tuple[float, float]] = []
         out = []
@@ -247,8 +254,6 @@ class Perpendicular(CrowdScenario):
     def human_routes(
         self, n: int, placer: Placer, params: Mapping[str, Any], rng: np.random.Generator
     ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-        if params.get("routes") == "released":
-            return self._released_routes(n, placer, rng)
         out = []
         for i in range(n):
             s = placer.place_start(lambda g: (g.uniform(11.0, 19.0), g.uniform(11.0, 20.0)), f"human {i}")
@@ -256,9 +261,8 @@ class Perpendicular(CrowdScenario):
             out.append((s, (s[0], _clip(s[1] + sign * rng.uniform(5.0, 10.0)))))
         return out
 
-    @staticmethod
-    def _released_routes(
-        n: int, placer: Placer, rng: np.random.Generator
+    def released_routes(
+        self, n: int, placer: Placer, rng: np.random.Generator
     ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         def square(g: np.random.Generator) -> tuple[float, float]:
             return (g.uniform(10.0, 20.0), g.uniform(10.0, 20.0))
@@ -303,9 +307,12 @@ class Circular(CrowdScenario):
     def human_routes(
         self, n: int, placer: Placer, params: Mapping[str, Any], rng: np.random.Generator
     ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-        if params.get("routes") == "released":
-            return self._on_circle(n, RELEASED_CIRCLE_RADIUS_M, RELEASED_START_GAP_M, placer, rng)
         return self._on_circle(n, self.radius_m, self.min_gap_m, placer, rng)
+
+    def released_routes(
+        self, n: int, placer: Placer, rng: np.random.Generator
+    ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        return self._on_circle(n, RELEASED_CIRCLE_RADIUS_M, RELEASED_START_GAP_M, placer, rng)
 
     @staticmethod
     def _on_circle(
@@ -342,8 +349,6 @@ class RandomCrowd(CrowdScenario):
     def human_routes(
         self, n: int, placer: Placer, params: Mapping[str, Any], rng: np.random.Generator
     ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-        if params.get("routes") == "released":
-            return self._released_routes(n, placer, rng)
         out = []
         for i in range(n):
             s = placer.place_start(lambda g: (g.uniform(10.0, 20.0), g.uniform(10.0, 20.0)), f"human {i}")
@@ -354,9 +359,8 @@ class RandomCrowd(CrowdScenario):
             out.append((s, goal))
         return out
 
-    @staticmethod
-    def _released_routes(
-        n: int, placer: Placer, rng: np.random.Generator
+    def released_routes(
+        self, n: int, placer: Placer, rng: np.random.Generator
     ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         def square(g: np.random.Generator) -> tuple[float, float]:
             return (g.uniform(*RELEASED_SQUARE), g.uniform(*RELEASED_SQUARE))
