@@ -210,3 +210,29 @@ def test_export_csv_and_parquet(tmp_path: Path) -> None:
         assert res.exit_code == 0, res.output
         t = pq.read_table(tmp_path / "o.parquet")
         assert t.num_rows == 4 and t.column("metric.tvr").to_pylist() == [50.0, 51.0, 52.0, 53.0]
+
+
+def test_a_locked_database_is_waited_for_where_sqlite_does_not_wait() -> None:
+    """PRAGMA journal_mode=WAL gets "database is locked" at once while another driver opens the
+    same new store; it is retried. Other errors are not."""
+    import sqlite3
+
+    from followbench.bench.store import _when_unlocked
+
+    calls = []
+
+    def locked_twice() -> str:
+        calls.append(1)
+        if len(calls) < 3:
+            raise sqlite3.OperationalError("database is locked")
+        return "wal"
+
+    assert _when_unlocked(locked_twice) == "wal" and len(calls) == 3
+
+    def broken() -> None:
+        raise sqlite3.OperationalError("no such table: x")
+
+    with pytest.raises(sqlite3.OperationalError, match="no such table"):
+        _when_unlocked(broken)
+    with pytest.raises(sqlite3.OperationalError, match="locked"):
+        _when_unlocked(lambda: (_ for _ in ()).throw(sqlite3.OperationalError("database is locked")), timeout_s=0.05)

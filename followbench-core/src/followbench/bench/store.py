@@ -52,7 +52,7 @@ import tempfile
 import threading
 import time
 import uuid
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -272,7 +272,9 @@ class ResultStore:
 
     def _pragmas(self) -> None:
         try:
-            self._conn.execute("PRAGMA journal_mode=WAL")
+            # switching the journal mode takes the lock without SQLite's busy handler: another
+            # driver opening the same new store at that moment gives "database is locked" at once
+            _when_unlocked(lambda: self._conn.execute("PRAGMA journal_mode=WAL"))
             self._conn.execute("PRAGMA synchronous=NORMAL")
         except sqlite3.OperationalError as exc:  # a read-only directory: reading still works
             if "readonly" not in str(exc).lower() and "read-only" not in str(exc).lower():
@@ -645,6 +647,22 @@ class _Transaction:
 
 
 _INT64 = (-(2**63), 2**63 - 1)
+
+
+def _when_unlocked(fn: Callable[[], Any], timeout_s: float = 60.0) -> Any:
+    """``fn()``, retried while SQLite says the database is locked or busy (up to ``timeout_s``,
+    as the connection's own busy timeout), for statements its busy handler does not cover."""
+    deadline = time.monotonic() + timeout_s
+    delay = 0.005
+    while True:
+        try:
+            return fn()
+        except sqlite3.OperationalError as exc:
+            text = str(exc).lower()
+            if ("locked" not in text and "busy" not in text) or time.monotonic() > deadline:
+                raise
+            time.sleep(delay)
+            delay = min(0.2, 2 * delay)
 
 
 def _sql_value(v: Any) -> Any:
