@@ -10,11 +10,13 @@ as followbench models it). ``released`` selects, at once:
   (``robot=released``: the fork's ``get_vel_range``), the released N_min of the paper's scenes
   (``n_min=released``), humans that stop at their goal (``after_last=stop``), the crowds drawn
   as the release's trial files are (``routes=released``), ...;
-* the release's metric profile (``followbench-v1``).
+* the release's metric profile (``followbench-v1``);
+* the release's simulator (``released-sim``: the fork's one-step-late sensing of the people and
+  its freezing of a person on contact; docs/fidelity.md, "Simulator").
 
 A component added later joins by declaring ``released=`` on its parameters; nothing here
 names a planner or a scenario. Values the user gives explicitly (``-p key=value`` on the CLI,
-``params``/``grid`` in a suite, ``--profile``) win over the compat values.
+``params``/``grid`` in a suite, ``--profile``, ``--simulator``) win over the compat values.
 
 ``fb run --compat released``, ``fb bench --compat released`` (or ``compat: released`` in a
 suite) and ``fb evaluate --compat released`` (profile only) all resolve through
@@ -38,6 +40,7 @@ __all__ = [
     "apply_compat",
     "check_compat",
     "compat_profile",
+    "compat_simulator",
 ]
 
 DEFAULT_COMPAT = "followbench"
@@ -60,6 +63,16 @@ def compat_profile(compat: str | None) -> str:
     return RELEASED_PROFILE if check_compat(compat) == "released" else DEFAULT_PROFILE
 
 
+#: The simulator each compatibility mode runs when none is named (``--simulator`` wins).
+COMPAT_SIMULATORS: dict[str, str] = {"followbench": "reference", "released": "released-sim"}
+
+
+def compat_simulator(compat: str | None) -> str:
+    """The registered simulator a compatibility mode selects: ``reference`` for ``followbench``,
+    ``released-sim`` (the fork's sensing order and contact rule) for ``released``."""
+    return COMPAT_SIMULATORS[check_compat(compat)]
+
+
 @dataclass(frozen=True, slots=True)
 class CompatParams:
     """The parameters and profile of one run after :func:`apply_compat` (not yet validated:
@@ -69,6 +82,7 @@ class CompatParams:
     planner_params: dict[str, Any]
     scenario_params: dict[str, Any]
     profile: str
+    simulator: str = "reference"
 
 
 def _specs(cls: Any, attr: str) -> tuple[ParamSpec, ...]:
@@ -83,15 +97,23 @@ def apply_compat(
     planner_params: Mapping[str, Any] | None = None,
     scenario_params: Mapping[str, Any] | None = None,
     profile: str | None = None,
+    simulator: str | None = None,
 ) -> CompatParams:
     """The planner and scenario parameters and the metric profile of a run in mode ``compat``.
 
     The compat values of the planner class (``params``) and the scenario class
     (``params_spec``) come first; ``planner_params`` / ``scenario_params`` (the user's explicit
     values) are applied on top, so they win. ``profile`` (the user's ``--profile``) wins over
-    :func:`compat_profile`.
+    :func:`compat_profile`, and ``simulator`` (the user's ``--simulator``) over
+    :func:`compat_simulator`.
     """
     mode = check_compat(compat)
     p = {**compat_values(_specs(planner_cls, "params"), mode), **dict(planner_params or {})}
     s = {**compat_values(_specs(scenario_cls, "params_spec"), mode), **dict(scenario_params or {})}
-    return CompatParams(mode, p, s, profile if profile is not None else compat_profile(mode))
+    return CompatParams(
+        mode,
+        p,
+        s,
+        profile if profile is not None else compat_profile(mode),
+        simulator if simulator is not None else compat_simulator(mode),
+    )

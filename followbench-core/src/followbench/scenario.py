@@ -143,6 +143,7 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         choices=("limited", "instant"),
         help="people's velocity changes: limited (1.0 m/s^2, the paper's appendix) or instant (the fork's "
         "ORCA and SFM read acceler and never apply it; docs/fidelity.md)",
+        released="instant",
         keyed_at_default=False,  # added after stores of every scene existed (followbench.bench.jobs)
     ),
     ParamSpec(
@@ -153,6 +154,7 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         help="how ORCA people avoid the robot: full (alone, keeping safe_dist/2 more than from a person) or "
         "released (the fork's: half the avoidance, as against a person who also avoids, and 0.9 m between "
         "centres, the robot's size ignored); crowd model orca only",
+        released="released",
         keyed_at_default=False,  # added after stores of every scene existed (followbench.bench.jobs)
     ),
 )

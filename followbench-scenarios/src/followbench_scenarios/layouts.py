@@ -320,6 +320,16 @@ class Cluttered(LayoutScenario):
     (9 for 30), at least 0.8 m apart. The target crosses the diagonal (2.5, 2.5) ->
     (28.5, 28.5), goal threshold 1.0 m; humans random-walk 20 waypoints with 2..3.5 m
     steps. Obstacle sets that leave no route for the target are redrawn.
+
+    ``layout=released`` draws the room as the release's trial files are distributed
+    (MedlarTea/follow-bench ``socialRPF/layout_scenarios/config/ClutterOrcaObs*H*_back_*.yaml``;
+    fitted on 30 files of 20 obstacles, the grid rule checked on one of 40; docs/scenarios.md,
+    "The release's cluttered room"): the grid is k x k cells of 30/k m over the *whole* room
+    (k = ceil(sqrt(n_grid + 2)): 4 for 20 obstacles, 6 for 40), tried column by column from the
+    target's corner with one jittered box each, a cell skipped when its box comes within 1.9 m
+    of the target's start or goal; the rotated boxes anywhere in the room, at least 0.6 m from
+    the others; people start in [1.4, 28.6]^2 and random-walk legs of 2..4 m inside it, turning
+    1.0 m short of each waypoint (the files' ``goal_threshold``).
     """
 
     name = "cluttered"
@@ -361,20 +371,37 @@ class Cluttered(LayoutScenario):
             high=50,
             help="random-walk waypoints per pedestrian (released: 20)",
         ),
+        ParamSpec(
+            name="layout",
+            type="str",
+            default="followbench",
+            choices=("followbench", "released"),
+            help="obstacles and walks: followbench (boxes in the central [3.5, 26.5]^2, 2..3.5 m legs) or "
+            "released (drawn as the release's trial files are: the grid over the whole room, 2..4 m legs "
+            "turning 1.0 m short of each waypoint; docs/scenarios.md)",
+            released="released",
+            keyed_at_default=False,  # added after stores of this scene existed (followbench.bench.jobs)
+        ),
         after_last_param("reverse"),
     )
     region: ClassVar[tuple[float, float]] = (3.5, 26.5)
     min_gap_m: ClassVar[float] = 0.8
+    #: ``layout=released``: the files' rules (fitted on ClutterOrcaObs20H30_back_1..30, see the class doc).
+    released_keep_m: ClassVar[float] = 1.9  # box edge to the target's start and goal (files: >= 1.97)
+    released_gap_m: ClassVar[float] = 0.6  # between boxes (files: closest pair 0.65 m)
+    released_walk: ClassVar[tuple[float, float]] = (1.4, 28.6)  # starts and waypoints (files: 1.40..28.60)
+    released_legs_m: ClassVar[tuple[float, float]] = (2.0, 4.0)  # files: 2.00..4.00, mean 2.95
+    released_turn_m: ClassVar[float] = 1.0  # the files' goal_threshold
 
     def layout(self, params: Mapping[str, Any], rng: np.random.Generator) -> Layout:
         bounds = (0.0, 0.0, 30.0, 30.0)
         walls = boundary_walls(bounds, 0.1)
         start, goal = (2.5, 2.5), (28.5, 28.5)
         heading = 0.25 * math.pi
+        released = params.get("layout", "followbench") == "released"
+        draw_obstacles = self._draw_released_obstacles if released else self._draw_obstacles
         for _ in range(30):
-            boxes = self._draw_obstacles(
-                int(params["obstacles"]), float(params["grid_fraction"]), start, goal, heading, rng
-            )
+            boxes = draw_obstacles(int(params["obstacles"]), float(params["grid_fraction"]), start, goal, heading, rng)
             obstacles = walls + boxes
             if free_space(bounds, obstacles, self.inflation).reachable(start, goal):
                 break
@@ -391,25 +418,29 @@ class Cluttered(LayoutScenario):
         )
         placer.add_person(start)
         humans: list[AgentSpec] = []
+        lo, hi = self.released_walk if released else (1.0, 29.0)
+        legs = self.released_legs_m if released else (2.0, 3.5)
+        turn = {"goal_threshold_m": self.released_turn_m} if released else {}
         for i in range(int(params["humans"])):
             # starts in the target's free region (not in a pocket between boxes)
-            s = placer.place_start(
-                lambda g: (g.uniform(1.0, 29.0), g.uniform(1.0, 29.0)), f"human {i}", reachable_from=start
-            )
+            s = placer.place_start(lambda g: (g.uniform(lo, hi), g.uniform(lo, hi)), f"human {i}", reachable_from=start)
             wps: list[tuple[float, float]] = []
             cur = s
             for j in range(int(params["waypoints"])):
 
                 def step(g: np.random.Generator, c: tuple[float, float] = cur) -> tuple[float, float]:
-                    a, d = g.uniform(0.0, 2.0 * math.pi), g.uniform(2.0, 3.5)
-                    return (c[0] + d * math.cos(a), c[1] + d * math.sin(a))
+                    while True:  # a leg that leaves the walk's square is drawn again (the files' walks stay inside)
+                        a, d = g.uniform(0.0, 2.0 * math.pi), g.uniform(*legs)
+                        p = (c[0] + d * math.cos(a), c[1] + d * math.sin(a))
+                        if not released or (lo <= p[0] <= hi and lo <= p[1] <= hi):
+                            return p
 
                 try:
                     cur = placer.place_waypoint(step, s, f"human {i} waypoint {j}")
                 except WorldSpecError:  # a dead end: continue the walk from the start
                     cur = placer.place_waypoint(lambda g: step(g, s), s, f"human {i} waypoint {j}")  # noqa: B023 (called at once)
                 wps.append(cur)
-            humans.append(person(i + 1, s, wps, after_last=params["after_last"]))
+            humans.append(person(i + 1, s, wps, after_last=params["after_last"], **turn))
         return Layout(
             bounds=bounds,
             obstacles=obstacles,
@@ -485,6 +516,68 @@ class Cluttered(LayoutScenario):
                     break
             else:
                 raise WorldSpecError(f"cluttered: could not place obstacle {len(out)} of {n}")
+        return tuple(out)
+
+    def _draw_released_obstacles(
+        self,
+        n: int,
+        grid_fraction: float,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+        heading: float,
+        rng: np.random.Generator,
+    ) -> tuple[PolygonObstacle, ...]:
+        """``layout=released``: the release's grid over the whole room, then the rotated boxes."""
+        import shapely
+
+        size = 30.0
+        room = shapely.box(0.0, 0.0, size, size)
+        keep = Placer(
+            bounds=(0.0, 0.0, size, size), obstacles=(), target_xy=start, target_heading=heading, rng=rng
+        ).robot_keepout_lines()
+        r_keep = RobotSpec().circumradius_m + 0.3
+        ends = [shapely.Point(p) for p in (start, goal)]
+        placed: list[Any] = []
+        out: list[PolygonObstacle] = []
+
+        def add(poly: PolygonObstacle) -> bool:
+            g = shapely.Polygon(poly.vertices)
+            if not room.contains(g) or any(g.distance(e) < self.released_keep_m for e in ends):
+                return False
+            if g.distance(keep) < r_keep or any(g.distance(o) < self.released_gap_m for o in placed):
+                return False
+            placed.append(g)
+            out.append(poly)
+            return True
+
+        n_grid = round(grid_fraction * n)
+        if n_grid:
+            k = math.ceil(math.sqrt(n_grid + 2))
+            cell = size / k
+            for c in range(k * k):  # column by column from the target's corner, one box per cell
+                if len(out) == n_grid:
+                    break
+                w, h = rng.uniform(0.6, 2.0, size=2)
+                jx, jy = rng.uniform(-0.25, 0.25, size=2) * cell
+                add(
+                    rect(
+                        (c // k + 0.5) * cell + jx,
+                        (c % k + 0.5) * cell + jy,
+                        float(w),
+                        float(h),
+                        0.0,
+                        f"box-{len(out)}",
+                    )
+                )
+        while len(out) < n:
+            for _ in range(500):
+                w, h = rng.uniform(0.6, 2.0, size=2)
+                x, y = rng.uniform(0.5, size - 0.5, size=2)
+                th = float(rng.uniform(-math.pi, math.pi))
+                if add(rect(float(x), float(y), float(w), float(h), th, f"box-{len(out)}")):
+                    break
+            else:
+                raise WorldSpecError(f"cluttered (layout=released): could not place obstacle {len(out)} of {n}")
         return tuple(out)
 
 

@@ -179,12 +179,13 @@ class JobFactory:
         profile: str | None = None,
         realtime: bool = False,
         max_steps: int | None = None,
-        simulator: str = "reference",
+        simulator: str | None = None,
         compat: str | None = None,
     ) -> EpisodeJob:
         """A resolved job; its ``key`` is set. ``compat`` (:func:`followbench.compat.apply_compat`)
         fills in the released parameter values under the explicit ones; ``profile`` ``None`` is
-        the compat mode's profile (``paper``, or ``followbench-v1`` when released)."""
+        the compat mode's profile (``paper``, or ``followbench-v1`` when released), ``simulator``
+        ``None`` its simulator (``reference``, or ``released-sim`` when released)."""
         from followbench.compat import apply_compat
         from followbench.params import check_seed, resolve_params
         from followbench.runner import planner_params_spec
@@ -204,8 +205,9 @@ class JobFactory:
             planner_params=planner_params,
             scenario_params=scenario_params,
             profile=profile,
+            simulator=simulator,
         )
-        planner_params, scenario_params = cp.planner_params, cp.scenario_params
+        planner_params, scenario_params, simulator = cp.planner_params, cp.scenario_params, cp.simulator
         p_resolved = resolve_params(planner_params_spec(p_cls), planner_params, owner=f"planner {p_entry.name!r}")
         s_spec = tuple(getattr(s_cls, "params_spec", ()) or ())
         declared = {s.name for s in s_spec}

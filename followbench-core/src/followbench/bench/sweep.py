@@ -135,7 +135,7 @@ def jobs_from_suite(
     profile: str | None = None,
     realtime: bool = False,
     max_steps: int | None = None,
-    simulator: str = "reference",
+    simulator: str | None = None,
     registry: Any = None,
     compat: str | None = None,
 ) -> list[EpisodeJob]:
@@ -144,7 +144,8 @@ def jobs_from_suite(
     every planner). Validates every name and parameter before returning; duplicates
     (same key) are dropped. ``seeds``: keep only the first ``seeds`` seeds of each entry.
     ``compat``: the compatibility mode (default the suite's ``compat``, else ``followbench``);
-    ``profile`` ``None``: the mode's profile (:func:`followbench.compat.compat_profile`)."""
+    ``profile`` ``None``: the mode's profile (:func:`followbench.compat.compat_profile`),
+    ``simulator`` ``None`` its simulator (:func:`followbench.compat.compat_simulator`)."""
     factory = JobFactory(registry)
     names = select_planners(getattr(suite, "planners", None), planners, factory.registry)
     if seeds is not None and seeds < 1:

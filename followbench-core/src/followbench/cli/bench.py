@@ -147,7 +147,11 @@ def _check_profile(profile: str) -> str:
 )
 @click.option("--realtime", is_flag=True, help="Real-time mode: slow planners pay for their overruns.")
 @click.option("--max-steps", type=click.IntRange(min=1), default=None, help="Override N_max of every episode.")
-@click.option("--simulator", default="reference", show_default=True, help="Registered simulator to use.")
+@click.option(
+    "--simulator",
+    default=None,
+    help="Registered simulator to use (fb list simulators). Default: reference; released-sim with --compat released.",
+)
 @click.option("--chunksize", type=click.IntRange(min=1), default=None, help="Episodes per task (default: auto).")
 @click.option("--limit", type=click.IntRange(min=0), default=None, help="Run at most N new episodes, then stop.")
 @click.option("--retry-errors", is_flag=True, help="Rerun stored episodes that ended in an infrastructure error.")
@@ -167,7 +171,7 @@ def bench_cmd(
     compat: str | None,
     realtime: bool,
     max_steps: int | None,
-    simulator: str,
+    simulator: str | None,
     chunksize: int | None,
     limit: int | None,
     retry_errors: bool,
