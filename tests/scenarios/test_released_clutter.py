@@ -43,9 +43,7 @@ def _boxes(world) -> tuple[list[shapely.Polygon], list[bool]]:
 
 def _grid_cells(polys, aligned, k: int) -> list[tuple[int, int]]:
     cell = 30.0 / k
-    return [
-        (int(p.centroid.x // cell), int(p.centroid.y // cell)) for p, a in zip(polys, aligned, strict=True) if a
-    ]
+    return [(int(p.centroid.x // cell), int(p.centroid.y // cell)) for p, a in zip(polys, aligned, strict=True) if a]
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +80,7 @@ def test_boxes_keep_the_files_distances(rooms20) -> None:
             assert p.distance(shapely.Point(GOAL)) >= 1.9 - 1e-9
             assert min(p.distance(q) for j, q in enumerate(polys) if j != i) >= 0.6 - 1e-9
             w, h = sorted(np.ptp(np.array(p.exterior.coords), axis=0)) if aligned[i] else (0.6, 0.6)
-            assert 0.6 - 1e-6 <= w and h <= 2.0 + 1e-6
+            assert w >= 0.6 - 1e-6 and h <= 2.0 + 1e-6
     rotated = np.array([[p.centroid.x, p.centroid.y] for w in rooms20 for p, a in zip(*_boxes(w)) if not a])
     # spread over the whole room as in the files ([0.7, 29.4]), not over the central [3.5, 26.5]
     assert rotated.min() < 2.5 and rotated.max() > 27.5
