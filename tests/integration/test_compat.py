@@ -45,7 +45,10 @@ def test_the_builtin_components_declare_released_values() -> None:
         "routes": "released",
         "robot": "released",
         "n_min": "released",
+        "people_accel": "instant",
+        "robot_avoidance": "released",
     }
+    assert compat_values(reg.load("scenario", "cluttered").params_spec, "released")["layout"] == "released"
 
 
 @pytest.mark.parametrize("name", PLANNERS)
@@ -126,6 +129,16 @@ def test_compat_is_part_of_the_job_key_and_selects_the_release_profile() -> None
     assert f.make("sfm", "perpendicular", 0, compat="released", profile="paper").profile == "paper"
 
 
+def test_compat_selects_the_simulator_and_an_explicit_one_wins() -> None:
+    f = JobFactory()
+    assert f.make("sfm", "perpendicular", 0).simulator == "reference"
+    rel = f.make("sfm", "perpendicular", 0, compat="released")
+    assert rel.simulator == "released-sim"
+    ref = f.make("sfm", "perpendicular", 0, compat="released", simulator="reference")
+    assert ref.simulator == "reference" and ref.key != rel.key  # the simulator is part of the key
+    assert f.make("sfm", "perpendicular", 0, simulator="released-contact").simulator == "released-contact"
+
+
 def test_fb_run_compat_released_records_the_mode(tmp_path) -> None:
     from click.testing import CliRunner
 
@@ -154,6 +167,7 @@ def test_fb_run_compat_released_records_the_mode(tmp_path) -> None:
     assert res.exit_code == 0, res.output
     out = json.loads(res.output)
     assert out["episode"]["compat"] == "released" and out["profile"] == "followbench-v1"
+    assert out["episode"]["simulator"] == "released-sim"
     log = EpisodeLog.load(out["episode"]["log"])
     assert log.header["compat"] == "released"
     assert log.header["planner"]["params"]["goal_variant"] == "released"

@@ -226,8 +226,13 @@ def timeout_options(f: Any) -> Any:
     type=click.Choice(["followbench", "released"]),
     default="followbench",
     show_default=True,
-    help="released: every released behaviour (robot, N_min, planner options, metric profile; docs/fidelity.md); "
-    "explicit -p values and --profile win.",
+    help="released: every released behaviour (robot, N_min, crowds, planner options, simulator, metric profile; "
+    "docs/fidelity.md); explicit -p values, --profile and --simulator win.",
+)
+@click.option(
+    "--simulator",
+    default=None,
+    help="Registered simulator (fb list simulators). Default: reference; released-sim with --compat released.",
 )
 @click.option("--realtime", is_flag=True, help="Slow planners pay: overruns hold the last command.")
 @timeout_options
@@ -255,6 +260,7 @@ def run_cmd(
     max_steps: int | None,
     profile: str | None,
     compat: str,
+    simulator: str | None,
     realtime: bool,
     call_timeout: float | None,
     episode_timeout: float | None,
@@ -290,6 +296,7 @@ def run_cmd(
         scenario_params=s_params,
         profile=_check_profile(profile) if profile is not None else None,
         compat=compat,
+        simulator=simulator,
         realtime=realtime,
         max_steps=max_steps,
     )
@@ -315,6 +322,7 @@ def run_cmd(
         "scenario": job.scenario,
         "seed": seed,
         "compat": job.compat,
+        "simulator": job.simulator,
         "follow": mode,
         "distance_m": dist,
         "termination": termination,
@@ -345,7 +353,7 @@ def run_cmd(
             rows,
             ["metric", "value", "unit"],
             title=f"{summary['planner']} on {summary['scenario']} (seed {seed}, {mode} "
-            f"{dist:g} m, profile {profile}, compat {job.compat}): {termination} after {summary['steps']} steps",
+            f"{dist:g} m, profile {profile}, compat {job.compat}{_sim_note(job.simulator)}): {termination} after {summary['steps']} steps",
         )
         if summary["log"]:
             click.echo(f"log: {summary['log']}")
@@ -545,6 +553,11 @@ def _show_scenario(
     render_png(out, world, state=res.state, routes=sim.routes_xy, title=picture_title(built.info, specs, seed))
     click.echo("")
     click.echo(f"wrote {out}")
+
+
+def _sim_note(simulator: str) -> str:
+    """``, simulator NAME`` for a simulator other than the reference one (a run's title)."""
+    return "" if simulator == "reference" else f", simulator {simulator}"
 
 
 def _short(params: dict[str, Any]) -> str:
