@@ -353,7 +353,8 @@ def run_cmd(
             rows,
             ["metric", "value", "unit"],
             title=f"{summary['planner']} on {summary['scenario']} (seed {seed}, {mode} "
-            f"{dist:g} m, profile {profile}, compat {job.compat}{_sim_note(job.simulator)}): {termination} after {summary['steps']} steps",
+            f"{dist:g} m, profile {profile}, compat {job.compat}{_sim_note(job.simulator)}): "
+            f"{termination} after {summary['steps']} steps",
         )
         if summary["log"]:
             click.echo(f"log: {summary['log']}")
