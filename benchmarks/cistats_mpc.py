@@ -110,7 +110,8 @@ def crowds(r: dict[str, Any]) -> str:
     """Which crowds a crossing row ran: ``released`` (``routes=released``, in ``--compat released``
     since 2026-12-17) or ``ours`` (our generator; every row stored before ``routes`` existed),
     with ``+ instant accel`` / ``+ released avoidance`` where ``people_accel`` /
-    ``robot_avoidance`` are the fork's; ``-`` for the clutter's default crowd behaviour."""
+    ``robot_avoidance`` are the fork's; in the clutter ``-`` for our room and ``released room``
+    for ``layout=released`` (in ``--compat released`` since 2026-12-17)."""
     params = r.get("scenario_params") or {}
     extra = ""
     if params.get("people_accel") == "instant":
@@ -118,7 +119,7 @@ def crowds(r: dict[str, Any]) -> str:
     if params.get("robot_avoidance") == "released":
         extra += " + released avoidance"
     if r["scenario"] != "perpendicular-v1":
-        return "-" + extra if extra else "-"
+        return ("released room" if params.get("layout") == "released" else "-") + extra
     return ("released" if params.get("routes") == "released" else "ours") + extra
 
 

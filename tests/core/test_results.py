@@ -121,6 +121,10 @@ def test_export_round_trips_and_members_find_the_cell(store: Path, tmp_path: Pat
     for k in a:
         for m in ("sr", "tvr", "jerk", "path_length"):
             assert a[k]["metrics"].get(m) == b[k]["metrics"].get(m)  # repr floats: exact
+        # the simulator travels with the row (--compat released runs released-sim)
+        assert (
+            b[k]["simulator"] == a[k]["simulator"] == ("released-sim" if a[k]["compat"] == "released" else "reference")
+        )
     suite = load_suite("paper-cistats")
     mem = members(suite, list(b.values()))
     assert len(mem) == 16 and {m.cell for m in mem} <= set(suite_cells(suite))

@@ -43,6 +43,7 @@ COMPACT_COLUMNS: tuple[str, ...] = (
     "planner",
     "compat",
     "profile",
+    "simulator",
     "scenario",
     "family",
     "seed",
