@@ -172,7 +172,8 @@ def table(stores: list[str], seeds: int | None, n_boot: int) -> str:
                 mode += "" if sim == "reference" else f", --simulator {sim}"
                 if compat == "released" and kind != "-":
                     base, _, extra = kind.partition(" + ")
-                    mode += ", the release's crowds" if base == "released" else ", our crowds" if base == "ours" else ""
+                    mode += {"released": ", the release's crowds", "ours": ", our crowds"}.get(base, "")
+                    mode += ", the release's room" if base == "released room" else ""
                     mode += "".join(f", {e}" for e in extra.split(" + ") if e)
                 paper = PAPER[(scene, planner)] if compat == "released" else ("", "", "")
                 row = [title, planner, f"{mode} ({rs[0]['profile']})", str(len(rs)), sr, tin, jerk, failures(rs)]
