@@ -87,6 +87,13 @@ def _stderr_console() -> Any:
     return Console(stderr=True)
 
 
+def _simulators_note(jobs: Any) -> str:
+    """``, simulator NAME`` when the jobs run a simulator other than the reference one (as
+    ``--compat released`` does: released-sim)."""
+    sims = sorted({j.simulator for j in jobs} - {"reference"})
+    return f", simulator {', '.join(sims)}" if sims else ""
+
+
 def _split_csv(value: str | None) -> list[str] | None:
     if value is None:
         return None
@@ -233,6 +240,7 @@ def bench_cmd(
             click.echo(
                 f"suite {s.name}: {len(jobs)} episodes ({', '.join(names)}), "
                 f"{len(jobs) - todo} already in {store_path}, {todo} to run on {executor.describe()}"
+                f"{_simulators_note(jobs)}"
             )
             for pe in est.planners:
                 src = ", ".join(f"{n} from {k}" for k, n in sorted(pe.sources.items()))
@@ -261,7 +269,8 @@ def bench_cmd(
         label = f"{s.name}"
         if not json_mode:
             click.echo(
-                f"suite {s.name}: {len(jobs)} episodes, {executor.describe()}, {limits.describe()}, store {store_path}",
+                f"suite {s.name}: {len(jobs)} episodes, {executor.describe()}, {limits.describe()}, store {store_path}"
+                f"{_simulators_note(jobs)}",
                 err=True,
             )
         with _ProgressView(not json_mode, label) as view:
