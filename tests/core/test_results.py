@@ -374,7 +374,7 @@ CLAIMS_BOTH_WAYS = """
    where_rows: {planner: dwa, scenario: cluttered}}
 - {id: below-fails, claim: c, quote: q, where: w, suite: paper-cistats, test: below, threshold: 30, metric: sr,
    where_rows: {planner: sfm, scenario: perpendicular}}
-- {id: paper-scoped, claim: c, quote: q, where: w, suite: paper-cistats, test: paper, metric: [sr, tin_tperson],
+- {id: paper-scoped, claim: c, quote: q, where: w, suite: paper-cistats, test: paper, metric: [sr, jerk],
    where_rows: {planner: mpc, scenario: cluttered}}
 """
 
@@ -392,12 +392,12 @@ def test_every_test_gives_either_verdict_on_the_committed_exports(tmp_path: Path
     # perpendicular SR of mpc-ds and mpc 100 % and 98.7 %; dwa's cluttered SR 16 % [9, 23]
     assert got["better-holds"] == got["trend-holds"] == got["close-holds"] == got["below-holds"] == "holds"
     assert got["better-fails"] == got["trend-fails"] == got["close-fails"] == got["below-fails"] == "does not hold"
-    # our defaults: mpc's cluttered SR 90 % (18/20) against the paper's 44 %: refuted; only the
+    # our defaults: mpc's cluttered SR 89 % and jerk 6.48 against the paper's 44 % and 19.63: refuted; only the
     # paper's entries in the claim's scope count (the others are not "missing")
     assert got["paper-scoped"] == "does not hold"
     res = evaluate_claim(claims["paper-scoped"], views, paper=paper, n_boot=500)
     assert len(res.details) == 2 and all("mpc cluttered" in d for d in res.details)
-    # compat released: mpc's cluttered SR 60 % (12/20) and TinTPerson 40.9 ± 23.5 against 44 % and 36.0 ± 23.8
+    # compat released: mpc's cluttered SR 45 % and jerk 20.23 ± 11.19 against 44 % and 19.63 ± 6.51
     rel = suite_views({"paper-cistats": members(suites["paper-cistats"], _committed("released"))}, ["paper-cistats"])
     assert evaluate_claim(claims["paper-scoped"], rel, paper=paper, n_boot=500).verdict == "holds"
 
