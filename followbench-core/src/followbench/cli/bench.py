@@ -11,7 +11,7 @@ import click
 
 from followbench.cli.commands import timeout_options
 from followbench.cli.outcome import outcome_counts, outcome_table
-from followbench.cli.output import ensure_dir, ensure_parent, print_json, print_table
+from followbench.cli.output import ensure_dir, ensure_parent, print_json, print_table, simulator_note
 from followbench.errors import ParamError
 
 _PLAIN_EVERY_S = 10.0
@@ -85,13 +85,6 @@ def _stderr_console() -> Any:
     from rich.console import Console
 
     return Console(stderr=True)
-
-
-def _simulators_note(jobs: Any) -> str:
-    """``, simulator NAME`` when the jobs run a simulator other than the reference one (as
-    ``--compat released`` does: released-sim)."""
-    sims = sorted({j.simulator for j in jobs} - {"reference"})
-    return f", simulator {', '.join(sims)}" if sims else ""
 
 
 def _split_csv(value: str | None) -> list[str] | None:
@@ -240,7 +233,7 @@ def bench_cmd(
             click.echo(
                 f"suite {s.name}: {len(jobs)} episodes ({', '.join(names)}), "
                 f"{len(jobs) - todo} already in {store_path}, {todo} to run on {executor.describe()}"
-                f"{_simulators_note(jobs)}"
+                f"{simulator_note(j.simulator for j in jobs)}"
             )
             for pe in est.planners:
                 src = ", ".join(f"{n} from {k}" for k, n in sorted(pe.sources.items()))
@@ -270,7 +263,7 @@ def bench_cmd(
         if not json_mode:
             click.echo(
                 f"suite {s.name}: {len(jobs)} episodes, {executor.describe()}, {limits.describe()}, store {store_path}"
-                f"{_simulators_note(jobs)}",
+                f"{simulator_note(j.simulator for j in jobs)}",
                 err=True,
             )
         with _ProgressView(not json_mode, label) as view:

@@ -14,7 +14,7 @@ import click
 
 from followbench import __version__
 from followbench.cli.outcome import episode_outcome
-from followbench.cli.output import ensure_dir, ensure_parent, is_tty, print_json, print_table
+from followbench.cli.output import ensure_dir, ensure_parent, is_tty, print_json, print_table, simulator_note
 from followbench.errors import FollowbenchError, ParamError
 from followbench.guard import DEFAULT_CALL_LIMIT_S, DEFAULT_EPISODE_LIMIT_S
 from followbench.params import parse_assignments
@@ -353,7 +353,7 @@ def run_cmd(
             rows,
             ["metric", "value", "unit"],
             title=f"{summary['planner']} on {summary['scenario']} (seed {seed}, {mode} "
-            f"{dist:g} m, profile {profile}, compat {job.compat}{_sim_note(job.simulator)}): "
+            f"{dist:g} m, profile {profile}, compat {job.compat}{simulator_note([job.simulator])}): "
             f"{termination} after {summary['steps']} steps",
         )
         if summary["log"]:
@@ -554,11 +554,6 @@ def _show_scenario(
     render_png(out, world, state=res.state, routes=sim.routes_xy, title=picture_title(built.info, specs, seed))
     click.echo("")
     click.echo(f"wrote {out}")
-
-
-def _sim_note(simulator: str) -> str:
-    """``, simulator NAME`` for a simulator other than the reference one (a run's title)."""
-    return "" if simulator == "reference" else f", simulator {simulator}"
 
 
 def _short(params: dict[str, Any]) -> str:

@@ -8,7 +8,7 @@ import math
 import os
 import sys
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -175,3 +175,10 @@ def ensure_parent(path: str | os.PathLike[str], what: str) -> Path:
             break
     ensure_dir(parent, what)
     return p
+
+
+def simulator_note(simulators: Iterable[str]) -> str:
+    """``, simulator NAME[, NAME]`` for the simulators other than the reference one (``--compat
+    released`` runs ``released-sim``), or ``""``: a run's or a sweep's title names them."""
+    others = sorted(set(simulators) - {"reference"})
+    return f", simulator {', '.join(others)}" if others else ""
