@@ -10,7 +10,7 @@ k x k all-ones kernel on the 0.2 m grid grows obstacles by (k - 1) cells in tota
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -451,6 +451,45 @@ class Cluttered(LayoutScenario):
             route_inflation_m=self.inflation,
         )
 
+    @staticmethod
+    def _box_adder(
+        out: list[PolygonObstacle],
+        start: tuple[float, float],
+        goal: tuple[float, float],
+        heading: float,
+        rng: np.random.Generator,
+        end_gap_m: float,
+        box_gap_m: float,
+        inside_room: bool = False,
+    ) -> Callable[[PolygonObstacle], bool]:
+        """``add(box)``: append the box to ``out`` and return True when it is at least
+        ``end_gap_m`` from the target's start and goal, clear of every robot start pose, at
+        least ``box_gap_m`` from the boxes added before (and, ``inside_room``, inside the
+        30 m room); else False."""
+        import shapely
+
+        room = shapely.box(0.0, 0.0, 30.0, 30.0)
+        keep = Placer(
+            bounds=(0.0, 0.0, 30.0, 30.0), obstacles=(), target_xy=start, target_heading=heading, rng=rng
+        ).robot_keepout_lines()
+        r_keep = RobotSpec().circumradius_m + 0.3
+        ends = [shapely.Point(p) for p in (start, goal)]
+        placed: list[Any] = []
+
+        def add(poly: PolygonObstacle) -> bool:
+            g = shapely.Polygon(poly.vertices)
+            if inside_room and not room.contains(g):
+                return False
+            if any(g.distance(e) < end_gap_m for e in ends) or g.distance(keep) < r_keep:
+                return False
+            if any(g.distance(o) < box_gap_m for o in placed):
+                return False
+            placed.append(g)
+            out.append(poly)
+            return True
+
+        return add
+
     def _draw_obstacles(
         self,
         n: int,
@@ -460,28 +499,10 @@ class Cluttered(LayoutScenario):
         heading: float,
         rng: np.random.Generator,
     ) -> tuple[PolygonObstacle, ...]:
-        import shapely
-
         lo, hi = self.region
         n_grid = round(grid_fraction * n)
-        placed: list[Any] = []
         out: list[PolygonObstacle] = []
-        # keep the target's start and goal, and every robot start pose, clear
-        keep = Placer(
-            bounds=(0.0, 0.0, 30.0, 30.0), obstacles=(), target_xy=start, target_heading=heading, rng=rng
-        ).robot_keepout_lines()
-        r_keep = RobotSpec().circumradius_m + 0.3
-
-        def ok(poly: PolygonObstacle) -> Any:
-            g = shapely.Polygon(poly.vertices)
-            for p in (start, goal):
-                if g.distance(shapely.Point(p)) < self.inflation + 0.5:
-                    return None
-            if g.distance(keep) < r_keep:
-                return None
-            if any(g.distance(o) < self.min_gap_m for o in placed):
-                return None
-            return g
+        add = self._box_adder(out, start, goal, heading, rng, self.inflation + 0.5, self.min_gap_m)
 
         if n_grid:
             k = math.ceil(math.sqrt(n_grid))
@@ -492,11 +513,7 @@ class Cluttered(LayoutScenario):
                 for _ in range(100):
                     w, h = rng.uniform(0.6, 2.0, size=2)
                     jx, jy = rng.uniform(-0.25, 0.25, size=2) * cell
-                    poly = rect(cx + jx, cy + jy, float(w), float(h), 0.0, f"box-{len(out)}")
-                    g = ok(poly)
-                    if g is not None:
-                        placed.append(g)
-                        out.append(poly)
+                    if add(rect(cx + jx, cy + jy, float(w), float(h), 0.0, f"box-{len(out)}")):
                         break
         while len(out) < n:
             for _ in range(500):
@@ -509,10 +526,7 @@ class Cluttered(LayoutScenario):
                     float(rng.uniform(0.0, math.pi)),
                     f"box-{len(out)}",
                 )
-                g = ok(poly)
-                if g is not None:
-                    placed.append(g)
-                    out.append(poly)
+                if add(poly):
                     break
             else:
                 raise WorldSpecError(f"cluttered: could not place obstacle {len(out)} of {n}")
@@ -528,27 +542,11 @@ class Cluttered(LayoutScenario):
         rng: np.random.Generator,
     ) -> tuple[PolygonObstacle, ...]:
         """``layout=released``: the release's grid over the whole room, then the rotated boxes."""
-        import shapely
-
         size = 30.0
-        room = shapely.box(0.0, 0.0, size, size)
-        keep = Placer(
-            bounds=(0.0, 0.0, size, size), obstacles=(), target_xy=start, target_heading=heading, rng=rng
-        ).robot_keepout_lines()
-        r_keep = RobotSpec().circumradius_m + 0.3
-        ends = [shapely.Point(p) for p in (start, goal)]
-        placed: list[Any] = []
         out: list[PolygonObstacle] = []
-
-        def add(poly: PolygonObstacle) -> bool:
-            g = shapely.Polygon(poly.vertices)
-            if not room.contains(g) or any(g.distance(e) < self.released_keep_m for e in ends):
-                return False
-            if g.distance(keep) < r_keep or any(g.distance(o) < self.released_gap_m for o in placed):
-                return False
-            placed.append(g)
-            out.append(poly)
-            return True
+        add = self._box_adder(
+            out, start, goal, heading, rng, self.released_keep_m, self.released_gap_m, inside_room=True
+        )
 
         n_grid = round(grid_fraction * n)
         if n_grid:
