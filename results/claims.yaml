@@ -2,7 +2,9 @@
 # (followbench.bench.claims documents the tests). `fb report --results` computes every verdict
 # from our episodes, per compat mode; nothing here states a verdict. Section names refer to the
 # paper's LaTeX source (sec:expAverage "Performance under Different Scenarios", sec:expDensity
-# "Performance under Different Environmental Settings").
+# "Performance under Different Environmental Settings"). `why` links the page (relative to
+# docs/results.md) where the measured mechanism behind a verdict that differs from the paper's in
+# both modes is written up (docs/results-why.md).
 
 - id: mpc-family-best-sr
   claim: The MPC family (MPC, MPC w/ Traj., MPC w/ DS.) has a higher SR than every other planner, over all Table V scenarios
@@ -13,6 +15,7 @@
   metric: sr
   a: {planner: [mpc, mpc-traj, mpc-ds]}
   b: {planner: [sfm, dwa, dwa-traj, bso-hfc, rl]}
+  why: results-why.md#bso-hfc-ties-the-mpc-family-on-sr
 
 - id: mpc-family-best-tintperson-tvr
   claim: The MPC family has a higher TinTPerson and TVR than every other planner
@@ -23,6 +26,7 @@
   metric: [tin_tperson, tvr]
   a: {planner: [mpc, mpc-traj, mpc-ds]}
   b: {planner: [sfm, dwa, dwa-traj, bso-hfc, rl]}
+  why: results-why.md#the-mpc-family-trails-its-following-pose
 
 - id: mpc-traj-best-dynamic-layout
   claim: MPC w/ Traj. has the highest SR, ASR and TVR in the Dynamic and in the Layout scenarios
@@ -35,6 +39,7 @@
   metric: [sr, asr, tvr]
   a: {planner: mpc-traj}
   b: {planner: [sfm, dwa, dwa-traj, mpc, mpc-ds, bso-hfc, rl]}
+  why: results-why.md#mpc-w-trajs-2-s-horizon-in-the-layouts
 
 - id: mpc-traj-weaker-trajectories
   claim: In the Target Trajectory scenes MPC w/ Traj. has a lower SR than MPC and MPC w/ DS.
@@ -61,6 +66,7 @@
   a: {planner: mpc-ds}
   b: {planner: mpc}
   note: The paper gives no margin for "nearly identical"; 5 percentage points is ours.
+  why: planners-mpc.md#the-papers-table-tabcistats
 
 - id: back-beats-side
   claim: Back following has a higher SR, ASR and TVR than side following, for every planner, in the Dynamic and Layout dimensions
@@ -152,6 +158,7 @@
   metric: [sr, tin_tperson]
   a: {planner: mpc-traj}
   b: {planner: [mpc, mpc-ds]}
+  why: results-why.md#mpc-w-trajs-reference-03-m-beyond-the-following-distance
 
 - id: cistats-mpc-traj-jerk
   claim: In both tab:ciStats scenes MPC w/ Traj. has a higher jerk than MPC and MPC w/ DS.
@@ -171,3 +178,4 @@
   suite: paper-cistats
   test: paper
   metric: [sr, tin_tperson, jerk]
+  why: results-why.md#tabcistats-numbers

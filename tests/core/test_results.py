@@ -187,6 +187,34 @@ def test_the_committed_claims_file_parses() -> None:
             load_suite(s)
 
 
+def _slug(heading: str) -> str:
+    """The anchor MyST (myst_heading_anchors) and GitHub give a heading."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_every_claim_refuted_in_both_modes_links_its_measured_mechanism() -> None:
+    """The issue's bar: where our verdict differs from the paper's in both modes (so the released column is
+    no ablation that moves it), the claim names where the mechanism is measured, and the link resolves."""
+    claims = {c.id: c for c in load_claims(ROOT / "results" / "claims.yaml")}
+    page = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
+    rows = re.findall(r"^\| \*\*([\w.-]+)\*\*: .*$", page, flags=re.M)
+    assert set(rows) == set(claims)
+    for line in re.findall(r"^\| \*\*[\w.-]+\*\*: .*$", page, flags=re.M):
+        cid = re.match(r"^\| \*\*([\w.-]+)\*\*", line).group(1)  # type: ignore[union-attr]
+        verdicts = re.findall(r"\| \*\*(holds|does not hold|inconclusive|not testable[^*]*)\*\*:", line)
+        assert len(verdicts) == 2, line
+        if verdicts == ["does not hold", "does not hold"]:
+            assert claims[cid].why, f"{cid} does not hold in either mode and has no why:"
+    for c in claims.values():
+        if not c.why:
+            continue
+        target, _, anchor = c.why.partition("#")
+        doc = ROOT / "docs" / target
+        assert doc.is_file(), c.why
+        heads = {_slug(h) for h in re.findall(r"^#{1,4} (.+)$", doc.read_text(encoding="utf-8"), flags=re.M)}
+        assert not anchor or anchor in heads, f"{c.id}: no heading {anchor!r} in {target}"
+
+
 # ---------------------------------------------------------------------- CLI
 
 
@@ -408,6 +436,8 @@ def test_every_test_gives_either_verdict_on_the_committed_exports(tmp_path: Path
         ("metric: srr", "unknown metric 'srr'"),
         ("metric: sr, direction: decreasing", "direction: 'decreasing' is not one of higher, lower"),
         ("metric: sr, var: seed", "var: 'seed' is not one of"),
+        ("metric: sr, why: see the planners page", "why: expected a link target"),
+        ("metric: sr, why: 'https://example.org/x'", "why: expected a link target"),
     ],
 )
 def test_claims_file_rejects_typos_that_would_give_no_data(tmp_path: Path, entry: str, message: str) -> None:

@@ -201,6 +201,19 @@ def test_jobs_from_suite_order_seeds_and_dedup(toy: Path) -> None:
     assert [j.key for j in toy_jobs(twice)] == [j.key for j in jobs]
 
 
+def test_jobs_from_suite_planner_params_make_a_variant(toy: Path) -> None:
+    """An ablation's variant (benchmarks/ablation.py): the same episodes in the same order with the
+    parameter set, new keys; the value at its default is the baseline's key; an undeclared name fails."""
+    base = toy_jobs()
+    variant = toy_jobs(planner_params={"gain": "2.5"})
+    assert [(j.scenario_params, j.seed) for j in variant] == [(j.scenario_params, j.seed) for j in base]
+    assert all(dict(j.planner_params)["gain"] == 2.5 for j in variant)
+    assert not {j.key for j in variant} & {j.key for j in base}
+    assert [j.key for j in toy_jobs(planner_params={"gain": 1.0})] == [j.key for j in base]
+    with pytest.raises(ParamError, match="gian"):
+        toy_jobs(planner_params={"gian": 2})
+
+
 # ---------------------------------------------------------------------- rows
 
 

@@ -17,6 +17,9 @@ A claims file (YAML, e.g. ``results/claims.yaml``) is a list of entries::
       margin: 5                                # close: |A - B| within this (the metric's unit)
       var: humans                              # trend: the axis (humans, level, distance, x)
       threshold: 30                            # below: every group's mean under this
+      note: ...                                # optional: shown under the claim's comparisons
+      why: results-why.md#a-heading            # optional: where the measured mechanism behind a
+                                               # verdict that differs from the paper's is written
 
 Row fields usable in ``where_rows``, ``per`` and the arms: ``planner``, ``family``, ``scenario``
 (without version), ``follow``, ``distance``, ``humans``, ``level`` and ``x`` (the position and
@@ -106,6 +109,7 @@ _KEYS = (
     "threshold",
     "alpha",
     "note",
+    "why",
 )
 
 
@@ -130,6 +134,9 @@ class Claim:
     threshold: float | None = None
     alpha: float = 0.05
     note: str = ""
+    #: Where the measured mechanism behind a verdict that differs from the paper is written up:
+    #: a Markdown link target relative to the results page (``results-why.md#anchor``).
+    why: str = ""
 
 
 @dataclass(slots=True)
@@ -205,7 +212,12 @@ def load_claims(path: str | Path) -> list[Claim]:
             threshold=None if e.get("threshold") is None else float(e["threshold"]),
             alpha=float(e.get("alpha", 0.05)),
             note=str(e.get("note", "")),
+            why=str(e.get("why", "")).strip(),
         )
+        if c.why and (any(ch.isspace() for ch in c.why) or "://" in c.why):
+            raise FollowbenchError(
+                f"{where}.why: expected a link target such as results-why.md#a-heading, got {c.why!r}"
+            )
         known = _metric_names()
         for m in c.metrics:
             if m not in known:

@@ -502,6 +502,9 @@ def _claims_section(
         detail += [f"### {c.id}", "", f"> {c.quote}", "", f"{c.where}. {c.claim.rstrip('.')}.", ""]
         if c.note:
             detail += [c.note, ""]
+        if c.why:
+            page = c.why.partition("#")[0] or c.why
+            detail += [f"Why our verdicts differ from the paper's: the measured mechanism is in [{page}]({c.why}).", ""]
         for mode in ctx.modes:
             views = suite_views(ctx.members[mode], c.suites)
             res: ClaimResult = evaluate_claim(
@@ -514,7 +517,8 @@ def _claims_section(
             detail.append("")
         metrics = ", ".join(c.metrics)
         test = f"{c.test} ({metrics}; suite {', '.join(c.suites)})"
-        body.append([f"**{c.id}**: {c.claim}", f"“{_short(c.quote)}” ({c.where})", test, *cells])
+        why = f" ([why ours differ]({c.why}))" if c.why else ""
+        body.append([f"**{c.id}**: {c.claim}{why}", f"“{_short(c.quote)}” ({c.where})", test, *cells])
     return lines + _table(head, body) + [""], detail
 
 

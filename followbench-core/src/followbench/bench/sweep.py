@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -138,6 +138,7 @@ def jobs_from_suite(
     simulator: str | None = None,
     registry: Any = None,
     compat: str | None = None,
+    planner_params: Mapping[str, Any] | None = None,
 ) -> list[EpisodeJob]:
     """Every (planner x episode) job of ``suite`` (a :class:`followbench.suite.Suite`), in
     the suite's order, planners innermost (so an interrupted sweep has comparable data for
@@ -145,7 +146,9 @@ def jobs_from_suite(
     (same key) are dropped. ``seeds``: keep only the first ``seeds`` seeds of each entry.
     ``compat``: the compatibility mode (default the suite's ``compat``, else ``followbench``);
     ``profile`` ``None``: the mode's profile (:func:`followbench.compat.compat_profile`),
-    ``simulator`` ``None`` its simulator (:func:`followbench.compat.compat_simulator`)."""
+    ``simulator`` ``None`` its simulator (:func:`followbench.compat.compat_simulator`).
+    ``planner_params``: parameter values given to every planner (each must declare them; they win
+    over the compat values), e.g. an ablation's variant."""
     factory = JobFactory(registry)
     names = select_planners(getattr(suite, "planners", None), planners, factory.registry)
     if seeds is not None and seeds < 1:
@@ -176,6 +179,7 @@ def jobs_from_suite(
                     p,
                     ep.scenario,
                     ep.seed,
+                    planner_params=planner_params,
                     scenario_params=ep.scenario_params(),
                     profile=profile,
                     realtime=realtime,

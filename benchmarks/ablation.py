@@ -1,0 +1,176 @@
+"""A planner-parameter ablation on a suite, paired with a baseline store's episodes.
+
+    python benchmarks/ablation.py SUITE --planner mpc-traj --set nis_threshold=1000000 \\
+        [--compat released] [--seeds 3] [--where family=layout --where follow=side] \\
+        --baseline BASE.sqlite --store VARIANT.sqlite [--workers 2] [--by scenario,follow]
+
+Every job of SUITE for PLANNER (``fb bench``'s jobs: ``followbench.bench.sweep.jobs_from_suite``)
+is built twice: as the baseline (the planner's parameters as ``fb bench`` runs them, so its key is
+the baseline store's) and with the ``--set`` values (a new key: the variant). ``--where`` keeps the
+jobs whose family / scenario / seed / follow / distance / scenario parameter equals the value. The
+variant jobs run into ``--store`` (resumable, like ``fb bench``); then every job found in both
+stores is paired and the script prints, per ``--by`` group and overall, baseline vs variant SR,
+ASR, TVR, TinTPerson and the share of episodes with an obstacle / human / target collision, with
+the paired test of ``followbench.bench.stats.paired_test`` (exact McNemar for SR-like values,
+Wilcoxon otherwise). Nothing is run for the baseline: run it first with ``fb bench``. ``--others
+mpc,mpc-ds`` adds the means of those planners' rows of the baseline store on the same episodes.
+
+This is how docs/results-why.md measures the mechanism behind a claim that does not hold.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import defaultdict
+from typing import Any
+
+import numpy as np
+
+from followbench.bench.executors import make_executor
+from followbench.bench.stats import paired_test
+from followbench.bench.store import ResultStore
+from followbench.bench.sweep import jobs_from_suite, run_sweep
+from followbench.errors import FollowbenchError
+from followbench.suite import load_suite
+
+METRICS = ("sr", "asr", "tvr", "tin_tperson")
+COLLISIONS = ("collisions_obstacle", "collisions_human", "collisions_target")
+
+
+def _kv(items: list[str], what: str) -> dict[str, str]:
+    out = {}
+    for it in items:
+        k, sep, v = it.partition("=")
+        if not sep or not k:
+            raise SystemExit(f"error: {what}: expected KEY=VALUE, got {it!r}")
+        out[k] = v
+    return out
+
+
+def _attr(job: Any, name: str) -> Any:
+    if name == "family":
+        return job.family
+    if name == "scenario":
+        return job.scenario
+    if name == "seed":
+        return job.seed
+    return dict(job.scenario_params).get(name)
+
+
+def _matches(job: Any, where: dict[str, str]) -> bool:
+    return all(str(_attr(job, k)) == v for k, v in where.items())
+
+
+def _value(row: dict[str, Any], metric: str) -> float | None:
+    m = row.get("metrics") or {}
+    if metric in COLLISIONS:
+        v = m.get(metric)
+        return None if v is None else (100.0 if v > 0 else 0.0)
+    v = m.get(metric)
+    return None if v is None else float(v)
+
+
+def compare(pairs: list[tuple[dict[str, Any], dict[str, Any]]], label: str, rng: np.random.Generator) -> None:
+    cells = [f"{label} ({len(pairs)} pairs)"]
+    for metric in METRICS + COLLISIONS:
+        vals = [(_value(b, metric), _value(v, metric)) for b, v in pairs]
+        vals = [(x, y) for x, y in vals if x is not None and y is not None]
+        if not vals:
+            cells.append(f"{metric} -")
+            continue
+        t = paired_test([y for _, y in vals], [x for x, _ in vals], rng, n_boot=1000)
+        cells.append(f"{metric} {t.mean_b:.1f} -> {t.mean_a:.1f} (p {t.p:.3f})")
+    print(" | ".join(cells))
+
+
+def summary(rows: list[dict[str, Any]], label: str) -> None:
+    """Means of the same metrics (no test): another planner's rows on the same episodes."""
+    cells = [f"{label} ({len(rows)} episodes)"]
+    for metric in METRICS + COLLISIONS:
+        vals = [x for x in (_value(r, metric) for r in rows) if x is not None]
+        cells.append(f"{metric} {np.mean(vals):.1f}" if vals else f"{metric} -")
+    print(" | ".join(cells))
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except FollowbenchError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(argv: list[str] | None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("suite")
+    ap.add_argument("--planner", required=True)
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE", required=True)
+    ap.add_argument("--where", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--compat", default=None, choices=("followbench", "released"))
+    ap.add_argument("--seeds", type=int, default=None)
+    ap.add_argument("--baseline", required=True)
+    ap.add_argument("--store", required=True)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--by", default="scenario,follow", help="comma-separated job attributes to group by")
+    ap.add_argument("--no-run", action="store_true", help="only compare what the stores hold")
+    ap.add_argument(
+        "--others",
+        default="",
+        help="comma-separated planners whose baseline-store rows on the same "
+        "episodes are summarised beside (e.g. mpc,mpc-ds)",
+    )
+    a = ap.parse_args(argv)
+    suite = load_suite(a.suite)
+    where = _kv(a.where, "--where")
+    sets = _kv(a.sets, "--set")
+    base_jobs = [j for j in jobs_from_suite(suite, [a.planner], seeds=a.seeds, compat=a.compat) if _matches(j, where)]
+    var_jobs = [
+        j
+        for j in jobs_from_suite(suite, [a.planner], seeds=a.seeds, compat=a.compat, planner_params=sets)
+        if _matches(j, where)
+    ]
+    if not base_jobs:
+        print("error: --where keeps no job of the suite", file=sys.stderr)
+        return 2
+    print(f"{a.planner} {sets} on {a.suite} ({len(var_jobs)} jobs, where {where or 'all'})")
+    if not a.no_run:
+        with ResultStore(a.store) as store:
+            run_sweep(var_jobs, store, make_executor("process", a.workers))
+    with ResultStore(a.baseline, create=False, readonly=True) as st:
+        base_rows = {r["key"]: r for r in st.iter_rows(where="WHERE planner = ?", args=(a.planner,))}
+    with ResultStore(a.store, create=False, readonly=True) as st:
+        var_rows = {r["key"]: r for r in st.iter_rows(where="WHERE planner = ?", args=(a.planner,))}
+    by = [b for b in a.by.split(",") if b]
+    groups: dict[tuple[Any, ...], list[tuple[dict[str, Any], dict[str, Any]]]] = defaultdict(list)
+    pairs = []
+    for bj, vj in zip(base_jobs, var_jobs, strict=True):
+        if bj.key in base_rows and vj.key in var_rows:
+            pair = (base_rows[bj.key], var_rows[vj.key])
+            pairs.append(pair)
+            groups[tuple(_attr(bj, k) for k in by)].append(pair)
+    rng = np.random.default_rng(0)
+    print("baseline -> variant, % of episodes (collisions: % with at least one)")
+    for key in sorted(groups, key=str):
+        compare(groups[key], " ".join(map(str, key)), rng)
+    compare(pairs, "all", rng)
+    others = [o for o in a.others.split(",") if o]
+    if others:
+        print("the baseline store's rows of other planners on the same episodes (means)")
+    for other in others:
+        jobs = [j for j in jobs_from_suite(suite, [other], seeds=a.seeds, compat=a.compat) if _matches(j, where)]
+        with ResultStore(a.baseline, create=False, readonly=True) as st:
+            rows = {r["key"]: r for r in st.iter_rows(where="WHERE planner = ?", args=(other,))}
+        found = [rows[j.key] for j in jobs if j.key in rows]
+        grouped: dict[tuple[Any, ...], list[dict[str, Any]]] = defaultdict(list)
+        for j in jobs:
+            if j.key in rows:
+                grouped[tuple(_attr(j, k) for k in by)].append(rows[j.key])
+        for key in sorted(grouped, key=str):
+            summary(grouped[key], f"{other} {' '.join(map(str, key))}")
+        summary(found, f"{other} all")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
