@@ -31,7 +31,7 @@ from followbench.bench.executors import make_executor
 from followbench.bench.stats import paired_test
 from followbench.bench.store import ResultStore
 from followbench.bench.sweep import jobs_from_suite, run_sweep
-from followbench.errors import FollowbenchError
+from followbench.errors import FollowbenchError, ParamError
 from followbench.suite import load_suite
 
 METRICS = ("sr", "asr", "tvr", "tin_tperson")
@@ -43,7 +43,7 @@ def _kv(items: list[str], what: str) -> dict[str, str]:
     for it in items:
         k, sep, v = it.partition("=")
         if not sep or not k:
-            raise SystemExit(f"error: {what}: expected KEY=VALUE, got {it!r}")
+            raise ParamError(f"{what}: expected KEY=VALUE, got {it!r}")
         out[k] = v
     return out
 

@@ -68,3 +68,5 @@ def test_bad_input_is_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixt
     assert err.startswith("error: ") and "gaol_variant" in err and err.count("\n") == 1
     assert ablation.main([*common, "--set", "goal_variant=released", "--where", "follow=front"]) == 2
     assert "keeps no job" in capsys.readouterr().err
+    assert ablation.main([*common, "--set", "goal_variant"]) == 2
+    assert "--set: expected KEY=VALUE, got 'goal_variant'" in capsys.readouterr().err
