@@ -124,51 +124,48 @@ def _main(argv: list[str] | None) -> int:
     suite = load_suite(a.suite)
     where = _kv(a.where, "--where")
     sets = _kv(a.sets, "--set")
-    base_jobs = [j for j in jobs_from_suite(suite, [a.planner], seeds=a.seeds, compat=a.compat) if _matches(j, where)]
-    var_jobs = [
-        j
-        for j in jobs_from_suite(suite, [a.planner], seeds=a.seeds, compat=a.compat, planner_params=sets)
-        if _matches(j, where)
-    ]
+    by = [b for b in a.by.split(",") if b]
+
+    def jobs(planner: str, params: dict[str, str] | None = None) -> list[Any]:
+        got = jobs_from_suite(suite, [planner], seeds=a.seeds, compat=a.compat, planner_params=params)
+        return [j for j in got if _matches(j, where)]
+
+    def rows(path: str, planner: str) -> dict[str, dict[str, Any]]:
+        with ResultStore(path, create=False, readonly=True) as st:
+            return {r["key"]: r for r in st.iter_rows(where="WHERE planner = ?", args=(planner,))}
+
+    def group(job: Any) -> tuple[Any, ...]:
+        return tuple(_attr(job, k) for k in by)
+
+    base_jobs, var_jobs = jobs(a.planner), jobs(a.planner, sets)
     if not base_jobs:
-        print("error: --where keeps no job of the suite", file=sys.stderr)
-        return 2
+        raise ParamError("--where keeps no job of the suite")
     print(f"{a.planner} {sets} on {a.suite} ({len(var_jobs)} jobs, where {where or 'all'})")
     if not a.no_run:
         with ResultStore(a.store) as store:
             run_sweep(var_jobs, store, make_executor("process", a.workers))
-    with ResultStore(a.baseline, create=False, readonly=True) as st:
-        base_rows = {r["key"]: r for r in st.iter_rows(where="WHERE planner = ?", args=(a.planner,))}
-    with ResultStore(a.store, create=False, readonly=True) as st:
-        var_rows = {r["key"]: r for r in st.iter_rows(where="WHERE planner = ?", args=(a.planner,))}
-    by = [b for b in a.by.split(",") if b]
+    base_rows, var_rows = rows(a.baseline, a.planner), rows(a.store, a.planner)
     groups: dict[tuple[Any, ...], list[tuple[dict[str, Any], dict[str, Any]]]] = defaultdict(list)
-    pairs = []
     for bj, vj in zip(base_jobs, var_jobs, strict=True):
         if bj.key in base_rows and vj.key in var_rows:
-            pair = (base_rows[bj.key], var_rows[vj.key])
-            pairs.append(pair)
-            groups[tuple(_attr(bj, k) for k in by)].append(pair)
+            groups[group(bj)].append((base_rows[bj.key], var_rows[vj.key]))
     rng = np.random.default_rng(0)
     print("baseline -> variant, % of episodes (collisions: % with at least one)")
     for key in sorted(groups, key=str):
         compare(groups[key], " ".join(map(str, key)), rng)
-    compare(pairs, "all", rng)
+    compare([p for key in sorted(groups, key=str) for p in groups[key]], "all", rng)
     others = [o for o in a.others.split(",") if o]
     if others:
         print("the baseline store's rows of other planners on the same episodes (means)")
     for other in others:
-        jobs = [j for j in jobs_from_suite(suite, [other], seeds=a.seeds, compat=a.compat) if _matches(j, where)]
-        with ResultStore(a.baseline, create=False, readonly=True) as st:
-            rows = {r["key"]: r for r in st.iter_rows(where="WHERE planner = ?", args=(other,))}
-        found = [rows[j.key] for j in jobs if j.key in rows]
+        found = rows(a.baseline, other)
         grouped: dict[tuple[Any, ...], list[dict[str, Any]]] = defaultdict(list)
-        for j in jobs:
-            if j.key in rows:
-                grouped[tuple(_attr(j, k) for k in by)].append(rows[j.key])
+        for j in jobs(other):
+            if j.key in found:
+                grouped[group(j)].append(found[j.key])
         for key in sorted(grouped, key=str):
             summary(grouped[key], f"{other} {' '.join(map(str, key))}")
-        summary(found, f"{other} all")
+        summary([r for key in sorted(grouped, key=str) for r in grouped[key]], f"{other} all")
     return 0
 
 

@@ -197,10 +197,9 @@ def test_every_claim_refuted_in_both_modes_links_its_measured_mechanism() -> Non
     no ablation that moves it), the claim names where the mechanism is measured, and the link resolves."""
     claims = {c.id: c for c in load_claims(ROOT / "results" / "claims.yaml")}
     page = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
-    rows = re.findall(r"^\| \*\*([\w.-]+)\*\*: .*$", page, flags=re.M)
-    assert set(rows) == set(claims)
-    for line in re.findall(r"^\| \*\*[\w.-]+\*\*: .*$", page, flags=re.M):
-        cid = re.match(r"^\| \*\*([\w.-]+)\*\*", line).group(1)  # type: ignore[union-attr]
+    rows = re.findall(r"^\| \*\*([\w.-]+)\*\*: (.*)$", page, flags=re.M)
+    assert {cid for cid, _ in rows} == set(claims)
+    for cid, line in rows:
         verdicts = re.findall(r"\| \*\*(holds|does not hold|inconclusive|not testable[^*]*)\*\*:", line)
         assert len(verdicts) == 2, line
         if verdicts == ["does not hold", "does not hold"]:
