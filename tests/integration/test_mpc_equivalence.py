@@ -32,6 +32,9 @@ SCENES = (("cluttered", {"obstacles": 20, "humans": 30}, 0), ("perpendicular", {
 STEPS = 36
 HIDDEN = (16, 30)
 PLANNERS = ("mpc", "mpc-traj", "mpc-ds")
+#: parameters of behaviour fixes made after the recording, held at the recorded behaviour (the
+#: recording checks the speed work; the fixes have tests of their own)
+PARAMS: dict[str, dict[str, Any]] = {"mpc-traj": {"prediction_heading": "differences"}}
 TOL = 1e-6
 #: planned horizons are padded to this many points (mpc-traj: 21) with NaN
 _PATH_ROWS = 21
@@ -82,7 +85,7 @@ def compute() -> dict[str, np.ndarray]:
     for name in PLANNERS:
         cmds, paths = [], []
         for ctx, observations in episodes:
-            planner = make_planner(name, {}).obj
+            planner = make_planner(name, PARAMS.get(name, {})).obj
             planner.reset(ctx, np.random.default_rng(0))
             for obs in observations:
                 c, p = _row(planner.plan(obs))

@@ -40,3 +40,33 @@ def test_parameters_are_keyed_at_their_default_unless_declared_otherwise() -> No
     # only the declared late parameters are left out; `humans` (an original one) is keyed at its default
     assert set(job.unkeyed) == {("scenario", "routes"), ("scenario", "people_accel"), ("scenario", "robot_avoidance")}
     assert "humans" in job.identity()["scenario"]["params"]
+
+
+def test_a_late_fix_keeps_the_released_keys_and_rekeys_the_default() -> None:
+    """``keyed_at_released=False`` (mpc-traj's ``prediction_heading``, a fix added after the stores):
+    under compat released at its released value it is left out of the key, so the released rows,
+    which ran that value, keep resuming; the default, a new behaviour, is keyed."""
+    factory = JobFactory()
+    released = factory.make("mpc-traj", "perpendicular", 4, compat="released")
+    assert dict(released.planner_params)["prediction_heading"] == "differences"
+    assert ("planner", "prediction_heading") in released.unkeyed
+    before = dataclasses.replace(
+        released,
+        planner_params=tuple(p for p in released.planner_params if p[0] != "prediction_heading"),
+        unkeyed=tuple(u for u in released.unkeyed if u != ("planner", "prediction_heading")),
+    )
+    assert before.compute_key() == released.key
+    default = factory.make("mpc-traj", "perpendicular", 4)
+    assert ("planner", "prediction_heading") not in default.unkeyed
+    assert default.identity()["planner"]["params"]["prediction_heading"] == "held"
+    # outside compat released the released value is keyed like any other
+    explicit = factory.make("mpc-traj", "perpendicular", 4, planner_params={"prediction_heading": "differences"})
+    assert explicit.identity()["planner"]["params"]["prediction_heading"] == "differences"
+    assert explicit.key != default.key
+
+
+def test_keyed_at_released_needs_a_released_value() -> None:
+    import pytest
+
+    with pytest.raises(ValueError, match="keyed_at_released=False needs a released value"):
+        ParamSpec(name="x", type="int", default=1, keyed_at_released=False)

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from followbench.params import compat_values
 from followbench.sim.robot import integrate
@@ -16,7 +18,12 @@ from followbench.types import AgentSpec, People, Person, RobotState, VisibilityS
 from followbench_planners.mpc.dubins import dubins_length, dubins_path
 from followbench_planners.mpc.mpc import MPCPlanner
 from followbench_planners.mpc.mpc_ds import MPCDSPlanner
-from followbench_planners.mpc.mpc_traj import MPCTrajPlanner, resample_path
+from followbench_planners.mpc.mpc_traj import (
+    MPCTrajPlanner,
+    held_prediction_headings,
+    prediction_headings,
+    resample_path,
+)
 from followbench_planners.mpc.search_field import (
     fluid,
     half_disk_lattice,
@@ -99,6 +106,53 @@ def test_reference_is_the_predicted_trajectory_resampled_at_the_target_speed() -
     t = _walker(4)
     assert xs[0] == pytest.approx(t.x + 0.1 - 1.8, abs=0.02)  # first predicted position (one step ahead)
     assert np.allclose(np.diff(xs), 0.07, atol=0.005) and np.allclose(ys, 0.0, atol=1e-6)
+
+
+def _stopper(k: int, stop: int = 20) -> Person:
+    """A target walking +x at 1 m/s that stops at step ``stop`` and stands."""
+    if k < stop:
+        return Person(id=0, x=2.0 + 0.1 * k, y=0.0, vx=1.0, vy=0.0)
+    return Person(id=0, x=2.0 + 0.1 * stop, y=0.0, vx=0.0, vy=0.0)
+
+
+@pytest.mark.parametrize("variant", ["held", "differences"])
+def test_a_stopped_target_keeps_the_reference_behind_it(variant: str) -> None:
+    """The target stops at x = 4 m. Its CVKF velocity decays through zero and reverses in
+    sub-millimetre steps; atan2 of those steps (released) turns the predicted target round, and the
+    back-following reference 1.8 m behind it jumps to x = 5.8 m, the far side. Ours holds the
+    heading below the heading hold's 0.01 m/s and the reference stays behind the target."""
+    out = _run(MPCTrajPlanner(prediction_heading=variant), [_stopper(k) for k in range(120)])
+    ends = np.array([c.debug.info["ref_x_20"] for c in out])
+    assert ends[:20].max() < 4.0  # walking: behind the target either way
+    far = np.flatnonzero(ends > 4.0)
+    if variant == "held":
+        assert far.size == 0 and np.allclose(ends[60:], 4.0 - 1.8, atol=0.05)
+    else:
+        assert far.size > 20 and ends[far].min() > 5.5  # the released flip, on the far side for good
+
+
+def test_prediction_headings_hand_worked() -> None:
+    back = np.array([[0.0, 0.0], [-0.0005, 0.0], [-0.001, 0.0]])  # a reversed sub-mm CV rollout
+    assert np.allclose(prediction_headings(back, 0.0), math.pi)
+    assert np.allclose(held_prediction_headings(back, 0.25, 0.001), 0.25)  # all held: the shared heading
+    turn = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.1, 0.1], [0.1, 0.1005]])
+    # a zero step is atan2(0, 0) = 0 in the release; ours keeps the +y of the step before
+    assert np.allclose(prediction_headings(turn, 1.0), [0.0, math.pi / 2, 0.0, math.pi / 2, math.pi / 2])
+    assert np.allclose(held_prediction_headings(turn, 1.0, 0.001), [0.0] + [math.pi / 2] * 4)
+    one = np.array([[1.0, 2.0]])
+    assert np.array_equal(prediction_headings(one, 0.5), [0.5])
+    assert np.array_equal(held_prediction_headings(one, 0.5, 0.001), [0.5])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.tuples(st.floats(0.002, 0.3), st.floats(-math.pi, math.pi)), min_size=1, max_size=25),
+    st.floats(-math.pi, math.pi),
+)
+def test_held_headings_equal_the_released_ones_while_every_step_moves(steps: list, heading: float) -> None:
+    d = np.array([[r * math.cos(a), r * math.sin(a)] for r, a in steps])
+    tau = np.vstack([[0.0, 0.0], np.cumsum(d, axis=0)])
+    assert np.allclose(held_prediction_headings(tau, heading, 0.001), prediction_headings(tau, heading))
 
 
 def test_resample_path_by_arc_length() -> None:

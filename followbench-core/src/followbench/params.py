@@ -64,6 +64,12 @@ class ParamSpec:
     already stored: at its default value it is left out of the episode key
     (:mod:`followbench.bench.jobs`), so the stores made before it existed keep resuming and
     keep their rows, which ran with that default. Any other value is keyed as usual.
+
+    ``keyed_at_released`` ``False`` is its counterpart for a fix: a parameter added with a new
+    default to a component whose released episodes are already stored, its ``released`` value
+    being what the component did before. Under ``compat=released``, at that value, it is left
+    out of the key, so the released rows keep resuming; the default (a new behaviour) is keyed,
+    so the rows that ran the old one are not resumed as if they had run the new.
     """
 
     name: str
@@ -75,11 +81,14 @@ class ParamSpec:
     help: str = ""
     released: Any = NOT_RELEASED
     keyed_at_default: bool = True
+    keyed_at_released: bool = True
 
     def __post_init__(self) -> None:
         if self.released is not NOT_RELEASED:
             # a typo in a released value must fail where it is declared, not in a sweep
             self.coerce(self.released, owner=f"released value of {self.name!r}")
+        elif not self.keyed_at_released:
+            raise ValueError(f"parameter {self.name!r}: keyed_at_released=False needs a released value")
 
     @property
     def has_released(self) -> bool:

@@ -12,7 +12,10 @@ same key. The key hashes::
 
 Parameters declared with ``keyed_at_default=False`` (added to a component after stores of it
 existed) are left out of ``params`` while they hold their default, so adding a parameter does
-not orphan the rows already stored (:attr:`EpisodeJob.unkeyed`).
+not orphan the rows already stored (:attr:`EpisodeJob.unkeyed`). Those declared
+``keyed_at_released=False`` (a fix added later, whose released value is the old behaviour) are
+left out under ``compat=released`` while they hold their released value: the released rows keep
+resuming, and the default, a new behaviour, gets new keys.
 
 (``options`` is part of the identity because real-time mode, an N_max override or another
 simulator change the episode; ``compat`` (:mod:`followbench.compat`) so that a released and a
@@ -89,7 +92,8 @@ class EpisodeJob:
     simulator: str = "reference"
     compat: str = "followbench"
     #: Parameters left out of the key: ``("planner", name)`` / ``("scenario", name)`` of those
-    #: declared ``keyed_at_default=False`` that hold their default (module docstring).
+    #: declared ``keyed_at_default=False`` that hold their default, or ``keyed_at_released=False``
+    #: that hold their released value under compat released (module docstring).
     unkeyed: tuple[tuple[str, str], ...] = ()
     key: str = ""
 
@@ -221,7 +225,16 @@ class JobFactory:
                 ("scenario", s_spec, s_resolved),
             )
             for spec in specs
-            if not spec.keyed_at_default and spec.name in resolved and resolved[spec.name] == spec.default
+            if spec.name in resolved
+            and (
+                (not spec.keyed_at_default and resolved[spec.name] == spec.default)
+                or (
+                    not spec.keyed_at_released
+                    and cp.compat == "released"
+                    and spec.has_released
+                    and resolved[spec.name] == spec.released
+                )
+            )
         )
         job = EpisodeJob(
             planner=p_entry.name,

@@ -5,7 +5,11 @@ Released: MedlarTea/follow-bench ``socialRPF/example/robot_person_following/rda_
 + ``RDA_planner/mpc_chasing_traj.py``. Per step, while the target is visible:
 
 * the target's CVKF rollout (the shared track, 2 s = 20 steps) offset to the following pose at
-  distance d + 0.3 m (released ``args.distance + 0.3``) is the goal trajectory;
+  distance d + 0.3 m (released ``args.distance + 0.3``) is the goal trajectory, the target's
+  heading at each point being the direction of its predicted step (released ``getRobotGoalTraj``);
+  ours keeps the heading before a step slower than the shared heading hold's 0.01 m/s
+  (``prediction_heading=held``), because a stopped target's CVKF velocity decays through zero and
+  reverses, which turns the heading round and puts the following pose on the target's far side;
 * before the track's history fills (fewer than ``curve_history`` measurements), a Dubins curve
   from the robot to that pose instead (released ``gctl`` curve, radius 5 m, step 0.1 m). The
   released CVKF history is 1 measurement and the check comes after the update, so the released
@@ -46,7 +50,7 @@ from followbench_planners.common.base import COMMON_PARAMS, ControlOutput, Perce
 from followbench_planners.mpc.base import RDA_PARAMS, RDAPlannerBase, cluster_params
 from followbench_planners.mpc.dubins import dubins_path
 
-__all__ = ["MPCTrajPlanner", "resample_path"]
+__all__ = ["MPCTrajPlanner", "held_prediction_headings", "prediction_headings", "resample_path"]
 
 _SCRIPT = "rda_traj_planner_diff.py"
 
@@ -80,6 +84,36 @@ def resample_path(path: FloatArray, spacing: float, n: int) -> FloatArray:
     y = np.interp(q, s, p[:, 1])
     th = np.unwrap(p[:, 2])
     return np.column_stack((x, y, np.interp(q, s, th)))
+
+
+def prediction_headings(tau: FloatArray, heading: float) -> FloatArray:
+    """Released getRobotGoalTraj: the heading (n,) at each point of the predicted trajectory
+    ``tau`` (n, 2) is atan2 of its step to the next point, the last one repeated; ``heading``
+    where the trajectory does not move at all (every step under 1e-9 m) or has one point."""
+    d = np.diff(tau, axis=0)
+    if not d.shape[0]:
+        return np.full(tau.shape[0], heading)
+    yaw = np.arctan2(d[:, 1], d[:, 0])
+    yaw = np.append(yaw, yaw[-1])
+    if (np.hypot(d[:, 0], d[:, 1]) < 1e-9).all():
+        yaw[:] = heading
+    return yaw
+
+
+def held_prediction_headings(tau: FloatArray, heading: float, min_step_m: float) -> FloatArray:
+    """Ours: as :func:`prediction_headings`, but a step shorter than ``min_step_m`` (the heading
+    hold's speed times dt) keeps the heading of the step before it, and ``heading`` (the shared
+    target heading, itself held below that speed) precedes the first step. A stopped target's
+    CVKF velocity decays through zero and reverses; atan2 of those sub-millimetre steps turns the
+    target round, and with it a theta-based following pose."""
+    d = np.diff(tau, axis=0)
+    if not d.shape[0]:
+        return np.full(tau.shape[0], heading)
+    moving = np.hypot(d[:, 0], d[:, 1]) >= min_step_m
+    seg = np.arctan2(d[:, 1], d[:, 0])
+    last = np.maximum.accumulate(np.where(moving, np.arange(d.shape[0]), -1))
+    yaw = np.where(last >= 0, seg[np.maximum(last, 0)], heading)
+    return np.append(yaw, yaw[-1])
 
 
 class MPCTrajPlanner(RDAPlannerBase):
@@ -129,6 +163,19 @@ class MPCTrajPlanner(RDAPlannerBase):
             low=0.0,
             high=5.0,
             help=f"m/s; lower bound of the reference speed (released 0.1, {_SCRIPT})",
+        ),
+        ParamSpec(
+            name="prediction_heading",
+            type="str",
+            default="held",
+            choices=("held", "differences"),
+            help="target heading along its predicted trajectory, which places the following poses: held = the "
+            "direction of each predicted step, kept from the step before (from the shared target heading) while the "
+            "step is slower than the heading hold's 0.01 m/s (ours; a stopped target's CVKF velocity decays through "
+            "zero and its direction flips, which moves a theta-based pose to the target's far side); differences = "
+            f"atan2 of every step, however short (released getRobotGoalTraj, {_SCRIPT})",
+            released="differences",
+            keyed_at_released=False,  # added after the released stores: the released rows ran it
         ),
         ParamSpec(
             name="curve_history",
@@ -209,15 +256,10 @@ class MPCTrajPlanner(RDAPlannerBase):
             self._tau = None
         else:
             tau = np.asarray(per.target_prediction.means[0, :T], float)  # steps 1..T after the sighting
-            d = np.diff(tau, axis=0)
-            if d.shape[0]:
-                yaw = np.arctan2(d[:, 1], d[:, 0])
-                yaw = np.append(yaw, yaw[-1])  # released getRobotGoalTraj: the last heading repeated
-                still = np.hypot(d[:, 0], d[:, 1]) < 1e-9
-                if still.all():
-                    yaw[:] = per.target_heading
+            if p["prediction_heading"] == "held":
+                yaw = held_prediction_headings(tau, per.target_heading, self.heading.min_speed_mps * dt)
             else:
-                yaw = np.full(tau.shape[0], per.target_heading)
+                yaw = prediction_headings(tau, per.target_heading)
             path = self.selector.goal_trajectory(tau, yaw, rpos, distance=dist)
             self._tau = tau
         ref = resample_path(path, speed * dt, T + 1)
