@@ -10,7 +10,8 @@ the baseline store's) and with the ``--set`` values (a new key: the variant). ``
 jobs whose family / scenario / seed / follow / distance / scenario parameter equals the value. The
 variant jobs run into ``--store`` (resumable, like ``fb bench``); then every job found in both
 stores is paired and the script prints, per ``--by`` group and overall, baseline vs variant SR,
-ASR, TVR, TinTPerson and the share of episodes with an obstacle / human / target collision, with
+ASR, TVR, TinTPerson, TinPrivate, jerk and the share of episodes with an obstacle / human / target
+collision, with
 the paired test of ``followbench.bench.stats.paired_test`` (exact McNemar for SR-like values,
 Wilcoxon otherwise). Nothing is run for the baseline: run it first with ``fb bench``. ``--others
 mpc,mpc-ds`` adds the means of those planners' rows of the baseline store on the same episodes.
@@ -34,7 +35,7 @@ from followbench.bench.sweep import jobs_from_suite, run_sweep
 from followbench.errors import FollowbenchError, ParamError
 from followbench.suite import load_suite
 
-METRICS = ("sr", "asr", "tvr", "tin_tperson")
+METRICS = ("sr", "asr", "tvr", "tin_tperson", "tin_private", "jerk")
 COLLISIONS = ("collisions_obstacle", "collisions_human", "collisions_target")
 
 
