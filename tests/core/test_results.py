@@ -556,3 +556,33 @@ def test_a_pooled_suite_counts_an_episode_in_every_cell_it_belongs_to() -> None:
     assert covered == {("paper-table5", c) for m in ms for c in m.cells}
     assert len(covered) > len({m.cell for m in ms})
     assert covered <= {("paper-table5", c) for c in suite_cells(suite)}
+
+
+def test_rows_stored_before_a_late_scene_parameter_pair_with_rows_that_record_it() -> None:
+    """A planner run again after ``people_accel`` / ``robot_avoidance`` / ``routes`` existed
+    records them (at their defaults); the other planners' older rows of the same episodes do not.
+    They are the same episodes (the key leaves those parameters out at their defaults), and pair."""
+    from followbench.bench.inputs import identity, scene_params
+
+    base = {"planner": "mpc", "scenario": "perpendicular-v1", "seed": 3, "follow": "back", "distance": 1.5}
+    old = {**base, "scenario_params": {"humans": 20, "crowd": "orca", "follow": "back", "distance": 1.5}}
+    new = {
+        **base,
+        "planner": "mpc-traj",
+        "scenario_params": {**old["scenario_params"], "routes": "followbench", "people_accel": "limited"},
+    }
+    assert scene_params(new) == {"humans": 20, "crowd": "orca"}
+    assert identity(old, ("planner",)) == identity(new, ("planner",))
+    # away from its default a late parameter is part of the episode, as in the key
+    other = {**new, "scenario_params": {**new["scenario_params"], "routes": "released"}}
+    assert identity(other, ("planner",)) != identity(old, ("planner",))
+    # a scene that is not installed keeps every parameter it records
+    ghost = {**new, "scenario": "not-installed-v1"}
+    assert scene_params(ghost)["people_accel"] == "limited"
+    board = leaderboard(
+        [{**old, "metrics": {"sr": 100.0}, "success": 1}, {**new, "metrics": {"sr": 0.0}, "success": 0}],
+        "sr",
+        n_boot=50,
+    )
+    (pair,) = board.pairs
+    assert {pair[0], pair[1]} == {"mpc", "mpc-traj"} and pair[2].n_pairs == 1

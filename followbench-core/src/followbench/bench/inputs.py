@@ -34,6 +34,7 @@ __all__ = [
     "identity",
     "load_inputs",
     "members",
+    "scene_params",
     "suite_cells",
 ]
 
@@ -203,14 +204,40 @@ def _same(a: Any, b: Any) -> bool:
     return bool(a == b)
 
 
+@functools.lru_cache(maxsize=256)
+def _late_scenario_defaults(scenario: str) -> tuple[tuple[str, Any], ...]:
+    """The parameters of the installed scenario ``scenario`` declared ``keyed_at_default=False``
+    (added after episodes of it were stored, :class:`followbench.params.ParamSpec`), with their
+    defaults; none for a scenario that is not installed."""
+    from followbench.plugins import get_registry
+
+    try:
+        cls = get_registry().load("scenario", scenario)
+    except FollowbenchError:
+        return ()
+    return tuple((s.name, s.default) for s in (getattr(cls, "params_spec", ()) or ()) if not s.keyed_at_default)
+
+
+def scene_params(row: dict[str, Any]) -> dict[str, Any]:
+    """A row's scene parameters less the following ones (follow, distance, side) and, as in the
+    episode key, less those declared ``keyed_at_default=False`` that hold their default: the rows
+    stored before such a parameter existed do not record it, and a planner run again later does."""
+    late = dict(_late_scenario_defaults(str(row["scenario"])))
+    return {
+        k: v
+        for k, v in (row.get("scenario_params") or {}).items()
+        if k not in _FOLLOW_KEYS and not (k in late and _same(v, late[k]))
+    }
+
+
 def identity(row: dict[str, Any], drop: Iterable[str] = ()) -> tuple[Any, ...]:
     """What makes two rows the same episode (for pairing planners, or back with side):
-    planner, scene, scene parameters, seed, following mode, distance and side, less the fields in
-    ``drop`` (``follow`` drops ``side`` too)."""
+    planner, scene, scene parameters (:func:`scene_params`), seed, following mode, distance and
+    side, less the fields in ``drop`` (``follow`` drops ``side`` too)."""
     drop = set(drop)
     if "follow" in drop:
         drop.add("side")
-    params = {k: v for k, v in (row.get("scenario_params") or {}).items() if k not in _FOLLOW_KEYS}
+    params = scene_params(row)
     fields = {
         "planner": row["planner"],
         "scenario": base_scenario(row["scenario"]),

@@ -33,6 +33,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from followbench.bench.inputs import scene_params
 from followbench.bench.store import COLUMN_NAMES, JSON_COLUMNS, ResultStore, StoreError
 from followbench.errors import FollowbenchError
 
@@ -339,9 +340,7 @@ def _sweep_rows(rows: list[dict[str, Any]], var: str) -> list[dict[str, Any]]:
 
     def others(r: dict[str, Any]) -> tuple[Any, ...]:
         skip = {var, "humans"} if var == "humans" else {var}
-        return tuple(
-            sorted((k, str(v)) for k, v in r["scenario_params"].items() if k not in skip and k not in _SKIP_VARY)
-        )
+        return tuple(sorted((k, str(v)) for k, v in scene_params(r).items() if k not in skip and k not in _SKIP_VARY))
 
     best: list[dict[str, Any]] = []
     best_n = 1
