@@ -39,7 +39,7 @@
   metric: [sr, asr, tvr]
   a: {planner: mpc-traj}
   b: {planner: [sfm, dwa, dwa-traj, mpc, mpc-ds, bso-hfc, rl]}
-  why: results-why.md#mpc-w-trajs-2-s-horizon
+  why: results-why.md#mpc-w-traj-in-dynamic-and-layout
 
 - id: mpc-traj-weaker-trajectories
   claim: In the Target Trajectory scenes MPC w/ Traj. has a lower SR than MPC and MPC w/ DS.
