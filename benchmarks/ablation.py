@@ -11,9 +11,8 @@ jobs whose family / scenario / seed / follow / distance / scenario parameter equ
 variant jobs run into ``--store`` (resumable, like ``fb bench``); then every job found in both
 stores is paired and the script prints, per ``--by`` group and overall, baseline vs variant SR,
 ASR, TVR, TinTPerson, TinPrivate, jerk and the share of episodes with an obstacle / human / target
-collision, with
-the paired test of ``followbench.bench.stats.paired_test`` (exact McNemar for SR-like values,
-Wilcoxon otherwise). Nothing is run for the baseline: run it first with ``fb bench``. ``--others
+collision, with the paired test of ``followbench.bench.stats.paired_test`` (exact McNemar for
+SR-like values, Wilcoxon otherwise). Nothing is run for the baseline: run it first with ``fb bench``. ``--others
 mpc,mpc-ds`` adds the means of those planners' rows of the baseline store on the same episodes.
 
 This is how docs/results-why.md measures the mechanism behind a claim that does not hold.
@@ -64,12 +63,10 @@ def _matches(job: Any, where: dict[str, str]) -> bool:
 
 
 def _value(row: dict[str, Any], metric: str) -> float | None:
-    m = row.get("metrics") or {}
-    if metric in COLLISIONS:
-        v = m.get(metric)
-        return None if v is None else (100.0 if v > 0 else 0.0)
-    v = m.get(metric)
-    return None if v is None else float(v)
+    v = (row.get("metrics") or {}).get(metric)
+    if v is None:
+        return None
+    return (100.0 if v > 0 else 0.0) if metric in COLLISIONS else float(v)
 
 
 def compare(pairs: list[tuple[dict[str, Any], dict[str, Any]]], label: str, rng: np.random.Generator) -> None:

@@ -229,10 +229,8 @@ class JobFactory:
             and (
                 (not spec.keyed_at_default and resolved[spec.name] == spec.default)
                 or (
-                    not spec.keyed_at_released
-                    and cp.compat == "released"
-                    and spec.has_released
-                    and resolved[spec.name] == spec.released
+                    # keyed_at_released=False implies a released value (ParamSpec checks it)
+                    not spec.keyed_at_released and cp.compat == "released" and resolved[spec.name] == spec.released
                 )
             )
         )

@@ -88,8 +88,9 @@ def resample_path(path: FloatArray, spacing: float, n: int) -> FloatArray:
 
 def prediction_headings(tau: FloatArray, heading: float) -> FloatArray:
     """Released getRobotGoalTraj: the heading (n,) at each point of the predicted trajectory
-    ``tau`` (n, 2) is atan2 of its step to the next point, the last one repeated; ``heading``
-    where the trajectory does not move at all (every step under 1e-9 m) or has one point."""
+    ``tau`` (n, 2) is atan2 of its step to the next point, the last one repeated. Where the
+    trajectory does not move at all (every step under 1e-9 m) or has one point, ``heading`` (ours:
+    the release takes atan2(0, 0) = 0)."""
     d = np.diff(tau, axis=0)
     if not d.shape[0]:
         return np.full(tau.shape[0], heading)
