@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from followbench.sim import geometry as geo
@@ -159,6 +159,7 @@ def test_beam_through_a_vertex_is_not_lost() -> None:
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**31 - 1), fov=st.sampled_from([2 * math.pi, 1.5 * math.pi]))
+@example(seed=1157, fov=2 * math.pi)  # a needle crossed by a beam at 3e-13 rad: was culled as edge-on
 def test_matches_exact_ray_casting(seed: int, fov: float) -> None:
     # random boxes (some with an edge pointing almost at the sensor, seen along it to within
     # a few 1e-11 rad) and people, against ray/segment and ray/circle intersection per beam

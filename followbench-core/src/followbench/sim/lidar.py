@@ -265,8 +265,9 @@ class Lidar:
             a1 = ang[0]
             delta = (ang[1] - a1 + math.pi) % _TWO_PI - math.pi
             w_s = np.abs(delta, out=width[nc:])
-            # culled: the whole line is beyond range, or the segment points at the sensor
-            np.logical_or(np.abs(num) > seg4[4], w_s < 1e-12, out=cull[nc:])
+            # culled: the whole line is beyond range, or the segment points exactly at the sensor (a segment
+            # within 1e-12 rad of that can still be crossed by a beam: hypothesis found one at 3e-13 rad)
+            np.logical_or(np.abs(num) > seg4[4], w_s == 0.0, out=cull[nc:])
             np.add(a1, np.minimum(delta, 0.0), out=start[nc:])
         width[cull] = -8.0
         k, j, split, edge = self._beam_pairs(start, width, theta, nc)
