@@ -17,7 +17,7 @@ from scipy.stats import binomtest, wilcoxon
 
 from followbench.bench.claims import claim_cells, evaluate_claim, load_claims, suite_views
 from followbench.bench.estimate import CostTable, estimate_sweep, measure_costs
-from followbench.bench.inputs import export_compact, load_inputs, members, suite_cells
+from followbench.bench.inputs import export_compact, load_inputs, members, merge_compact, suite_cells
 from followbench.bench.jobs import JobFactory, run_job
 from followbench.bench.leaderboard import leaderboard
 from followbench.bench.stats import holm, mcnemar_exact, paired_test, wilcoxon_signed_rank
@@ -129,6 +129,82 @@ def test_export_round_trips_and_members_find_the_cell(store: Path, tmp_path: Pat
     mem = members(suite, list(b.values()))
     assert len(mem) == 16 and {m.cell for m in mem} <= set(suite_cells(suite))
     assert members(load_suite("layout-f"), list(b.values())) == []
+
+
+def test_merged_shards_have_the_bytes_of_one_store(store: Path, tmp_path: Path) -> None:
+    """A sweep run as two shards into two stores (here: the rows split by seed), merged by
+    ``fb export --compact A B``, gives the bytes of the whole store's export, whichever order the
+    inputs come in and whether a shard is a store or its export; an export merged alone is itself."""
+    whole = tmp_path / "whole.csv.gz"
+    export_compact(store, whole)
+    with ResultStore(store, create=False, readonly=True) as st:
+        rows = st.rows()
+    shard_paths = []
+    for name, keep in (("a", lambda r: r["seed"] < 2), ("b", lambda r: r["seed"] >= 2)):
+        p = tmp_path / f"{name}.sqlite"
+        with ResultStore(p) as st:
+            st.insert(_as_stored(r) for r in rows if keep(r))
+        shard_paths.append(p)
+    a, b = shard_paths
+    export_compact(b, tmp_path / "b.csv.gz")
+    for inputs in ([a, b], [b, a], [a, tmp_path / "b.csv.gz"], [tmp_path / "b.csv.gz", a, b]):
+        out = tmp_path / "m.csv.gz"
+        r = CliRunner().invoke(cli, ["export", *map(str, inputs), "--compact", "--out", str(out)])
+        assert r.exit_code == 0 and "wrote 16 rows" in r.output, r.output
+        assert out.read_bytes() == whole.read_bytes()
+    assert merge_compact([whole], tmp_path / "self.csv.gz") == 16
+    assert (tmp_path / "self.csv.gz").read_bytes() == whole.read_bytes()
+    merge_compact([whole], whole)  # the output may be an input
+    assert (tmp_path / "self.csv.gz").read_bytes() == whole.read_bytes()
+
+
+def _as_stored(row: dict) -> dict:
+    """A row read from a store, as :meth:`ResultStore.insert` takes it."""
+    out = dict(row)
+    for k in ("metrics", "planner_params", "scenario_params", "versions"):
+        if isinstance(out.get(k), dict):
+            out[k] = json.dumps(out[k])
+    return out
+
+
+def test_merge_refuses_another_outcome_and_other_columns(store: Path, tmp_path: Path) -> None:
+    """Timing cells may differ between two runs of one episode (the first input's are kept); an
+    outcome may not; an export with other columns (an older version's) is refused by name."""
+    import csv
+    import gzip
+    import io
+
+    whole = tmp_path / "w.csv"
+    export_compact(store, whole)
+    lines = whole.read_text().splitlines(keepends=True)
+    head = next(csv.reader([lines[0]]))
+    rec = next(csv.reader([lines[1]]))
+
+    def variant(col: str, value: str, name: str) -> Path:
+        r = list(rec)
+        r[head.index(col)] = value
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(r)
+        p = tmp_path / name
+        p.write_text(lines[0] + buf.getvalue())
+        return p
+
+    slower = variant("cpu_s", "99.0", "slow.csv")
+    assert merge_compact([whole, slower], tmp_path / "m.csv") == 16
+    assert (tmp_path / "m.csv").read_bytes() == whole.read_bytes()
+    other = variant("steps", str(int(rec[head.index("steps")]) + 1), "other.csv")
+    r = CliRunner().invoke(cli, ["export", str(whole), str(other), "--compact", "--out", str(tmp_path / "x.csv")])
+    assert r.exit_code == 2 and f"episode {rec[0]} has another outcome" in r.output and "(steps)" in r.output
+    old = tmp_path / "old.csv.gz"
+    sim = head.index("simulator")
+    text = "".join(",".join(c for i, c in enumerate(next(csv.reader([ln]))) if i != sim) + "\n" for ln in lines[:3])
+    old.write_bytes(gzip.compress(text.encode()))
+    r = CliRunner().invoke(cli, ["export", str(old), "--compact", "--out", str(tmp_path / "y.csv")])
+    assert r.exit_code == 2 and "no column(s) simulator" in r.output and len(r.output.strip().splitlines()) == 1
+    r = CliRunner().invoke(cli, ["export", str(whole), str(slower)])
+    assert r.exit_code == 2 and "merged by --compact only" in r.output
+    r = CliRunner().invoke(cli, ["export", str(whole), str(slower), "--compact"])
+    assert r.exit_code == 2 and "need --out" in r.output
 
 
 def test_claims_on_real_rows(store: Path, tmp_path: Path) -> None:

@@ -201,6 +201,88 @@ def test_jobs_from_suite_order_seeds_and_dedup(toy: Path) -> None:
     assert [j.key for j in toy_jobs(twice)] == [j.key for j in jobs]
 
 
+def test_seed_shards_partition_the_full_sweep_with_its_keys(toy: Path) -> None:
+    """--seeds A:B selects positions of each entry's seed list: shards 0:1 and 1: hold exactly the
+    jobs of the full sweep, same keys and order within a shard; an entry with fewer seeds has none
+    past its end; the count agrees with the episodes."""
+    suite = dict(TOY_SUITE, seeds=[10, 11, 12], scenarios=[*TOY_SUITE["scenarios"], {"scenario": "toy", "seeds": [5]}])
+    full = toy_jobs(suite)
+    head, tail = toy_jobs(suite, seeds=slice(0, 1)), toy_jobs(suite, seeds=slice(1, None))
+    assert sorted(j.key for j in head + tail) == sorted(j.key for j in full)
+    assert not {j.key for j in head} & {j.key for j in tail}
+    assert {j.seed for j in tail} == {11, 12} and {j.seed for j in head} == {10, 5}
+    assert [j.key for j in toy_jobs(suite, seeds=1)] == [j.key for j in head]  # N == 0:N
+    assert [j.key for j in tail] == [j.key for j in full if j.key in {t.key for t in tail}]
+    parsed = parse_suite(suite, "toy.yaml")
+    for sel in (None, 1, 2, slice(0, 1), slice(1, None), slice(2, 3), slice(3, 9)):
+        assert parsed.n_episodes(sel) == len(list(parsed.episodes(sel)))
+    assert parsed.n_episodes(slice(3, 9)) == 0 and toy_jobs(suite, seeds=slice(3, 9)) == []
+    with pytest.raises(ParamError, match="--seeds: seed selection 2:1"):
+        toy_jobs(seeds=slice(2, 1))
+
+
+def test_fb_bench_shards_merge_into_the_export_of_one_store(toy: Path, tmp_path: Path) -> None:
+    """End to end: two fb bench shards into two stores, merged by fb export --compact, equal one
+    fb bench of the whole suite exported alone (outcome cells; measured times differ run to run)."""
+    import csv
+    import gzip
+    import io
+
+    import yaml
+    from click.testing import CliRunner
+
+    from followbench.cli.main import cli
+
+    suite = tmp_path / "toy.yaml"
+    suite.write_text(yaml.safe_dump(TOY_SUITE))
+    fb = CliRunner().invoke
+    base = ["bench", str(suite), "--executor", "inline", "--json"]
+    for seeds, store in (("0:2", "a"), ("2:", "b"), ("3", "whole")):
+        r = fb(cli, [*base, "--seeds", seeds, "--store", str(tmp_path / f"{store}.sqlite")])
+        assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["done"] == 12
+    a, b, whole = (str(tmp_path / f"{n}.sqlite") for n in ("a", "b", "whole"))
+    for args in ([a, b, "--out", str(tmp_path / "m.csv.gz")], [whole, "--out", str(tmp_path / "w.csv.gz")]):
+        r = fb(cli, ["export", *args, "--compact"])
+        assert r.exit_code == 0 and "wrote 12 rows" in r.output, r.output
+
+    def cells(name: str) -> list[list[str]]:
+        rows = list(csv.reader(io.StringIO(gzip.decompress((tmp_path / name).read_bytes()).decode())))
+        drop = {rows[0].index(c) for c in ("cpu_s", "metric.plan_time_mean_ms")}
+        return [[c for i, c in enumerate(r) if i not in drop] for r in rows]
+
+    assert cells("m.csv.gz") == cells("w.csv.gz")
+    r = fb(cli, [*base, "--seeds", "3", "--store", a, "--dry-run"])
+    assert r.exit_code == 0 and json.loads(r.stdout)["to_run"] == 4  # a holds seeds 0-1 of 3
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("8", 8),
+        ("8:20", slice(8, 20)),
+        ("7:8", slice(7, 8)),
+        ("8:", slice(8, None)),
+        (":3", slice(0, 3)),
+        (" 2 : 5 ", slice(2, 5)),
+    ],
+)
+def test_parse_seed_selection(text: str, expected: Any) -> None:
+    from followbench.suite import parse_seed_selection
+
+    assert parse_seed_selection(text) == expected
+
+
+@pytest.mark.parametrize("text", ["0", "-1", "x", "5:5", "4:2", "-1:3", "1:2:3", "1.5", ""])
+def test_fb_bench_seeds_bad_values_exit_2(text: str) -> None:
+    from click.testing import CliRunner
+
+    from followbench.cli.main import cli
+
+    r = CliRunner().invoke(cli, ["bench", "quick", "--seeds", text, "--dry-run"])
+    assert r.exit_code == 2 and "Invalid value for '--seeds'" in r.output and "Traceback" not in r.output
+
+
 def test_jobs_from_suite_planner_params_make_a_variant(toy: Path) -> None:
     """An ablation's variant (benchmarks/ablation.py): the same episodes in the same order with the
     parameter set, new keys; the value at its default is the baseline's key; an undeclared name fails."""

@@ -40,7 +40,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from followbench.errors import FollowbenchError
+from followbench.errors import FollowbenchError, ParamError
 from followbench.params import MAX_SEED
 from followbench.types import FollowConfig
 
@@ -48,11 +48,14 @@ __all__ = [
     "BUNDLED_PACKAGES",
     "EpisodeSpec",
     "ScenarioEntry",
+    "SeedSelection",
     "Suite",
     "SuiteError",
     "bundled_suites",
     "load_suite",
+    "parse_seed_selection",
     "parse_suite",
+    "seed_slice",
 ]
 
 #: Packages whose ``*.yaml`` resources are bundled suites (searched in this order).
@@ -129,6 +132,53 @@ class ScenarioEntry:
         return n
 
 
+#: Which of each entry's seeds to run: ``None`` all, ``N`` the first N, a ``slice`` those
+#: positions of the entry's seed list (``fb bench --seeds 8:20``).
+SeedSelection = int | slice | None
+
+
+def seed_slice(sel: SeedSelection) -> slice | None:
+    """The positions of each entry's seed list that ``sel`` selects: ``None`` (all) stays
+    ``None``, ``N`` is ``slice(0, N)``, a slice (steps of 1 only) is itself. Positions, not
+    seed values: ``slice(7, 8)`` is the eighth seed of each entry, so an entry with fewer seeds
+    (e.g. a deterministic scene with one) has none there, and the shards ``0:8`` and ``8:20``
+    of a sweep hold exactly the episodes of ``--seeds 20``, with the same keys."""
+    if sel is None:
+        return None
+    if isinstance(sel, slice):
+        if sel.step not in (None, 1):
+            raise ParamError(f"seed selection {sel}: steps other than 1 are not supported")
+        if (sel.start or 0) < 0 or (sel.stop is not None and sel.stop <= (sel.start or 0)):
+            raise ParamError(f"seed selection {sel.start}:{sel.stop}: expected 0 <= A < B")
+        return sel
+    if isinstance(sel, bool) or not isinstance(sel, int) or sel < 1:
+        raise ParamError(f"seed selection {sel!r}: expected N >= 1 or a slice A:B")
+    return slice(0, sel)
+
+
+def parse_seed_selection(text: str) -> int | slice:
+    """``"N"`` (the first N seeds of each entry) or ``"A:B"`` / ``"A:"`` (its seeds at positions
+    A to B - 1, or from A on; 0-based, half-open like a Python slice). Raises
+    :class:`~followbench.errors.ParamError` with a one-line message otherwise."""
+    t = text.strip()
+    try:
+        if ":" not in t:
+            n = int(t)
+            if n < 1:
+                raise ValueError
+            return n
+        a, b = t.split(":")
+        start = int(a) if a.strip() else 0
+        stop = int(b) if b.strip() else None
+    except ValueError:
+        raise ParamError(
+            f"seeds {text!r}: expected N (the first N seeds, N >= 1) or A:B (positions A to B-1, 0 <= A < B)"
+        ) from None
+    sl = slice(start, stop)
+    seed_slice(sl)
+    return sl
+
+
 @dataclass(frozen=True, slots=True)
 class Suite:
     """A parsed suite (see the module docstring for the format)."""
@@ -145,14 +195,16 @@ class Suite:
     #: Compatibility mode of the suite's episodes (``None``: ``followbench``; ``fb bench --compat`` wins).
     compat: str | None = None
 
-    def episodes(self, first_seeds: int | None = None) -> Iterator[EpisodeSpec]:
-        """Entries x grid combinations x follow configurations x seeds (only the first
-        ``first_seeds`` seeds of each entry, when given). Lazy: nothing is built ahead."""
+    def episodes(self, first_seeds: SeedSelection = None) -> Iterator[EpisodeSpec]:
+        """Entries x grid combinations x follow configurations x seeds (only the selected seeds
+        of each entry, when ``first_seeds`` is given: ``N``, the first N of its list; a
+        ``slice``, those positions of it, see :func:`seed_slice`). Lazy: nothing is built ahead."""
+        sl = seed_slice(first_seeds)
         for entry in self.scenarios:
             follows = entry.follow if entry.follow is not None else self.follow
             seeds = entry.seeds if entry.seeds is not None else self.seeds
-            if first_seeds is not None:
-                seeds = seeds[:first_seeds]
+            if sl is not None:
+                seeds = seeds[sl]
             for params in entry.combinations():
                 # seed outside follow: back and side episodes of one seed share the crowd (and
                 # so its routes and N_min), and stay next to each other for the sweep's chunks
@@ -160,14 +212,15 @@ class Suite:
                     for f in follows:
                         yield EpisodeSpec(entry.scenario, params, f, seed)
 
-    def n_episodes(self, first_seeds: int | None = None) -> int:
+    def n_episodes(self, first_seeds: SeedSelection = None) -> int:
         """How many episodes :meth:`episodes` yields, counted without building them."""
+        sl = seed_slice(first_seeds)
         n = 0
         for e in self.scenarios:
             nf = len(e.follow if e.follow is not None else self.follow)
             ns = len(e.seeds if e.seeds is not None else self.seeds)
-            if first_seeds is not None:
-                ns = min(ns, first_seeds)
+            if sl is not None:
+                ns = len(range(ns)[sl])
             n += e.n_combinations * nf * ns
         return n
 

@@ -34,6 +34,7 @@ __all__ = [
     "identity",
     "load_inputs",
     "members",
+    "merge_compact",
     "scene_params",
     "suite_cells",
 ]
@@ -90,14 +91,21 @@ def _csv_text(v: Any) -> str:
     return str(v)
 
 
-def export_compact(store_path: str | Path, out_path: str | Path) -> int:
-    """Write the rows of a store as a compact CSV (gzip when ``out_path`` ends in ``.gz``,
-    written reproducibly: no timestamp in the gzip header); returns the number of rows."""
-    with ResultStore(store_path, create=False, readonly=True) as store:
-        rows = store.rows()
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow([*COMPACT_COLUMNS, *(f"metric.{m}" for m in COMPACT_METRICS)])
+def _compact_header() -> list[str]:
+    return [*COMPACT_COLUMNS, *(f"metric.{m}" for m in COMPACT_METRICS)]
+
+
+#: Columns of a compact export that differ between two runs of one episode: measured times, and the
+#: scene parameters (a row stored after a late parameter existed records it at its default).
+_RUN_DEPENDENT = ("cpu_s", "metric.plan_time_mean_ms", "scenario_params")
+#: Positions of the cells of a compact line that two runs of one episode must share.
+_OUTCOME_CELLS = tuple(
+    i for i, c in enumerate([*COMPACT_COLUMNS, *(f"metric.{m}" for m in COMPACT_METRICS)]) if c not in _RUN_DEPENDENT
+)
+
+
+def _compact_records(rows: Iterable[dict[str, Any]]) -> Iterator[list[str]]:
+    """Each row of a store as the cells of its compact export line."""
     for r in rows:
         compat = r.get("compat") or "followbench"
         cells = [_csv_text(compat if c == "compat" else r.get(c)) for c in COMPACT_COLUMNS]
@@ -105,16 +113,94 @@ def export_compact(store_path: str | Path, out_path: str | Path) -> int:
         for m in COMPACT_METRICS:
             v = metrics.get(m)
             cells.append(_csv_text(float(v)) if isinstance(v, (int, float)) and not isinstance(v, bool) else "")
-        w.writerow(cells)
+        yield cells
+
+
+def _write_compact(records: Iterable[Sequence[str]], out_path: str | Path) -> None:
+    """The header and ``records`` as CSV, gzip when the name ends in ``.gz`` (no timestamp in the
+    gzip header), written to a temporary file and renamed (so an input may be the output)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(_compact_header())
+    w.writerows(records)
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     data = buf.getvalue().encode("utf-8")
+    tmp = out.with_name(f".{out.name}.tmp")
     if out.name.endswith(".gz"):
-        with open(out, "wb") as fh, gzip.GzipFile(filename="", mode="wb", fileobj=fh, mtime=0) as gz:
+        with open(tmp, "wb") as fh, gzip.GzipFile(filename="", mode="wb", fileobj=fh, mtime=0) as gz:
             gz.write(data)
     else:
-        out.write_bytes(data)
+        tmp.write_bytes(data)
+    tmp.replace(out)
+
+
+def export_compact(store_path: str | Path, out_path: str | Path) -> int:
+    """Write the rows of a store as a compact CSV (gzip when ``out_path`` ends in ``.gz``,
+    written reproducibly: no timestamp in the gzip header); returns the number of rows."""
+    with ResultStore(store_path, create=False, readonly=True) as store:
+        rows = store.rows()
+    _write_compact(_compact_records(rows), out_path)
     return len(rows)
+
+
+def _compact_csv_records(path: Path) -> list[list[str]]:
+    """The records of a compact export, checked to have this version's columns in order."""
+    try:
+        raw = path.read_bytes()
+        text = (gzip.decompress(raw) if path.name.endswith(".gz") else raw).decode("utf-8")
+    except (OSError, EOFError, gzip.BadGzipFile, UnicodeDecodeError) as exc:
+        raise FollowbenchError(f"{path}: cannot read ({exc})") from None
+    reader = csv.reader(io.StringIO(text))
+    head = next(reader, None)
+    want = _compact_header()
+    if head != want:
+        got = head or []
+        diff = [f"no column(s) {', '.join(c for c in want if c not in got)}"] if set(want) - set(got) else []
+        diff += [f"other column(s) {', '.join(c for c in got if c not in want)}"] if set(got) - set(want) else []
+        raise FollowbenchError(
+            f"{path}: not a compact export of this version ({'; '.join(diff) or 'columns in another order'}); "
+            "export its store again (fb export STORE --compact)"
+        )
+    records = list(reader)
+    if any(len(r) != len(head) for r in records):
+        raise FollowbenchError(f"{path}: a line has the wrong number of cells")
+    return records
+
+
+def merge_compact(inputs: Sequence[str | Path], out_path: str | Path) -> int:
+    """One compact export of several inputs (results stores and/or compact exports, e.g. the
+    shards ``--seeds 0:8`` and ``--seeds 8:20`` of one sweep, run into separate stores): every
+    episode once, ordered by key as a store's own export is, so the shards' merge has the bytes
+    of the export of one store that ran them all. An episode in two inputs is written as the
+    first input holding it has it (as :func:`load_inputs` reads it); its outcome (termination,
+    steps, every metric but the timing ones) must be the same in both, else the error names the
+    key, the inputs and what differs. Returns the number of rows."""
+    header = _compact_header()
+    if not inputs:
+        raise FollowbenchError("no input: give one or more results stores or compact exports")
+    by_key: dict[str, tuple[list[str], str]] = {}
+    for p in inputs:
+        path = Path(p)
+        if not path.is_file():
+            raise FollowbenchError(f"{p}: no such file")
+        if path.name.endswith((".csv", ".csv.gz")):
+            records = _compact_csv_records(path)
+        else:
+            with ResultStore(path, create=False, readonly=True) as store:
+                records = list(_compact_records(store.rows()))
+        for rec in records:
+            held = by_key.setdefault(rec[0], (rec, str(p)))
+            if held[0] is not rec:
+                bad = [c for c in _OUTCOME_CELLS if held[0][c] != rec[c]]
+                if bad:
+                    names = ", ".join(header[c] for c in bad)
+                    raise FollowbenchError(
+                        f"episode {rec[0]} has another outcome in {p} than in {held[1]} ({names}); "
+                        "the planner or scene changed without changing the key: keep one of them"
+                    )
+    _write_compact((by_key[k][0] for k in sorted(by_key)), out_path)
+    return len(by_key)
 
 
 def _read_csv(path: Path) -> list[dict[str, Any]]:

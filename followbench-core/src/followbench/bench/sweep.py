@@ -26,6 +26,7 @@ from followbench.bench.jobs import EpisodeJob, JobFactory
 from followbench.bench.store import ResultStore
 from followbench.errors import FollowbenchError, ParamError, UnknownNameError
 from followbench.guard import Terminated, TimeLimits
+from followbench.suite import SeedSelection, seed_slice
 
 __all__ = ["Progress", "SweepSummary", "jobs_from_suite", "run_sweep", "select_planners"]
 
@@ -131,7 +132,7 @@ def jobs_from_suite(
     suite: Any,
     planners: Sequence[str] | None = None,
     *,
-    seeds: int | None = None,
+    seeds: SeedSelection = None,
     profile: str | None = None,
     realtime: bool = False,
     max_steps: int | None = None,
@@ -143,7 +144,8 @@ def jobs_from_suite(
     """Every (planner x episode) job of ``suite`` (a :class:`followbench.suite.Suite`), in
     the suite's order, planners innermost (so an interrupted sweep has comparable data for
     every planner). Validates every name and parameter before returning; duplicates
-    (same key) are dropped. ``seeds``: keep only the first ``seeds`` seeds of each entry.
+    (same key) are dropped. ``seeds``: keep only those seeds of each entry (``N``: the first N;
+    a ``slice``: those positions of its seed list, :func:`followbench.suite.seed_slice`).
     ``compat``: the compatibility mode (default the suite's ``compat``, else ``followbench``);
     ``profile`` ``None``: the mode's profile (:func:`followbench.compat.compat_profile`),
     ``simulator`` ``None`` its simulator (:func:`followbench.compat.compat_simulator`).
@@ -151,22 +153,24 @@ def jobs_from_suite(
     over the compat values), e.g. an ablation's variant."""
     factory = JobFactory(registry)
     names = select_planners(getattr(suite, "planners", None), planners, factory.registry)
-    if seeds is not None and seeds < 1:
-        raise ParamError(f"--seeds must be >= 1, got {seeds}")
+    try:
+        selected = seed_slice(seeds)
+    except ParamError as exc:
+        raise ParamError(f"--seeds: {exc}") from None
     source = getattr(suite, "source", getattr(suite, "name", "suite"))
     count = getattr(suite, "n_episodes", None)
     if count is not None:
-        n_jobs = count(first_seeds=seeds) * len(names)
+        n_jobs = count(first_seeds=selected) * len(names)
         if n_jobs > MAX_JOBS:
             raise ParamError(
                 f"suite {source}: {n_jobs:,} episodes ({len(names)} planner(s)) are more than one sweep holds "
-                f"({MAX_JOBS:,}); use --seeds N, fewer grid values, or split the suite"
+                f"({MAX_JOBS:,}); use --seeds N or a shard --seeds A:B, fewer grid values, or split the suite"
             )
-        episodes = suite.episodes(first_seeds=seeds)
+        episodes = suite.episodes(first_seeds=selected)
         keep = None
     else:  # a suite-like object without the counting API
         episodes = suite.episodes()
-        keep = None if seeds is None else _first_seeds(suite, seeds)
+        keep = None if selected is None else _selected_seeds(suite, selected)
     if compat is None:
         compat = getattr(suite, "compat", None)
     jobs: dict[str, EpisodeJob] = {}
@@ -195,15 +199,15 @@ def jobs_from_suite(
     return list(jobs.values())
 
 
-def _first_seeds(suite: Any, n: int) -> dict[str, set[int]]:
-    """scenario name -> the first ``n`` seeds listed for it (entry seeds or the suite's)."""
+def _selected_seeds(suite: Any, sl: slice) -> dict[str, set[int]]:
+    """scenario name -> the seeds at positions ``sl`` of its list (entry seeds or the suite's)."""
     out: dict[str, set[int]] = {}
     for entry in getattr(suite, "scenarios", ()):
         seeds = entry.seeds if getattr(entry, "seeds", None) is not None else suite.seeds
-        out.setdefault(entry.scenario, set()).update(seeds[:n])
-    if not out:  # a suite-like object without entries: the first n distinct seeds overall
+        out.setdefault(entry.scenario, set()).update(list(seeds)[sl])
+    if not out:  # a suite-like object without entries: those positions of the distinct seeds overall
         seen = list(dict.fromkeys(ep.seed for ep in suite.episodes()))
-        return {ep.scenario: set(seen[:n]) for ep in suite.episodes()}
+        return {ep.scenario: set(seen[sl]) for ep in suite.episodes()}
     return out
 
 

@@ -104,6 +104,18 @@ def _check_profile(profile: str) -> str:
 # ---------------------------------------------------------------------- fb bench
 
 
+def _seed_selection(ctx: click.Context, param: click.Parameter, value: str | None) -> int | slice | None:
+    from followbench.suite import parse_seed_selection
+
+    if value is None:
+        return None
+    try:
+        return parse_seed_selection(value)
+    except ParamError as exc:
+        msg = str(exc).removeprefix(f"seeds {value!r}: ")
+        raise click.BadParameter(msg if f"{value}:" in msg else f"{msg}; got {value!r}") from None
+
+
 @click.command("bench")
 @click.argument("suite")
 @click.option("--planners", default=None, metavar="A,B", help="Planners to run (default: the suite's, else all).")
@@ -125,7 +137,14 @@ def _check_profile(profile: str) -> str:
     show_default=True,
     help="Results store (SQLite); rerunning resumes into it.",
 )
-@click.option("--seeds", type=click.IntRange(min=1), default=None, help="Use only the first N seeds of the suite.")
+@click.option(
+    "--seeds",
+    default=None,
+    callback=_seed_selection,
+    metavar="N|A:B",
+    help="Use only the first N seeds of each entry, or a shard: its seeds at positions A to B-1 "
+    "(e.g. 8:20; same keys as the full run, docs/sweeps.md).",
+)
 @click.option(
     "--logs",
     "log_dir",
@@ -165,7 +184,7 @@ def bench_cmd(
     executor_name: str,
     address: str | None,
     store_path: str,
-    seeds: int | None,
+    seeds: int | slice | None,
     log_dir: str | None,
     profile: str | None,
     compat: str | None,
@@ -554,7 +573,7 @@ def _leaderboard(
 
 
 @click.command("export")
-@click.argument("store_path", type=click.Path(dir_okay=False))
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--format", "fmt", type=click.Choice(["csv", "parquet"]), default="csv", show_default=True)
 @click.option(
     "--out",
@@ -567,21 +586,31 @@ def _leaderboard(
     "--compact",
     is_flag=True,
     help="Only the columns fb report --results needs, floats exact, gzip when --out ends in .gz "
-    "(the committed inputs of docs/results.md: results/README.md).",
+    "(the committed inputs of docs/results.md: results/README.md). Takes several inputs (stores "
+    "and compact exports, e.g. a sweep's shards) and writes each episode once, ordered by key.",
 )
-def export_cmd(store_path: str, fmt: str, out_path: str | None, compact: bool) -> None:
-    """Export a results store to CSV or Parquet: one row per episode, one column per metric."""
+def export_cmd(inputs: tuple[str, ...], fmt: str, out_path: str | None, compact: bool) -> None:
+    """Export a results store to CSV or Parquet: one row per episode, one column per metric.
+
+    With --compact, INPUTS may be several stores and compact exports (.csv / .csv.gz), merged
+    into one export: the shards of a sweep (fb bench --seeds 0:8 and --seeds 8:20 into two
+    stores) give the bytes one store of both would."""
     from followbench.bench.report import export_store
 
     if compact:
-        from followbench.bench.inputs import export_compact
+        from followbench.bench.inputs import merge_compact
 
         if fmt != "csv":
             raise ParamError("--compact writes CSV (.csv or .csv.gz), not --format parquet")
-        out = ensure_parent(Path(out_path) if out_path else Path(store_path).with_suffix(".csv.gz"), "--out")
-        n = export_compact(store_path, out)
+        if out_path is None and len(inputs) > 1:
+            raise ParamError("several inputs need --out (the merged export's path)")
+        out = ensure_parent(Path(out_path) if out_path else Path(inputs[0]).with_suffix(".csv.gz"), "--out")
+        n = merge_compact(inputs, out)
         click.echo(f"wrote {n} rows to {out}")
         return
+    if len(inputs) > 1:
+        raise ParamError("several inputs are merged by --compact only; export one store at a time")
+    store_path = inputs[0]
     out = ensure_parent(Path(out_path) if out_path else Path(store_path).with_suffix(f".{fmt}"), "--out")
     n = export_store(store_path, out, fmt)
     click.echo(f"wrote {n} rows to {out}")
