@@ -532,11 +532,13 @@ def make_world(name: str, params: Mapping[str, Any] | None, seed: int, registry:
 
 
 def installed_versions(registry: Any = None) -> dict[str, str]:
-    """Versions of core and of every loaded plugin's distribution."""
+    """Versions of core and of every loaded plugin's distribution, and how the numerical
+    libraries choose their kernels (``numerics``: :func:`followbench._numerics.status`)."""
+    from followbench import _numerics
     from followbench.plugins import get_registry
 
     reg = registry or get_registry()
-    out = {"followbench-core": __version__}
+    out = {"followbench-core": __version__, "numerics": _numerics.status()}
     for p in reg.plugins:
         if p.status == "loaded":
             out[p.dist] = p.version

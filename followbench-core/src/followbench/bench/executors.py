@@ -66,6 +66,15 @@ def auto_chunksize(n_jobs: int, workers: int) -> int:
 _FOLLOW_KEYS = frozenset(("follow", "distance", "side"))
 
 
+def _numerics_env() -> dict[str, str]:
+    """The driver's numerics variables (:mod:`followbench._numerics`), for Ray workers, which
+    may import numpy before followbench: in their environment from the start, they apply."""
+    from followbench import _numerics
+
+    names = (*_numerics.PORTABLE_ENV, "FB_NUMERICS")
+    return {k: os.environ[k] for k in names if k in os.environ}
+
+
 def _world_group(job: EpisodeJob) -> tuple[Any, ...]:
     """Jobs that meet the same crowd: same scenario, seed and non-following parameters
     (back/side and every planner). They share routes and N_min, which each worker caches."""
@@ -223,7 +232,7 @@ class RayExecutor(Executor):
             # max_retries: a Ray worker lost with its node is retried; planner misbehaviour
             # never kills the Ray worker (it runs the chunk in a supervised child process)
             task = ray.remote(num_cpus=1, max_retries=2)(_worker.run_chunk_ray).options(
-                runtime_env={"env_vars": dict(_worker.THREAD_ENV)}
+                runtime_env={"env_vars": {**_worker.THREAD_ENV, **_numerics_env()}}
             )
             size = self.chunksize or auto_chunksize(len(jobs), self.workers)
             queue = deque(_chunks(jobs, size))

@@ -740,10 +740,13 @@ def doctor_cmd(json_mode: bool) -> None:
         if needed.get(mod):
             purpose = "; ".join(p for p in (purpose, "needed by " + ", ".join(sorted(needed[mod]))) if p)
         optional.append({"module": mod, "present": present, "version": ver, "for": purpose or "-"})
+    from followbench import _numerics
+
     info = {
         "followbench-core": __version__,
         "python": sys.version.split()[0],
         "platform": platform.platform(),
+        "numerics": _numerics.status(),
         "plugins": plugins,
         "optional": optional,
     }
@@ -751,6 +754,7 @@ def doctor_cmd(json_mode: bool) -> None:
         print_json(info)
         return
     click.echo(f"followbench-core {__version__} on Python {info['python']} ({info['platform']})")
+    click.echo(f"numerics: {info['numerics']} (docs/sweeps.md, 'Portable numerics')")
     shown = [{**p, "error": p["error"] or "-"} for p in plugins]
     print_table(shown, ["name", "dist", "version", "status", "error"], title="plugins")
     print_table(optional, ["module", "present", "version", "for"], title="optional dependencies")
