@@ -5,9 +5,9 @@ another trajectory within seconds. numpy, OpenBLAS and MKL choose their kernels 
 they run on, and their AVX-512 kernels round differently from their AVX2 ones (numpy's
 AVX-512 ``arctan2``, ``power``, ... are SVML's; OpenBLAS's SkylakeX and Haswell kernels
 accumulate in other orders). Measured on an AVX-512 machine (Sapphire Rapids) against rows
-stored on an AVX2 one: 4 of 9 planners gave other metrics for the same episode key, and
-``tests/integration/test_mpc_equivalence.py`` failed; with the variables below, 8 of 9 gave
-the stored rows bit for bit (docs/sweeps.md, "Portable numerics").
+stored on earlier (AVX2) machines: 11 of 27 Table V episodes gave other metrics for the same key, and
+``tests/integration/test_mpc_equivalence.py`` failed; with the variables below, 3 of 27 did
+(all three of torch-based ``adap-rpf``) and the test passes (docs/sweeps.md, "Portable numerics").
 
 So ``import followbench`` (which runs :func:`pin`, before anything imports numpy) asks those
 libraries for their AVX2 code paths, on Linux x86-64 CPUs that have AVX2 and FMA, through
