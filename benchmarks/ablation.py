@@ -4,6 +4,9 @@
         [--compat released] [--seeds 3] [--where family=layout --where follow=side] \\
         --baseline BASE.sqlite --store VARIANT.sqlite [--workers 2] [--by scenario,follow]
 
+``--baseline`` may also be a compact export (results/*.csv.gz), whose rows hold no collision
+kinds (those columns show -). ``--seeds`` takes ``N`` or a shard ``A:B`` as ``fb bench`` does.
+
 Every job of SUITE for PLANNER (``fb bench``'s jobs: ``followbench.bench.sweep.jobs_from_suite``)
 is built twice: as the baseline (the planner's parameters as ``fb bench`` runs them, so its key is
 the baseline store's) and with the ``--set`` values (a new key: the variant). ``--where`` keeps the
@@ -25,14 +28,18 @@ import sys
 from collections import defaultdict
 from typing import Any
 
+import followbench  # noqa: F401  (before numpy: portable numerics, followbench._numerics)
+
+# isort: split
 import numpy as np
 
 from followbench.bench.executors import make_executor
+from followbench.bench.inputs import load_inputs
 from followbench.bench.stats import paired_test
 from followbench.bench.store import ResultStore
 from followbench.bench.sweep import jobs_from_suite, run_sweep
 from followbench.errors import FollowbenchError, ParamError
-from followbench.suite import load_suite
+from followbench.suite import load_suite, parse_seed_selection
 
 METRICS = ("sr", "asr", "tvr", "tin_tperson", "tin_private", "jerk")
 COLLISIONS = ("collisions_obstacle", "collisions_human", "collisions_target")
@@ -106,7 +113,7 @@ def _main(argv: list[str] | None) -> int:
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE", required=True)
     ap.add_argument("--where", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--compat", default=None, choices=("followbench", "released"))
-    ap.add_argument("--seeds", type=int, default=None)
+    ap.add_argument("--seeds", type=parse_seed_selection, default=None, help="N or A:B (fb bench --seeds)")
     ap.add_argument("--baseline", required=True)
     ap.add_argument("--store", required=True)
     ap.add_argument("--workers", type=int, default=2)
@@ -129,6 +136,8 @@ def _main(argv: list[str] | None) -> int:
         return [j for j in got if _matches(j, where)]
 
     def rows(path: str, planner: str) -> dict[str, dict[str, Any]]:
+        if path.endswith((".csv", ".csv.gz")):  # a compact export (no collision kinds: shown as -)
+            return {r["key"]: r for r in load_inputs([path]) if r["planner"] == planner}
         with ResultStore(path, create=False, readonly=True) as st:
             return {r["key"]: r for r in st.iter_rows(where="WHERE planner = ?", args=(planner,))}
 

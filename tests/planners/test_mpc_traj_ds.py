@@ -14,7 +14,7 @@ from followbench.sim.robot import integrate
 from followbench.sim.visibility import visible_fractions
 from followbench.sim.world import compile_world
 from followbench.testing import PlannerContractTests
-from followbench.types import AgentSpec, People, Person, RobotState, VisibilitySpec, WorldSpec, readonly
+from followbench.types import AgentSpec, People, Person, RobotSpec, RobotState, VisibilitySpec, WorldSpec, readonly
 from followbench_planners.mpc.dubins import dubins_length, dubins_path
 from followbench_planners.mpc.mpc import MPCPlanner
 from followbench_planners.mpc.mpc_ds import MPCDSPlanner
@@ -129,6 +129,29 @@ def test_a_stopped_target_keeps_the_reference_behind_it(variant: str) -> None:
         assert far.size == 0 and np.allclose(ends[60:], 4.0 - 1.8, atol=0.05)
     else:
         assert far.size > 20 and ends[far].min() > 5.5  # the released flip, on the far side for good
+
+
+@pytest.mark.parametrize("variant", ["via", "none"])
+def test_a_target_between_the_robot_and_its_pose_is_gone_round(variant: str) -> None:
+    """The target walks +x at 1 m/s towards the robot, which stands 1.6 m ahead of it, facing it;
+    the back-following poses are behind the target. The trajectory reference (none, the behaviour
+    before target_detour) lies behind the target on its line, so the straight way there runs
+    through it; via tracks MPC's reference instead: one pose clear of the target's line (here the
+    shared give-way's escape point: the target walks at the robot)."""
+    planner = MPCTrajPlanner(target_detour=variant)
+    planner.reset(context(), np.random.default_rng(0))
+    for k in range(8):
+        t = Person(id=0, x=2.0 + 0.1 * k, y=0.0, vx=1.0, vy=0.0)
+        robot = RobotState(x=t.x + 1.6, y=0.0, theta=math.pi, v=0.0)
+        c = planner.plan(observation(robot, t, step=k))
+    info = c.debug.info
+    xs = np.array([info[k] for k in sorted((k for k in info if k.startswith("ref_x_")), key=lambda s: int(s[6:]))])
+    ys = np.array([info[k] for k in sorted((k for k in info if k.startswith("ref_y_")), key=lambda s: int(s[6:]))])
+    if variant == "none":
+        assert xs.size == 21 and np.allclose(ys, 0.0, atol=1e-6) and xs.max() < t.x  # behind it, through it
+    else:
+        rho = RobotSpec().circumradius_m + t.radius + 0.2  # target_margin_m
+        assert xs.size == 1 and abs(ys[0]) >= rho
 
 
 def test_prediction_headings_hand_worked() -> None:

@@ -17,10 +17,10 @@ import io
 import json
 import math
 import re
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from followbench.bench.store import ResultStore
 from followbench.errors import FollowbenchError
@@ -168,6 +168,30 @@ def _compact_csv_records(path: Path) -> list[list[str]]:
     return records
 
 
+_T = TypeVar("_T")
+
+
+def _each_input(
+    paths: Sequence[str | Path],
+    read_csv: Callable[[Path], list[_T]],
+    from_store: Callable[[list[dict[str, Any]]], list[_T]],
+) -> Iterator[tuple[str, list[_T]]]:
+    """Each input (a results store, or a ``.csv`` / ``.csv.gz`` export) and what it holds, read by
+    ``read_csv`` or from the store's rows by ``from_store``; one-line errors for none or a missing file."""
+    if not paths:
+        raise FollowbenchError("no input: give one or more results stores or .csv(.gz) exports")
+    for p in paths:
+        path = Path(p)
+        if not path.is_file():
+            raise FollowbenchError(f"{p}: no such file")
+        if path.name.endswith((".csv", ".csv.gz")):
+            yield str(p), read_csv(path)
+        else:
+            with ResultStore(path, create=False, readonly=True) as store:
+                rows = store.rows()
+            yield str(p), from_store(rows)
+
+
 def merge_compact(inputs: Sequence[str | Path], out_path: str | Path) -> int:
     """One compact export of several inputs (results stores and/or compact exports, e.g. the
     shards ``--seeds 0:8`` and ``--seeds 8:20`` of one sweep, run into separate stores): every
@@ -177,18 +201,8 @@ def merge_compact(inputs: Sequence[str | Path], out_path: str | Path) -> int:
     steps, every metric but the timing ones) must be the same in both, else the error names the
     key, the inputs and what differs. Returns the number of rows."""
     header = _compact_header()
-    if not inputs:
-        raise FollowbenchError("no input: give one or more results stores or compact exports")
     by_key: dict[str, tuple[list[str], str]] = {}
-    for p in inputs:
-        path = Path(p)
-        if not path.is_file():
-            raise FollowbenchError(f"{p}: no such file")
-        if path.name.endswith((".csv", ".csv.gz")):
-            records = _compact_csv_records(path)
-        else:
-            with ResultStore(path, create=False, readonly=True) as store:
-                records = list(_compact_records(store.rows()))
+    for p, records in _each_input(inputs, _compact_csv_records, lambda rows: list(_compact_records(rows))):
         for rec in records:
             held = by_key.setdefault(rec[0], (rec, str(p)))
             if held[0] is not rec:
@@ -244,19 +258,10 @@ def _read_csv(path: Path) -> list[dict[str, Any]]:
 def load_inputs(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
     """Rows of every input (a results store, or a ``.csv`` / ``.csv.gz`` export), each key once
     (the first input holding it wins), ``compat`` filled in (``followbench`` for older rows)."""
-    if not paths:
-        raise FollowbenchError("no input: give one or more results stores or .csv(.gz) exports")
     rows: list[dict[str, Any]] = []
     seen: set[str] = set()
-    for p in paths:
+    for p, got in _each_input(paths, _read_csv, lambda rows: rows):
         path = Path(p)
-        if not path.is_file():
-            raise FollowbenchError(f"{p}: no such file")
-        if path.name.endswith((".csv", ".csv.gz")):
-            got = _read_csv(path)
-        else:
-            with ResultStore(path, create=False, readonly=True) as store:
-                got = store.rows()
         for r in got:
             if r["key"] in seen:
                 continue

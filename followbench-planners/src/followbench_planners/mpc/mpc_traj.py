@@ -69,6 +69,13 @@ def _override(specs: tuple[ParamSpec, ...], **defaults: tuple[object, str]) -> t
     return tuple(out)
 
 
+def _detours(per: Perception) -> bool:
+    """The shared detour steers to a via point beside the target (the way to the following
+    pose passes through it), not to the following pose."""
+    w, g = per.waypoint, per.goal
+    return w is not None and g is not None and (float(w[0]) != g.x or float(w[1]) != g.y)
+
+
 def resample_path(path: FloatArray, spacing: float, n: int) -> FloatArray:
     """``n`` poses (n, 3) along the polyline of poses ``path`` (K, 3), ``spacing`` metres of arc
     length apart from its first pose, held at its end (released ``MPC.inter_point``: the
@@ -179,6 +186,17 @@ class MPCTrajPlanner(RDAPlannerBase):
             keyed_at_released=False,  # added after the released stores: the released rows ran it
         ),
         ParamSpec(
+            name="target_detour",
+            type="str",
+            default="none",
+            choices=("via", "none"),
+            help="with avoid_target: via = while the way to the following pose passes through the target, or the "
+            "robot gives way to it, track the shared detour's via point (or escape point) as MPC does, not the "
+            "trajectory (ours); none = the trajectory always (the released planner has no target avoidance)",
+            released="none",
+            keyed_at_default=False,  # added after stored rows, which ran none
+        ),
+        ParamSpec(
             name="curve_history",
             type="int",
             default=1,
@@ -244,6 +262,11 @@ class MPCTrajPlanner(RDAPlannerBase):
             g = per.goal
             self._tau = None
             return np.array([g.x, g.y, g.theta]), speed
+        if p["target_detour"] == "via" and (per.give_way or _detours(per)):
+            # round the target, or out of its way: MPC's reference (the via or escape point)
+            self._tau = None
+            ref, ref_speed = super().reference(obs, per)
+            return ref, (speed if ref_speed is None else ref_speed)
         assert per.target_heading is not None
         if self._sightings < p["curve_history"]:
             # before the history fills: a smooth curve to the desired pose
