@@ -70,3 +70,43 @@ def test_bad_input_is_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixt
     assert "keeps no job" in capsys.readouterr().err
     assert ablation.main([*common, "--set", "goal_variant"]) == 2
     assert "--set: expected KEY=VALUE, got 'goal_variant'" in capsys.readouterr().err
+
+
+def _bench_script(name: str) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_compact_baseline_shards_and_the_paired_scripts(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The ablation against a compact export (the committed results) and a seed shard; paired.py's
+    shares are the stored successes; collision_kinds.py and reproduce_rows.py find the stored rows
+    again by running them here (portable numerics: the same process kind, so they must match)."""
+    suite = tmp_path / "tiny.yaml"
+    suite.write_text(SUITE, encoding="utf-8")
+    base = tmp_path / "base.sqlite"
+    r = CliRunner().invoke(cli, ["bench", str(suite), "--planners", "sfm,dwa", "--workers", "1", "--store", str(base)])
+    assert r.exit_code == 0, r.output
+    export = tmp_path / "base.csv.gz"
+    assert CliRunner().invoke(cli, ["export", str(base), "--compact", "--out", str(export)]).exit_code == 0
+    ablation = _script()
+    args = [str(suite), "--planner", "sfm", "--set", "goal_variant=released", "--baseline", str(export)]
+    assert ablation.main([*args, "--store", str(tmp_path / "v.sqlite"), "--workers", "1", "--seeds", "1:2"]) == 0
+    out = capsys.readouterr().out
+    assert "(1 jobs, where all)" in out and "all (1 pairs)" in out and "collisions_target -" in out
+
+    with sqlite3.connect(base) as c:
+        wins = dict(c.execute("SELECT planner, SUM(success) FROM episodes GROUP BY planner").fetchall())
+    assert _bench_script("paired").main([str(export), "--planners", "sfm,dwa", "--by", "seed"]) == 0
+    out = capsys.readouterr().out
+    want = f"SR = 100 %: sfm {50.0 * wins['sfm']:.1f}, dwa {50.0 * wins['dwa']:.1f}; sfm vs dwa p "
+    assert "all (2 episodes)" in out and want in out and "0 (1 episodes)" in out
+
+    kinds = _bench_script("collision_kinds")
+    assert kinds.main([str(export), "--suite", str(suite), "--planners", "sfm,dwa"]) == 0
+    assert "collision episodes reproduced their stored row" in capsys.readouterr().out
+    again = _bench_script("reproduce_rows")
+    assert again.main([str(export), "--suite", str(suite), "--min-steps", "1", "--per-planner", "2"]) == 0
+    assert "4 of 4 episodes gave the stored row" in capsys.readouterr().out
