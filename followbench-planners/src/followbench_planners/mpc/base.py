@@ -40,7 +40,7 @@ from followbench_planners.common.perception import dbscan, min_area_rectangles, 
 from followbench_planners.mpc.geometry import box_polygon_distance, point_polygon_distance, to_body
 from followbench_planners.mpc.rda import RDAConfig, RDAObstacles, RDAResult, RDASolver
 
-__all__ = ["RDA_PARAMS", "RDAPlannerBase", "cluster_params", "rda_config"]
+__all__ = ["RDA_PARAMS", "RDAPlannerBase", "cluster_params", "detours", "rda_config"]
 
 _RDA = "MedlarTea/follow-bench socialRPF/RDA_planner/rda_solver.py"
 _SCRIPT = "socialRPF/example/robot_person_following/rda_planner_diff.py"
@@ -457,9 +457,10 @@ class RDAPlannerBase(FollowingPlanner):
         reference (ours: the shared give-way, docs/planners.md)."""
         assert per.goal is not None
         g = per.goal
-        if per.waypoint is not None and (per.waypoint[0] != g.x or per.waypoint[1] != g.y):
+        if detours(per):
             r = per.robot
             wp = per.waypoint
+            assert wp is not None
             if per.give_way:
                 # getting out of the target's way (it does not yield): keep the heading, no forward speed
                 # reference, so that the robot backs or sidesteps to the escape point instead of turning round
@@ -519,6 +520,13 @@ class RDAPlannerBase(FollowingPlanner):
 
 # the shared parameter list of an MPC planner (its cluster parameters come after)
 BASE_PARAMS = (*COMMON_PARAMS, *RDA_PARAMS)
+
+
+def detours(per: Perception) -> bool:
+    """The shared detour steers to a via point beside the target (the way to the following pose
+    passes through it), not to the following pose."""
+    w, g = per.waypoint, per.goal
+    return w is not None and g is not None and (w[0] != g.x or w[1] != g.y)
 
 
 def _point_box_distance(px: float, py: float, hx: float, hy: float) -> float:

@@ -47,7 +47,7 @@ import numpy as np
 from followbench.params import ParamSpec
 from followbench.types import FloatArray, Observation
 from followbench_planners.common.base import COMMON_PARAMS, ControlOutput, Perception
-from followbench_planners.mpc.base import RDA_PARAMS, RDAPlannerBase, cluster_params
+from followbench_planners.mpc.base import RDA_PARAMS, RDAPlannerBase, cluster_params, detours
 from followbench_planners.mpc.dubins import dubins_path
 
 __all__ = ["MPCTrajPlanner", "held_prediction_headings", "prediction_headings", "resample_path"]
@@ -67,13 +67,6 @@ def _override(specs: tuple[ParamSpec, ...], **defaults: tuple[object, str]) -> t
             sp = replace(sp, default=default, help=text)
         out.append(sp)
     return tuple(out)
-
-
-def _detours(per: Perception) -> bool:
-    """The shared detour steers to a via point beside the target (the way to the following
-    pose passes through it), not to the following pose."""
-    w, g = per.waypoint, per.goal
-    return w is not None and g is not None and (float(w[0]) != g.x or float(w[1]) != g.y)
 
 
 def resample_path(path: FloatArray, spacing: float, n: int) -> FloatArray:
@@ -262,7 +255,7 @@ class MPCTrajPlanner(RDAPlannerBase):
             g = per.goal
             self._tau = None
             return np.array([g.x, g.y, g.theta]), speed
-        if p["target_detour"] == "via" and (per.give_way or _detours(per)):
+        if p["target_detour"] == "via" and (per.give_way or detours(per)):
             # round the target, or out of its way: MPC's reference (the via or escape point)
             self._tau = None
             ref, ref_speed = super().reference(obs, per)
