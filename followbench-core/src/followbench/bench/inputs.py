@@ -99,9 +99,7 @@ def _compact_header() -> list[str]:
 #: scene parameters (a row stored after a late parameter existed records it at its default).
 _RUN_DEPENDENT = ("cpu_s", "metric.plan_time_mean_ms", "scenario_params")
 #: Positions of the cells of a compact line that two runs of one episode must share.
-_OUTCOME_CELLS = tuple(
-    i for i, c in enumerate([*COMPACT_COLUMNS, *(f"metric.{m}" for m in COMPACT_METRICS)]) if c not in _RUN_DEPENDENT
-)
+_OUTCOME_CELLS = tuple(i for i, c in enumerate(_compact_header()) if c not in _RUN_DEPENDENT)
 
 
 def _compact_records(rows: Iterable[dict[str, Any]]) -> Iterator[list[str]]:
