@@ -1,16 +1,22 @@
-"""A planner-parameter ablation on a suite, paired with a baseline store's episodes.
+"""An ablation on a suite, paired with a baseline store's episodes.
 
     python benchmarks/ablation.py SUITE --planner mpc-traj --set nis_threshold=1000000 \\
         [--compat released] [--seeds 3] [--where family=layout --where follow=side] \\
         --baseline BASE.sqlite --store VARIANT.sqlite [--workers 2] [--by scenario,follow]
 
+    # one released behaviour of the world on top of our defaults
+    python benchmarks/ablation.py SUITE --planner mpc --scene robot=released \\
+        --baseline BASE.sqlite --store VARIANT.sqlite
+
 ``--baseline`` may also be a compact export (results/*.csv.gz), whose rows hold no collision
 kinds (those columns show -). ``--seeds`` takes ``N`` or a shard ``A:B`` as ``fb bench`` does.
 
 Every job of SUITE for PLANNER (``fb bench``'s jobs: ``followbench.bench.sweep.jobs_from_suite``)
-is built twice: as the baseline (the planner's parameters as ``fb bench`` runs them, so its key is
-the baseline store's) and with the ``--set`` values (a new key: the variant). ``--where`` keeps the
-jobs whose family / scenario / seed / follow / distance / scenario parameter equals the value. The
+is built twice: as the baseline (as ``fb bench`` runs it, so its key is the baseline store's) and
+as the variant (a new key): with the ``--set`` planner parameters, the ``--scene`` scenario
+parameters (on top of the suite entry's and the mode's values), ``--profile`` (metric profile)
+and ``--simulator``, at least one of them. ``--where`` keeps the jobs whose family / scenario /
+seed / follow / distance / scenario parameter equals the value (read from the baseline job). The
 variant jobs run into ``--store`` (resumable, like ``fb bench``); then every job found in both
 stores is paired and the script prints, per ``--by`` group and overall, baseline vs variant SR,
 ASR, TVR, TinTPerson, TinPrivate, jerk and the share of episodes with an obstacle / human / target
@@ -110,7 +116,10 @@ def _main(argv: list[str] | None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("suite")
     ap.add_argument("--planner", required=True)
-    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE", required=True)
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE", help="planner parameter")
+    ap.add_argument("--scene", action="append", default=[], metavar="KEY=VALUE", help="scenario parameter")
+    ap.add_argument("--profile", default=None, help="the variant's metric profile")
+    ap.add_argument("--simulator", default=None, help="the variant's simulator")
     ap.add_argument("--where", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--compat", default=None, choices=("followbench", "released"))
     ap.add_argument("--seeds", type=parse_seed_selection, default=None, help="N or A:B (fb bench --seeds)")
@@ -128,12 +137,36 @@ def _main(argv: list[str] | None) -> int:
     a = ap.parse_args(argv)
     suite = load_suite(a.suite)
     where = _kv(a.where, "--where")
-    sets = _kv(a.sets, "--set")
+    sets, scene = _kv(a.sets, "--set"), _kv(a.scene, "--scene")
+    if not (sets or scene or a.profile or a.simulator):
+        raise ParamError("no variant: give --set, --scene, --profile or --simulator")
+    variant = {
+        **sets,
+        **{f"scene.{k}": v for k, v in scene.items()},
+        **({"profile": a.profile} if a.profile else {}),
+        **({"simulator": a.simulator} if a.simulator else {}),
+    }
     by = [b for b in a.by.split(",") if b]
 
-    def jobs(planner: str, params: dict[str, str] | None = None) -> list[Any]:
-        got = jobs_from_suite(suite, [planner], seeds=a.seeds, compat=a.compat, planner_params=params)
+    def jobs(planner: str) -> list[Any]:
+        got = jobs_from_suite(suite, [planner], seeds=a.seeds, compat=a.compat)
         return [j for j in got if _matches(j, where)]
+
+    def paired_jobs(planner: str) -> tuple[list[Any], list[Any]]:
+        """The baseline jobs and their variants, in pairs, filtered by the baseline job."""
+        base = jobs_from_suite(suite, [planner], seeds=a.seeds, compat=a.compat)
+        var = jobs_from_suite(
+            suite,
+            [planner],
+            seeds=a.seeds,
+            compat=a.compat,
+            planner_params=sets or None,
+            scenario_params=scene or None,
+            profile=a.profile,
+            simulator=a.simulator,
+        )
+        keep = [(b, v) for b, v in zip(base, var, strict=True) if _matches(b, where)]
+        return [b for b, _ in keep], [v for _, v in keep]
 
     def rows(path: str, planner: str) -> dict[str, dict[str, Any]]:
         if path.endswith((".csv", ".csv.gz")):  # a compact export (no collision kinds: shown as -)
@@ -144,10 +177,13 @@ def _main(argv: list[str] | None) -> int:
     def group(job: Any) -> tuple[Any, ...]:
         return tuple(_attr(job, k) for k in by)
 
-    base_jobs, var_jobs = jobs(a.planner), jobs(a.planner, sets)
+    base_jobs, var_jobs = paired_jobs(a.planner)
     if not base_jobs:
         raise ParamError("--where keeps no job of the suite")
-    print(f"{a.planner} {sets} on {a.suite} ({len(var_jobs)} jobs, where {where or 'all'})")
+    same = next((b.key for b, v in zip(base_jobs, var_jobs, strict=True) if b.key == v.key), None)
+    if same is not None:
+        raise ParamError(f"the variant {variant} is the baseline (episode {same} has the same key)")
+    print(f"{a.planner} {variant} on {a.suite} ({len(var_jobs)} jobs, where {where or 'all'})")
     if not a.no_run:
         with ResultStore(a.store) as store:
             run_sweep(var_jobs, store, make_executor("process", a.workers))

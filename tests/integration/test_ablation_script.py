@@ -58,6 +58,34 @@ def test_variant_is_run_and_paired_with_the_baseline(tmp_path: Path, capsys: pyt
     assert "all (2 pairs)" in out and "dwa all (2 episodes) | sr " in out
 
 
+def test_scene_profile_and_simulator_variants(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A world variant: --scene sets a scenario parameter of every variant job (on top of the suite's),
+    --profile its metric profile; a variant that is the baseline is refused before anything runs."""
+    suite = tmp_path / "tiny.yaml"
+    suite.write_text(SUITE, encoding="utf-8")
+    base = tmp_path / "base.sqlite"
+    r = CliRunner().invoke(cli, ["bench", str(suite), "--planners", "sfm", "--workers", "1", "--store", str(base)])
+    assert r.exit_code == 0, r.output
+    ablation = _script()
+    var = tmp_path / "var.sqlite"
+    args = [str(suite), "--planner", "sfm", "--baseline", str(base), "--store", str(var), "--workers", "1"]
+    assert ablation.main([*args, "--scene", "robot=released", "--profile", "followbench-v1"]) == 0
+    out = capsys.readouterr().out
+    assert "{'scene.robot': 'released', 'profile': 'followbench-v1'}" in out and "all (2 pairs)" in out
+    with sqlite3.connect(var) as v:
+        rows = v.execute("SELECT scenario_params, profile FROM episodes").fetchall()
+    assert len(rows) == 2
+    for params, profile in rows:
+        got = json.loads(params)
+        assert got["robot"] == "released" and got["humans"] == 5 and profile == "followbench-v1"
+    assert ablation.main([*args, "--scene", "humans=5"]) == 2  # the suite's own value: the baseline
+    assert "is the baseline" in capsys.readouterr().err
+    assert ablation.main(args) == 2
+    assert "no variant: give --set, --scene, --profile or --simulator" in capsys.readouterr().err
+    assert ablation.main([*args, "--scene", "robbot=released"]) == 2
+    assert "robbot" in capsys.readouterr().err
+
+
 def test_bad_input_is_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     suite = tmp_path / "tiny.yaml"
     suite.write_text(SUITE, encoding="utf-8")

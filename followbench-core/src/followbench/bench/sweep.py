@@ -140,6 +140,7 @@ def jobs_from_suite(
     registry: Any = None,
     compat: str | None = None,
     planner_params: Mapping[str, Any] | None = None,
+    scenario_params: Mapping[str, Any] | None = None,
 ) -> list[EpisodeJob]:
     """Every (planner x episode) job of ``suite`` (a :class:`followbench.suite.Suite`), in
     the suite's order, planners innermost (so an interrupted sweep has comparable data for
@@ -150,7 +151,8 @@ def jobs_from_suite(
     ``profile`` ``None``: the mode's profile (:func:`followbench.compat.compat_profile`),
     ``simulator`` ``None`` its simulator (:func:`followbench.compat.compat_simulator`).
     ``planner_params``: parameter values given to every planner (each must declare them; they win
-    over the compat values), e.g. an ablation's variant."""
+    over the compat values), e.g. an ablation's variant; ``scenario_params`` likewise for every
+    episode's scenario (on top of the suite entry's values)."""
     factory = JobFactory(registry)
     names = select_planners(getattr(suite, "planners", None), planners, factory.registry)
     try:
@@ -184,7 +186,7 @@ def jobs_from_suite(
                     ep.scenario,
                     ep.seed,
                     planner_params=planner_params,
-                    scenario_params=ep.scenario_params(),
+                    scenario_params={**ep.scenario_params(), **dict(scenario_params or {})},
                     profile=profile,
                     realtime=realtime,
                     max_steps=max_steps,
