@@ -13,16 +13,21 @@ kinds (those columns show -). ``--seeds`` takes ``N`` or a shard ``A:B`` as ``fb
 
 Every job of SUITE for PLANNER (``fb bench``'s jobs: ``followbench.bench.sweep.jobs_from_suite``)
 is built twice: as the baseline (as ``fb bench`` runs it, so its key is the baseline store's) and
-as the variant (a new key): with the ``--set`` planner parameters, the ``--scene`` scenario
-parameters (on top of the suite entry's and the mode's values), ``--profile`` (metric profile)
-and ``--simulator``, at least one of them. ``--where`` keeps the jobs whose family / scenario /
-seed / follow / distance / scenario parameter equals the value (read from the baseline job). The
-variant jobs run into ``--store`` (resumable, like ``fb bench``); then every job found in both
-stores is paired and the script prints, per ``--by`` group and overall, baseline vs variant SR,
-ASR, TVR, TinTPerson, TinPrivate, jerk and the share of episodes with an obstacle / human / target
-collision, with the paired test of ``followbench.bench.stats.paired_test`` (exact McNemar for
-SR-like values, Wilcoxon otherwise). Nothing is run for the baseline: run it first with ``fb bench``. ``--others
-mpc,mpc-ds`` adds the means of those planners' rows of the baseline store on the same episodes.
+as the variant (a new key). The variant takes the ``--set`` planner parameters, the ``--scene``
+scenario parameters (on top of the suite entry's and the mode's values), ``--profile`` (metric
+profile) and ``--simulator``, at least one of them. ``--planner-mode followbench`` gives its planner
+its own default for every parameter the mode would set to a released value (with ``--compat
+released``: the released world with our planner); ``--planner-mode released`` gives it every
+released value (our world with the released planner); ``--set`` wins over both.
+
+``--where`` keeps the jobs whose family / scenario / seed / follow / distance / scenario parameter
+equals the value (read from the baseline job). The variant jobs run into ``--store`` (resumable,
+like ``fb bench``); then every job found in both stores is paired and the script prints, per
+``--by`` group and overall, baseline vs variant SR, ASR, TVR, TinTPerson, TinPrivate, jerk and the
+share of episodes with an obstacle / human / target collision, with the paired test of
+``followbench.bench.stats.paired_test`` (exact McNemar for SR-like values, Wilcoxon otherwise).
+Nothing is run for the baseline: run it first with ``fb bench``. ``--others mpc,mpc-ds`` adds the
+means of those planners' rows of the baseline store on the same episodes.
 
 This is how docs/results-why.md measures the mechanism behind a claim that does not hold.
 """
@@ -112,6 +117,16 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def planner_mode_values(planner: str, mode: str) -> dict[str, Any]:
+    """Every parameter of ``planner`` that declares a released value, at its default (``followbench``)
+    or at that released value (``released``)."""
+    from followbench.plugins import get_registry
+    from followbench.runner import planner_params_spec
+
+    specs = planner_params_spec(get_registry().get("planner", planner).load())
+    return {s.name: (s.released if mode == "released" else s.default) for s in specs if s.has_released}
+
+
 def _main(argv: list[str] | None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("suite")
@@ -120,6 +135,12 @@ def _main(argv: list[str] | None) -> int:
     ap.add_argument("--scene", action="append", default=[], metavar="KEY=VALUE", help="scenario parameter")
     ap.add_argument("--profile", default=None, help="the variant's metric profile")
     ap.add_argument("--simulator", default=None, help="the variant's simulator")
+    ap.add_argument(
+        "--planner-mode",
+        default=None,
+        choices=("followbench", "released"),
+        help="the variant's planner: every parameter with a released value at its default or released value",
+    )
     ap.add_argument("--where", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--compat", default=None, choices=("followbench", "released"))
     ap.add_argument("--seeds", type=parse_seed_selection, default=None, help="N or A:B (fb bench --seeds)")
@@ -137,11 +158,15 @@ def _main(argv: list[str] | None) -> int:
     a = ap.parse_args(argv)
     suite = load_suite(a.suite)
     where = _kv(a.where, "--where")
-    sets, scene = _kv(a.sets, "--set"), _kv(a.scene, "--scene")
+    explicit, scene = _kv(a.sets, "--set"), _kv(a.scene, "--scene")
+    sets: dict[str, Any] = dict(explicit)
+    if a.planner_mode is not None:
+        sets = {**planner_mode_values(a.planner, a.planner_mode), **explicit}
     if not (sets or scene or a.profile or a.simulator):
-        raise ParamError("no variant: give --set, --scene, --profile or --simulator")
+        raise ParamError("no variant: give --set, --scene, --profile, --simulator or --planner-mode")
     variant = {
-        **sets,
+        **({"planner-mode": a.planner_mode} if a.planner_mode else {}),
+        **explicit,
         **{f"scene.{k}": v for k, v in scene.items()},
         **({"profile": a.profile} if a.profile else {}),
         **({"simulator": a.simulator} if a.simulator else {}),

@@ -86,6 +86,37 @@ def test_scene_profile_and_simulator_variants(tmp_path: Path, capsys: pytest.Cap
     assert "robbot" in capsys.readouterr().err
 
 
+def test_planner_mode_variants(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--planner-mode released: our world with every released value of the planner; with --compat released,
+    --planner-mode followbench: the released world with the planner's own defaults (and --set wins)."""
+    from followbench.plugins import get_registry
+    from followbench.runner import planner_params_spec
+
+    specs = [s for s in planner_params_spec(get_registry().get("planner", "sfm").load()) if s.has_released]
+    assert len(specs) >= 2
+    suite = tmp_path / "tiny.yaml"
+    suite.write_text(SUITE, encoding="utf-8")
+    ablation = _script()
+    for compat, mode, want in (("followbench", "released", "released"), ("released", "followbench", "default")):
+        base = tmp_path / f"base-{compat}.sqlite"
+        cmd = ["bench", str(suite), "--planners", "sfm", "--workers", "1", "--compat", compat, "--store", str(base)]
+        assert CliRunner().invoke(cli, cmd).exit_code == 0
+        var = tmp_path / f"var-{compat}.sqlite"
+        args = [str(suite), "--planner", "sfm", "--compat", compat, "--planner-mode", mode, "--baseline", str(base)]
+        first = specs[0]
+        override = first.default if want == "released" else first.released
+        args += ["--set", f"{first.name}={override}", "--store", str(var), "--workers", "1"]
+        assert ablation.main(args) == 0
+        assert "all (2 pairs)" in capsys.readouterr().out
+        with sqlite3.connect(var) as v:
+            stored = [json.loads(p) for (p,) in v.execute("SELECT planner_params FROM episodes")]
+        assert len(stored) == 2
+        for params in stored:
+            assert params[first.name] == override  # --set wins over the mode
+            for spec in specs[1:]:
+                assert params[spec.name] == (spec.released if want == "released" else spec.default), spec.name
+
+
 def test_bad_input_is_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     suite = tmp_path / "tiny.yaml"
     suite.write_text(SUITE, encoding="utf-8")
