@@ -122,6 +122,7 @@
   test: below
   threshold: 30
   metric: sr
+  why: results-why.md#side-following-above-30--in-layout-o-the-released-planners
 
 - id: distance-hurts-layout-f
   claim: In Layout (F), following at 1.0 m and at 2.0-2.5 m gives the MPC family a lower SR than at 1.5 m
@@ -147,6 +148,7 @@
   metric: sr
   a: {planner: mpc-traj}
   b: {planner: [mpc, mpc-ds]}
+  why: results-why.md#mpc-w-traj-at-10-m-in-released-mode-the-same-03-m
 
 - id: cistats-mpc-traj-best
   claim: In both tab:ciStats scenes MPC w/ Traj. has a higher SR and TinTPerson than MPC and MPC w/ DS.
@@ -170,6 +172,7 @@
   metric: jerk
   a: {planner: mpc-traj}
   b: {planner: [mpc, mpc-ds]}
+  why: results-why.md#mpc-w-traj-turned-round-at-a-stopped-target
 
 - id: cistats-numbers
   claim: Our tab:ciStats numbers (SR, TinTPerson, Jerk of the MPC family) match the paper's

@@ -268,9 +268,9 @@ def _slug(heading: str) -> str:
     return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
 
 
-def test_every_claim_refuted_in_both_modes_links_its_measured_mechanism() -> None:
-    """The issue's bar: where our verdict differs from the paper's in both modes (so the released column is
-    no ablation that moves it), the claim names where the mechanism is measured, and the link resolves."""
+def test_every_refuted_claim_links_its_measured_mechanism() -> None:
+    """The issue's bar: where a verdict does not hold, in either mode, the claim names where the mechanism
+    is measured (the ablation that moves it), and the link resolves."""
     claims = {c.id: c for c in load_claims(ROOT / "results" / "claims.yaml")}
     page = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
     rows = re.findall(r"^\| \*\*([\w.-]+)\*\*: (.*)$", page, flags=re.M)
@@ -278,8 +278,8 @@ def test_every_claim_refuted_in_both_modes_links_its_measured_mechanism() -> Non
     for cid, line in rows:
         verdicts = re.findall(r"\| \*\*(holds|does not hold|inconclusive|not testable[^*]*)\*\*:", line)
         assert len(verdicts) == 2, line
-        if verdicts == ["does not hold", "does not hold"]:
-            assert claims[cid].why, f"{cid} does not hold in either mode and has no why:"
+        if "does not hold" in verdicts:
+            assert claims[cid].why, f"{cid} does not hold ({verdicts}) and has no why:"
     for c in claims.values():
         if not c.why:
             continue
