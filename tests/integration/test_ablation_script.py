@@ -34,12 +34,19 @@ def _script() -> ModuleType:
     return mod
 
 
-def test_variant_is_run_and_paired_with_the_baseline(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def _baseline(tmp_path: Path, planners: str, compat: str = "followbench") -> tuple[Path, Path]:
+    """The tiny suite written out and ``fb bench`` run on it into a baseline store: (suite, store)."""
     suite = tmp_path / "tiny.yaml"
     suite.write_text(SUITE, encoding="utf-8")
-    base = tmp_path / "base.sqlite"
-    r = CliRunner().invoke(cli, ["bench", str(suite), "--planners", "sfm,dwa", "--workers", "1", "--store", str(base)])
+    base = tmp_path / f"base-{compat}.sqlite"
+    cmd = ["bench", str(suite), "--planners", planners, "--workers", "1", "--compat", compat, "--store", str(base)]
+    r = CliRunner().invoke(cli, cmd)
     assert r.exit_code == 0, r.output
+    return suite, base
+
+
+def test_variant_is_run_and_paired_with_the_baseline(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    suite, base = _baseline(tmp_path, "sfm,dwa")
     ablation = _script()
     var = tmp_path / "var.sqlite"
     args = [str(suite), "--planner", "sfm", "--set", "goal_variant=released", "--baseline", str(base)]
@@ -61,11 +68,7 @@ def test_variant_is_run_and_paired_with_the_baseline(tmp_path: Path, capsys: pyt
 def test_scene_profile_and_simulator_variants(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """A world variant: --scene sets a scenario parameter of every variant job (on top of the suite's),
     --profile its metric profile; a variant that is the baseline is refused before anything runs."""
-    suite = tmp_path / "tiny.yaml"
-    suite.write_text(SUITE, encoding="utf-8")
-    base = tmp_path / "base.sqlite"
-    r = CliRunner().invoke(cli, ["bench", str(suite), "--planners", "sfm", "--workers", "1", "--store", str(base)])
-    assert r.exit_code == 0, r.output
+    suite, base = _baseline(tmp_path, "sfm")
     ablation = _script()
     var = tmp_path / "var.sqlite"
     args = [str(suite), "--planner", "sfm", "--baseline", str(base), "--store", str(var), "--workers", "1"]
@@ -81,7 +84,7 @@ def test_scene_profile_and_simulator_variants(tmp_path: Path, capsys: pytest.Cap
     assert ablation.main([*args, "--scene", "humans=5"]) == 2  # the suite's own value: the baseline
     assert "is the baseline" in capsys.readouterr().err
     assert ablation.main(args) == 2
-    assert "no variant: give --set, --scene, --profile or --simulator" in capsys.readouterr().err
+    assert "no variant: give --set, --scene, --profile, --simulator or --planner-mode" in capsys.readouterr().err
     assert ablation.main([*args, "--scene", "robbot=released"]) == 2
     assert "robbot" in capsys.readouterr().err
 
@@ -94,13 +97,9 @@ def test_planner_mode_variants(tmp_path: Path, capsys: pytest.CaptureFixture[str
 
     specs = [s for s in planner_params_spec(get_registry().get("planner", "sfm").load()) if s.has_released]
     assert len(specs) >= 2
-    suite = tmp_path / "tiny.yaml"
-    suite.write_text(SUITE, encoding="utf-8")
     ablation = _script()
     for compat, mode, want in (("followbench", "released", "released"), ("released", "followbench", "default")):
-        base = tmp_path / f"base-{compat}.sqlite"
-        cmd = ["bench", str(suite), "--planners", "sfm", "--workers", "1", "--compat", compat, "--store", str(base)]
-        assert CliRunner().invoke(cli, cmd).exit_code == 0
+        suite, base = _baseline(tmp_path, "sfm", compat)
         var = tmp_path / f"var-{compat}.sqlite"
         args = [str(suite), "--planner", "sfm", "--compat", compat, "--planner-mode", mode, "--baseline", str(base)]
         first = specs[0]
@@ -143,11 +142,7 @@ def test_compact_baseline_shards_and_the_paired_scripts(tmp_path: Path, capsys: 
     """The ablation against a compact export (the committed results) and a seed shard; paired.py's
     shares are the stored successes; collision_kinds.py and reproduce_rows.py find the stored rows
     again by running them here (portable numerics: the same process kind, so they must match)."""
-    suite = tmp_path / "tiny.yaml"
-    suite.write_text(SUITE, encoding="utf-8")
-    base = tmp_path / "base.sqlite"
-    r = CliRunner().invoke(cli, ["bench", str(suite), "--planners", "sfm,dwa", "--workers", "1", "--store", str(base)])
-    assert r.exit_code == 0, r.output
+    suite, base = _baseline(tmp_path, "sfm,dwa")
     export = tmp_path / "base.csv.gz"
     assert CliRunner().invoke(cli, ["export", str(base), "--compact", "--out", str(export)]).exit_code == 0
     ablation = _script()
