@@ -37,6 +37,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections import defaultdict
+from pathlib import Path
 from typing import Any
 
 import followbench  # noqa: F401  (before numpy: portable numerics, followbench._numerics)
@@ -49,8 +50,11 @@ from followbench.bench.inputs import load_inputs
 from followbench.bench.stats import paired_test
 from followbench.bench.store import ResultStore
 from followbench.bench.sweep import jobs_from_suite, run_sweep
-from followbench.errors import FollowbenchError, ParamError
-from followbench.suite import load_suite, parse_seed_selection
+from followbench.errors import ParamError
+from followbench.suite import load_suite
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _results_args import guarded, seeds  # noqa: E402  (a sibling file)
 
 METRICS = ("sr", "asr", "tvr", "tin_tperson", "tin_private", "jerk")
 COLLISIONS = ("collisions_obstacle", "collisions_human", "collisions_target")
@@ -110,11 +114,7 @@ def summary(rows: list[dict[str, Any]], label: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    try:
-        return _main(argv)
-    except FollowbenchError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    return guarded(_main, argv)
 
 
 def planner_mode_values(planner: str, mode: str) -> dict[str, Any]:
@@ -143,7 +143,7 @@ def _main(argv: list[str] | None) -> int:
     )
     ap.add_argument("--where", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--compat", default=None, choices=("followbench", "released"))
-    ap.add_argument("--seeds", type=parse_seed_selection, default=None, help="N or A:B (fb bench --seeds)")
+    ap.add_argument("--seeds", type=seeds, default=None, help="N or A:B (fb bench --seeds)")
     ap.add_argument("--baseline", required=True)
     ap.add_argument("--store", required=True)
     ap.add_argument("--workers", type=int, default=2)

@@ -157,10 +157,22 @@ def test_compact_baseline_shards_and_the_paired_scripts(tmp_path: Path, capsys: 
     out = capsys.readouterr().out
     want = f"SR = 100 %: sfm {50.0 * wins['sfm']:.1f}, dwa {50.0 * wins['dwa']:.1f}; sfm vs dwa p "
     assert "all (2 episodes)" in out and want in out and "0 (1 episodes)" in out
+    # --suite/--seeds keep the rows of those seed positions (the first one here): one episode
+    assert (
+        _bench_script("paired").main([str(export), "--planners", "sfm,dwa", "--suite", str(suite), "--seeds", "1"]) == 0
+    )
+    out = capsys.readouterr().out
+    assert "all (1 episodes)" in out and "all (2 episodes)" not in out
+    assert _bench_script("paired").main([str(export), "--planners", "sfm", "--seeds", "1"]) == 2
+    assert "--seeds needs --suite" in capsys.readouterr().err
 
     kinds = _bench_script("collision_kinds")
     assert kinds.main([str(export), "--suite", str(suite), "--planners", "sfm,dwa"]) == 0
     assert "collision episodes reproduced their stored row" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exc:  # argparse's exit 2, with the selection's own message
+        kinds.main([str(export), "--suite", str(suite), "--planners", "sfm", "--seeds", "5:5"])
+    assert exc.value.code == 2
+    assert "argument --seeds: seed selection 5:5: expected 0 <= A < B" in capsys.readouterr().err
     again = _bench_script("reproduce_rows")
     assert again.main([str(export), "--suite", str(suite), "--min-steps", "1", "--per-planner", "2"]) == 0
     assert "4 of 4 episodes gave the stored row" in capsys.readouterr().out
