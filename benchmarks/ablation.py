@@ -94,8 +94,8 @@ def _value(row: dict[str, Any], metric: str) -> float | None:
 def compare(pairs: list[tuple[dict[str, Any], dict[str, Any]]], label: str, rng: np.random.Generator) -> None:
     cells = [f"{label} ({len(pairs)} pairs)"]
     for metric in METRICS + COLLISIONS:
-        vals = [(_value(b, metric), _value(v, metric)) for b, v in pairs]
-        vals = [(x, y) for x, y in vals if x is not None and y is not None]
+        both = [(_value(b, metric), _value(v, metric)) for b, v in pairs]
+        vals = [(x, y) for x, y in both if x is not None and y is not None]
         if not vals:
             cells.append(f"{metric} -")
             continue
