@@ -553,6 +553,37 @@ def test_still_to_run_counts_episodes_not_only_cells(tmp_path: Path) -> None:
     assert "| paper: MPC | 100 | 47.0 |  |  | 41.2 ± 34.9 | 23.96 ± 11.03 |" not in text  # no --paper: no rows
 
 
+def test_still_to_run_names_the_missing_seed_positions(tmp_path: Path) -> None:
+    """Planners with the first seed positions of paper-table5-s20 in full (the committed export cut to
+    seeds 0-2, plus one episode of seed 3) are asked for a shard of the rest (`--seeds 3:20`); when one
+    of them lacks an episode of position 1, the command starts there."""
+    import csv
+    import gzip
+
+    from followbench.bench.results_doc import build_results_doc
+
+    with gzip.open(ROOT / "results" / "t5s20.csv.gz", "rt", newline="") as f:
+        reader = csv.DictReader(f)
+        fields = reader.fieldnames
+        rows = [r for r in reader if int(r["seed"]) <= 3]
+    first3 = [r for r in rows if int(r["seed"]) < 3]
+    extra = next(r for r in rows if r["seed"] == "3")
+    hole = next(r for r in first3 if r["planner"] == "dwa" and r["seed"] == "1")
+
+    def still_to_run(keep: list[dict[str, str]]) -> str:
+        cut = tmp_path / "t5s20-part.csv.gz"
+        with gzip.open(cut, "wt", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fields)
+            writer.writeheader()
+            writer.writerows(keep)
+        doc = build_results_doc([cut], tmp_path / "r.md", figures=False, n_boot=20)
+        (cmd,) = [c for c in doc.missing if c.startswith("fb bench paper-table5-s20") and "--compat" not in c]
+        return cmd
+
+    assert " --seeds 3:20 --workers 2 --store STORE" in still_to_run([*first3, extra])
+    assert " --seeds 1:20 " in still_to_run([r for r in first3 if r is not hole])
+
+
 def test_paper_yaml_is_the_papers_tables() -> None:
     """results/paper.yaml against tab:ciStats and tab:planTime of the Follow-Bench paper, transcribed here
     a second time by hand: (SR %, TinTPerson mean, std, Jerk mean, std) and (mean, "variance") ms."""

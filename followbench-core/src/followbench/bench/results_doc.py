@@ -171,6 +171,15 @@ class _Ctx:
         self.expected = {n: _n_unique(s) for n, s in self.suites.items()}
         self.cells = {n: suite_cells(s) for n, s in self.suites.items()}
         self._full: dict[tuple[tuple[str, str], str], list[Member]] = {}
+        self._per_position: dict[str, list[int]] = {}
+
+    def per_position(self, suite: str) -> list[int]:
+        """Distinct episodes of ``suite`` at each seed position (``fb bench --seeds k:k+1``)."""
+        if suite not in self._per_position:
+            s = self.suites[suite]
+            n = max(map(len, _seed_lists(s)))
+            self._per_position[suite] = [_n_unique(s, slice(k, k + 1)) for k in range(n)]
+        return self._per_position[suite]
 
     def complete(self, mode: tuple[str, str], suite: str) -> tuple[list[str], dict[str, int]]:
         """Planners with episodes in every cell of ``suite``, and the others' count of covered cells."""
@@ -215,17 +224,38 @@ class _Ctx:
         return [m.row for m in self.members[mode][suite]]
 
 
-def _n_unique(suite: Any) -> int:
-    """Distinct episodes of a suite (an episode listed by two entries counts once)."""
+def _n_unique(suite: Any, first_seeds: Any = None) -> int:
+    """Distinct episodes of a suite (an episode listed by two entries counts once); ``first_seeds``
+    as :meth:`followbench.suite.Suite.episodes` takes it."""
     seen = set()
-    for e in suite.episodes():
+    for e in suite.episodes(first_seeds=first_seeds):
         seen.add((base_scenario(e.scenario), tuple(sorted(e.params)), e.follow, e.seed))
     return len(seen)
 
 
-def _command(suite: str, planners: Sequence[str], mode: tuple[str, str]) -> str:
+def _seed_lists(suite: Any) -> list[list[int]]:
+    return [list(e.seeds if e.seeds is not None else suite.seeds) for e in suite.scenarios]
+
+
+def _leading_positions(ctx: _Ctx, mode: tuple[str, str], name: str, planner: str) -> int:
+    """How many leading seed positions of suite ``name`` (``fb bench --seeds``: position k of every
+    entry's seed list) hold every distinct episode for ``planner``."""
+    lists, want = _seed_lists(ctx.suites[name]), ctx.per_position(name)
+    have: dict[int, set[Any]] = defaultdict(set)
+    for m in ctx.members[mode][name]:
+        if m.row["planner"] == planner:
+            have[lists[m.entry].index(m.row["seed"])].add(identity(m.row, ("planner",)))
+    k = 0
+    while k < len(want) and len(have[k]) >= want[k]:
+        k += 1
+    return k
+
+
+def _command(suite: str, planners: Sequence[str], mode: tuple[str, str], first: int = 0, n_positions: int = 0) -> str:
+    """``fb bench`` of ``suite``; from seed position ``first`` on (a shard ``--seeds first:n_positions``)."""
     compat = " --compat released" if mode[0] == "released" else ""
-    return f"fb bench {suite} --planners {','.join(planners)} --workers 2{compat} --store STORE"
+    seeds = f" --seeds {first}:{n_positions}" if 0 < first < n_positions else ""
+    return f"fb bench {suite} --planners {','.join(planners)}{seeds} --workers 2{compat} --store STORE"
 
 
 def _coverage(ctx: _Ctx, planners: list[str], out: ResultsDoc) -> list[str]:
@@ -254,7 +284,9 @@ def _coverage(ctx: _Ctx, planners: list[str], out: ResultsDoc) -> list[str]:
             n_have = ctx.distinct(mode, s)
             need = [p for p in planners if n_have.get(p, 0) < ctx.expected[s]]
             if need:
-                cmd = _command(s, need, mode)
+                # the positions every planner still lacking episodes has in full, left out (a shard)
+                first = min(_leading_positions(ctx, mode, s, p) for p in need)
+                cmd = _command(s, need, mode, first, len(ctx.per_position(s)))
                 short = [f"{p} {n_have[p]}" for p in need if n_have.get(p)]
                 if short:
                     cmd += f"  # {ctx.expected[s]} episodes each; so far {', '.join(short)}"
