@@ -525,25 +525,37 @@ def test_claims_file_rejects_typos_that_would_give_no_data(tmp_path: Path, entry
         load_claims(bad)
 
 
-def test_still_to_run_counts_episodes_not_only_cells(tmp_path: Path) -> None:
-    """An export holding episodes in both tab:ciStats cells but only some of the 200 episodes of a planner
-    (here the committed cistats-mpc export cut to a part of its seeds): the page must still ask for them."""
+def _export_rows(name: str) -> tuple[list[str], list[dict[str, str]]]:
+    """The header and rows (as text) of the committed export results/``name``."""
     import csv
     import gzip
 
-    from followbench.bench.results_doc import build_results_doc
-
-    with gzip.open(ROOT / "results" / "cistats-mpc.csv.gz", "rt", newline="") as f:
+    with gzip.open(ROOT / "results" / name, "rt", newline="") as f:
         reader = csv.DictReader(f)
-        fields = reader.fieldnames
-        rows = list(reader)
-    keep = {"mpc": 40, "mpc-traj": 30, "mpc-ds": 100}  # seeds kept per planner: 80, 60 and 200 episodes
-    part = [r for r in rows if int(r["seed"]) < keep[r["planner"]]]
-    cut = tmp_path / "cistats-mpc-part.csv.gz"
-    with gzip.open(cut, "wt", newline="") as f:
+        return list(reader.fieldnames or ()), list(reader)
+
+
+def _write_export(path: Path, fields: list[str], rows: list[dict[str, str]]) -> Path:
+    """``rows`` written as a compact export (a cut of a committed one) at ``path``."""
+    import csv
+    import gzip
+
+    with gzip.open(path, "wt", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
-        writer.writerows(part)
+        writer.writerows(rows)
+    return path
+
+
+def test_still_to_run_counts_episodes_not_only_cells(tmp_path: Path) -> None:
+    """An export holding episodes in both tab:ciStats cells but only some of the 200 episodes of a planner
+    (here the committed cistats-mpc export cut to a part of its seeds): the page must still ask for them."""
+    from followbench.bench.results_doc import build_results_doc
+
+    fields, rows = _export_rows("cistats-mpc.csv.gz")
+    keep = {"mpc": 40, "mpc-traj": 30, "mpc-ds": 100}  # seeds kept per planner: 80, 60 and 200 episodes
+    part = [r for r in rows if int(r["seed"]) < keep[r["planner"]]]
+    cut = _write_export(tmp_path / "cistats-mpc-part.csv.gz", fields, part)
     doc = build_results_doc([cut], tmp_path / "r.md", figures=False, n_boot=200)
     cistats = [c for c in doc.missing if c.startswith("fb bench paper-cistats") and "--compat" not in c]
     assert len(cistats) == 1 and "--planners sfm,dwa,dwa-traj,mpc,mpc-traj," in cistats[0]
@@ -557,25 +569,15 @@ def test_still_to_run_names_the_missing_seed_positions(tmp_path: Path) -> None:
     """Planners with the first seed positions of paper-table5-s20 in full (the committed export cut to
     seeds 0-2, plus one episode of seed 3) are asked for a shard of the rest (`--seeds 3:20`); when one
     of them lacks an episode of position 1, the command starts there."""
-    import csv
-    import gzip
-
     from followbench.bench.results_doc import build_results_doc
 
-    with gzip.open(ROOT / "results" / "t5s20.csv.gz", "rt", newline="") as f:
-        reader = csv.DictReader(f)
-        fields = reader.fieldnames
-        rows = [r for r in reader if int(r["seed"]) <= 3]
+    fields, rows = _export_rows("t5s20.csv.gz")
     first3 = [r for r in rows if int(r["seed"]) < 3]
     extra = next(r for r in rows if r["seed"] == "3")
     hole = next(r for r in first3 if r["planner"] == "dwa" and r["seed"] == "1")
 
     def still_to_run(keep: list[dict[str, str]]) -> str:
-        cut = tmp_path / "t5s20-part.csv.gz"
-        with gzip.open(cut, "wt", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=fields)
-            writer.writeheader()
-            writer.writerows(keep)
+        cut = _write_export(tmp_path / "t5s20-part.csv.gz", fields, keep)
         doc = build_results_doc([cut], tmp_path / "r.md", figures=False, n_boot=20)
         (cmd,) = [c for c in doc.missing if c.startswith("fb bench paper-table5-s20") and "--compat" not in c]
         return cmd
