@@ -18,6 +18,17 @@ def seeds(text: str) -> SeedSelection:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def key_values(items: list[str], what: str) -> dict[str, str]:
+    """``KEY=VALUE`` arguments (``--where``, ``--set``, ...) as a dict; a malformed one is a ParamError."""
+    out = {}
+    for it in items:
+        k, sep, v = it.partition("=")
+        if not sep or not k:
+            raise ParamError(f"{what}: expected KEY=VALUE, got {it!r}")
+        out[k] = v
+    return out
+
+
 def add_row_selection(
     ap: argparse.ArgumentParser,
     *,

@@ -54,20 +54,10 @@ from followbench.errors import ParamError
 from followbench.suite import load_suite
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results_args import guarded, seeds  # noqa: E402  (a sibling file)
+from _results_args import guarded, key_values, seeds  # noqa: E402  (a sibling file)
 
 METRICS = ("sr", "asr", "tvr", "tin_tperson", "tin_private", "jerk")
 COLLISIONS = ("collisions_obstacle", "collisions_human", "collisions_target")
-
-
-def _kv(items: list[str], what: str) -> dict[str, str]:
-    out = {}
-    for it in items:
-        k, sep, v = it.partition("=")
-        if not sep or not k:
-            raise ParamError(f"{what}: expected KEY=VALUE, got {it!r}")
-        out[k] = v
-    return out
 
 
 def _attr(job: Any, name: str) -> Any:
@@ -157,8 +147,8 @@ def _main(argv: list[str] | None) -> int:
     )
     a = ap.parse_args(argv)
     suite = load_suite(a.suite)
-    where = _kv(a.where, "--where")
-    explicit, scene = _kv(a.sets, "--set"), _kv(a.scene, "--scene")
+    where = key_values(a.where, "--where")
+    explicit, scene = key_values(a.sets, "--set"), key_values(a.scene, "--scene")
     sets: dict[str, Any] = dict(explicit)
     if a.planner_mode is not None:
         sets = {**planner_mode_values(a.planner, a.planner_mode), **explicit}

@@ -28,7 +28,7 @@ from followbench.bench.sweep import jobs_from_suite
 from followbench.suite import load_suite
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results_args import add_row_selection, guarded  # noqa: E402  (a sibling file)
+from _results_args import add_row_selection, guarded, key_values  # noqa: E402  (a sibling file)
 
 KINDS = ("obstacle", "human", "target")
 
@@ -41,7 +41,7 @@ def _main(argv: list[str] | None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_row_selection(ap, suite_required=True, compat_default=None, compat_choices=("followbench", "released"))
     a = ap.parse_args(argv)
-    where = dict(w.split("=", 1) for w in a.where)
+    where = key_values(a.where, "--where")
     by = [b for b in a.by.split(",") if b]
     stored = {r["key"]: r for r in load_inputs(a.inputs) if r["termination"] == "collision"}
 

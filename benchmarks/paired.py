@@ -28,10 +28,11 @@ import followbench  # noqa: F401  (before numpy: portable numerics)
 from followbench.bench.inputs import identity, load_inputs
 from followbench.bench.stats import mcnemar_exact
 from followbench.bench.sweep import jobs_from_suite
+from followbench.errors import ParamError
 from followbench.suite import load_suite
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results_args import add_row_selection, guarded  # noqa: E402  (a sibling file)
+from _results_args import add_row_selection, guarded, key_values  # noqa: E402  (a sibling file)
 
 FLAGS = (("SR", "success"), ("SSR", "ssr"), ("ASR", "asr"))
 
@@ -60,10 +61,9 @@ def _main(argv: list[str] | None) -> int:
     keys: set[str] | None = None
     if a.seeds is not None:
         if a.suite is None:
-            print("error: --seeds needs --suite (the suite whose seed positions they are)", file=sys.stderr)
-            return 2
+            raise ParamError("--seeds needs --suite (the suite whose seed positions they are)")
         keys = {j.key for j in jobs_from_suite(load_suite(a.suite), planners, seeds=a.seeds, compat=a.compat)}
-    where = dict(w.split("=", 1) for w in a.where)
+    where = key_values(a.where, "--where")
     by = [b for b in a.by.split(",") if b]
     episodes: dict[tuple[Any, ...], dict[str, dict[str, Any]]] = defaultdict(dict)
     for r in load_inputs(a.inputs):
