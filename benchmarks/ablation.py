@@ -10,6 +10,8 @@
 
 ``--baseline`` may also be a compact export (results/*.csv.gz), whose rows hold no collision
 kinds (those columns show -). ``--seeds`` takes ``N`` or a shard ``A:B`` as ``fb bench`` does.
+``--baseline-set KEY=VALUE`` is a planner parameter of both sides: an ablation on top of an
+earlier variant, whose store is then the baseline (``--set`` wins on the variant's side).
 
 Every job of SUITE for PLANNER (``fb bench``'s jobs: ``followbench.bench.sweep.jobs_from_suite``)
 is built twice: as the baseline (as ``fb bench`` runs it, so its key is the baseline store's) and
@@ -122,6 +124,14 @@ def _main(argv: list[str] | None) -> int:
     ap.add_argument("suite")
     ap.add_argument("--planner", required=True)
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE", help="planner parameter")
+    ap.add_argument(
+        "--baseline-set",
+        dest="base_sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a planner parameter of the baseline and the variant alike (the baseline store ran it)",
+    )
     ap.add_argument("--scene", action="append", default=[], metavar="KEY=VALUE", help="scenario parameter")
     ap.add_argument("--profile", default=None, help="the variant's metric profile")
     ap.add_argument("--simulator", default=None, help="the variant's simulator")
@@ -149,12 +159,14 @@ def _main(argv: list[str] | None) -> int:
     suite = load_suite(a.suite)
     where = key_values(a.where, "--where")
     explicit, scene = key_values(a.sets, "--set"), key_values(a.scene, "--scene")
+    base_sets = key_values(a.base_sets, "--baseline-set")
     sets: dict[str, Any] = dict(explicit)
     if a.planner_mode is not None:
         sets = {**planner_mode_values(a.planner, a.planner_mode), **explicit}
     if not (sets or scene or a.profile or a.simulator):
         raise ParamError("no variant: give --set, --scene, --profile, --simulator or --planner-mode")
     variant = {
+        **({"baseline": base_sets} if base_sets else {}),
         **({"planner-mode": a.planner_mode} if a.planner_mode else {}),
         **explicit,
         **{f"scene.{k}": v for k, v in scene.items()},
@@ -169,13 +181,13 @@ def _main(argv: list[str] | None) -> int:
 
     def paired_jobs(planner: str) -> tuple[list[Any], list[Any]]:
         """The baseline jobs and their variants, in pairs, filtered by the baseline job."""
-        base = jobs_from_suite(suite, [planner], seeds=a.seeds, compat=a.compat)
+        base = jobs_from_suite(suite, [planner], seeds=a.seeds, compat=a.compat, planner_params=base_sets or None)
         var = jobs_from_suite(
             suite,
             [planner],
             seeds=a.seeds,
             compat=a.compat,
-            planner_params=sets or None,
+            planner_params={**base_sets, **sets} or None,
             scenario_params=scene or None,
             profile=a.profile,
             simulator=a.simulator,

@@ -65,6 +65,27 @@ def test_variant_is_run_and_paired_with_the_baseline(tmp_path: Path, capsys: pyt
     assert "all (2 pairs)" in out and "dwa all (2 episodes) | sr " in out
 
 
+def test_an_ablation_on_top_of_an_earlier_variant(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--baseline-set: the first variant's store is the baseline of the second, whose jobs carry both
+    parameters; the plain-defaults store pairs with nothing then (other keys)."""
+    suite, base = _baseline(tmp_path, "sfm")
+    ablation = _script()
+    first, second = tmp_path / "first.sqlite", tmp_path / "second.sqlite"
+    common = [str(suite), "--planner", "sfm", "--workers", "1"]
+    variant = ["--set", "goal_variant=released", "--baseline", str(base), "--store", str(first)]
+    assert ablation.main([*common, *variant]) == 0
+    capsys.readouterr()
+    on_top = [*common, "--baseline-set", "goal_variant=released", "--set", "avoid_target=false"]
+    assert ablation.main([*on_top, "--baseline", str(first), "--store", str(second)]) == 0
+    out = capsys.readouterr().out
+    assert "{'baseline': {'goal_variant': 'released'}, 'avoid_target': 'false'}" in out and "all (2 pairs)" in out
+    with sqlite3.connect(second) as v:
+        stored = [json.loads(p) for (p,) in v.execute("SELECT planner_params FROM episodes")]
+    assert len(stored) == 2 and all(p["goal_variant"] == "released" and p["avoid_target"] is False for p in stored)
+    assert ablation.main([*on_top, "--baseline", str(base), "--store", str(second), "--no-run"]) == 0
+    assert "all (0 pairs)" in capsys.readouterr().out
+
+
 def test_scene_profile_and_simulator_variants(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """A world variant: --scene sets a scenario parameter of every variant job (on top of the suite's),
     --profile its metric profile; a variant that is the baseline is refused before anything runs."""

@@ -17,8 +17,12 @@ def test_a_late_parameter_at_its_default_keeps_the_key_of_the_stores_made_before
     assert implicit.key == explicit.key
     # the key a job had before the late parameters existed: the same identity without them
     late = {"routes", "people_accel", "robot_avoidance"}
+    assert set(implicit.unkeyed) == {("scenario", n) for n in late} | {("planner", "detour_clearance_m")}
     before = dataclasses.replace(
-        implicit, scenario_params=tuple(p for p in implicit.scenario_params if p[0] not in late), unkeyed=()
+        implicit,
+        scenario_params=tuple(p for p in implicit.scenario_params if p[0] not in late),
+        planner_params=tuple(p for p in implicit.planner_params if p[0] != "detour_clearance_m"),
+        unkeyed=(),
     )
     assert before.compute_key() == implicit.key
     # the stored row still says which value ran
@@ -29,7 +33,11 @@ def test_a_late_parameter_away_from_its_default_is_keyed() -> None:
     factory = JobFactory()
     default = factory.make("sfm", "perpendicular", 4, scenario_params={"humans": 20})
     released = factory.make("sfm", "perpendicular", 4, scenario_params={"humans": 20, "routes": "released"})
-    assert set(released.unkeyed) == {("scenario", "people_accel"), ("scenario", "robot_avoidance")}
+    assert set(released.unkeyed) == {
+        ("scenario", "people_accel"),
+        ("scenario", "robot_avoidance"),
+        ("planner", "detour_clearance_m"),
+    }
     assert released.key != default.key
     assert released.key != factory.make("sfm", "perpendicular", 5, scenario_params={"routes": "released"}).key
 
@@ -38,7 +46,12 @@ def test_parameters_are_keyed_at_their_default_unless_declared_otherwise() -> No
     assert ParamSpec(name="x", type="int", default=1).keyed_at_default
     job = JobFactory().make("sfm", "perpendicular", 0)
     # only the declared late parameters are left out; `humans` (an original one) is keyed at its default
-    assert set(job.unkeyed) == {("scenario", "routes"), ("scenario", "people_accel"), ("scenario", "robot_avoidance")}
+    assert set(job.unkeyed) == {
+        ("scenario", "routes"),
+        ("scenario", "people_accel"),
+        ("scenario", "robot_avoidance"),
+        ("planner", "detour_clearance_m"),
+    }
     assert "humans" in job.identity()["scenario"]["params"]
 
 
@@ -70,3 +83,14 @@ def test_keyed_at_released_needs_a_released_value() -> None:
 
     with pytest.raises(ValueError, match="keyed_at_released=False needs a released value"):
         ParamSpec(name="x", type="int", default=1, keyed_at_released=False)
+
+
+def test_a_late_planner_parameter_is_keyed_away_from_its_default() -> None:
+    """``detour_clearance_m`` (every planner, added after the stores): 0 leaves the key alone, 0.745 is keyed."""
+    factory = JobFactory()
+    default = factory.make("mpc", "cluttered", 2)
+    explicit = factory.make("mpc", "cluttered", 2, planner_params={"detour_clearance_m": 0.0})
+    clear = factory.make("mpc", "cluttered", 2, planner_params={"detour_clearance_m": 0.745})
+    assert explicit.key == default.key
+    assert ("planner", "detour_clearance_m") not in clear.unkeyed
+    assert clear.key != default.key

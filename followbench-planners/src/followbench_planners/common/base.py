@@ -141,6 +141,17 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
         released=0.0,
     ),
     ParamSpec(
+        name="detour_clearance_m",
+        type="float",
+        default=0.0,
+        low=0.0,
+        high=2.0,
+        help="m; with avoid_target, the detour round the target takes the other side when an obstacle point is "
+        "within this of its via point or of the way there and the other side is clear (ours, an option; the robot "
+        "circumradius + 0.3 m = 0.745 m is the following pose's clearance); 0 = the robot's side, obstacles unseen",
+        keyed_at_default=False,  # added after stored rows, which ran 0
+    ),
+    ParamSpec(
         name="give_way_turn_rate",
         type="bool",
         default=True,
@@ -329,7 +340,10 @@ class FollowingPlanner:
         self._search_cache: tuple[float, FollowGoal] | None = None
         self._search_reached_s: float | None = None
         self.detour = TargetDetour(
-            give_way_horizon_s=p["give_way_horizon_s"], turn_rate=p["give_way_turn_rate"], step_s=context.dt_s
+            give_way_horizon_s=p["give_way_horizon_s"],
+            turn_rate=p["give_way_turn_rate"],
+            step_s=context.dt_s,
+            clearance_m=p["detour_clearance_m"],
         )
         self.on_reset()
 
@@ -376,7 +390,7 @@ class FollowingPlanner:
             give_way = closing = False
             if avoid:
                 rho = self.context.robot.circumradius_m + tgt.radius + self.p["target_margin_m"]
-                via = self.detour.waypoint(rpos, waypoint, tpos, tvel, rho)
+                via = self.detour.waypoint(rpos, waypoint, tpos, tvel, rho, points=pts)
                 if via is not None:
                     waypoint = via
                 give_way, closing = self.detour.give_way, self.detour.closing

@@ -225,6 +225,13 @@ class TargetDetour:
     The side is the one the robot is already on (ties: left), kept while the same kind of
     detour lasts, so the robot does not dither when it is exactly in line.
 
+    **Clear side** (``clearance_m`` > 0, and obstacle ``points`` given to :meth:`waypoint`): a
+    via point with an obstacle point within ``clearance_m`` of it, or of the straight way from the
+    robot to it, is blocked; the detour then takes the other side if that one is clear (when a
+    kind of detour starts, and later whenever the kept side becomes blocked and the other is
+    clear), and keeps its side when both or neither are. ``clearance_m`` = 0 (the default): the
+    robot's side, obstacles unseen.
+
     **Give way** (``give_way_horizon_s`` > 0): while sidestepping, the via point also moves
     back along the target's path by ``speed * give_way_horizon_s`` (aside and away), and
     :attr:`give_way` is set, so that the control laws may reverse; :attr:`closing` is set when
@@ -248,8 +255,10 @@ class TargetDetour:
         turn_rate: bool = True,
         step_s: float = 0.1,
         max_turn_rate_radps: float = 1.5,
+        clearance_m: float = 0.0,
     ) -> None:
         self.pass_margin_m = float(pass_margin_m)
+        self.clearance_m = float(clearance_m)
         self.horizon_s = float(horizon_s)
         self.min_speed_mps = float(min_speed_mps)
         self.give_way_horizon_s = float(give_way_horizon_s)
@@ -327,10 +336,51 @@ class TargetDetour:
             self.side = -1.0 if lateral < 0.0 else 1.0
         return self.side
 
+    def _blocked(self, robot: FloatArray, via: FloatArray, points: FloatArray) -> bool:
+        """An obstacle point within ``clearance_m`` of ``via`` or of the segment robot -> via."""
+        d = via - robot
+        dd = float(d @ d)
+        rel = points - robot
+        t = np.clip(rel @ d / dd, 0.0, 1.0) if dd > 1e-12 else np.zeros(len(points))
+        e = rel - t[:, None] * d
+        return bool(np.einsum("ij,ij->i", e, e).min() < self.clearance_m**2)
+
+    def _clear_side(
+        self,
+        robot: FloatArray,
+        base: FloatArray,
+        offset: FloatArray,
+        points: FloatArray | None,
+        shift: FloatArray | None = None,
+    ) -> FloatArray:
+        """The via point ``base + side * offset (+ shift)`` on the kept side, or on the other when only
+        that one is clear of ``points`` (:attr:`side` follows). The sums in this order, always: a
+        last-bit difference in a via point is another closed-loop episode."""
+
+        def via(side: float) -> FloatArray:
+            v = base + side * offset
+            return v if shift is None else v + shift
+
+        kept = via(self.side)
+        if self.clearance_m <= 0.0 or points is None or not len(points) or not self._blocked(robot, kept, points):
+            return kept
+        other = via(-self.side)
+        if self._blocked(robot, other, points):
+            return kept
+        self.side = -self.side
+        return other
+
     def waypoint(
-        self, robot: FloatArray, goal: FloatArray, target: FloatArray, velocity: FloatArray, radius: float
+        self,
+        robot: FloatArray,
+        goal: FloatArray,
+        target: FloatArray,
+        velocity: FloatArray,
+        radius: float,
+        points: FloatArray | None = None,
     ) -> FloatArray | None:
-        """The via point (2,), or ``None`` when the way to ``goal`` is clear."""
+        """The via point (2,), or ``None`` when the way to ``goal`` is clear. ``points`` (K, 2): the
+        obstacle points the clear side looks at (``clearance_m`` > 0), world frame."""
         rel = np.asarray(robot, float) - target  # target -> robot
         d = np.asarray(goal, float) - robot
         L2 = float(d @ d)
@@ -350,17 +400,17 @@ class TargetDetour:
             lateral = float(u[0] * rel[1] - u[1] * rel[0])  # > 0: left of the target's path
             on_course = 0.0 < along < speed * self.horizon_s + radius and abs(lateral) < radius
             if along > 0.0 and (on_course or blocked):
-                s = self._keep("sidestep", lateral)
-                n = np.array([-u[1], u[0]]) * s
-                via = target + along * u + max(r, abs(lateral)) * n
+                self._keep("sidestep", lateral)
+                shift = None
                 if self.give_way_horizon_s > 0.0:  # give way: aside and back along its path, as far as it walks
                     self.give_way = True
-                    via = via + speed * self.give_way_horizon_s * u
-                return via
+                    shift = speed * self.give_way_horizon_s * u
+                offset = max(r, abs(lateral)) * np.array([-u[1], u[0]])
+                return self._clear_side(robot, target + along * u, offset, points, shift)
         if not blocked:
             self.kind = None
             return None
         L = math.sqrt(L2)
         n = np.array([-d[1], d[0]]) / L  # left of the robot -> goal line
-        s = self._keep("round", float(n @ rel))  # the side of the line the robot is on
-        return target + r * s * n
+        self._keep("round", float(n @ rel))  # the side of the line the robot is on
+        return self._clear_side(robot, np.asarray(target, float), r * n, points)
